@@ -1,0 +1,98 @@
+"""The `nabc` command line: `nabc data ...` runs the dataset DAG (model commands join later)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+app = typer.Typer(no_args_is_help=True, add_completion=False,
+                  help="neural-abc: open clothed-human data synthesis and four-space implicit models.")
+data = typer.Typer(no_args_is_help=True, add_completion=False, help="Dataset DAG: run, inspect and verify.")
+app.add_typer(data, name="data")
+
+WorkflowArg = Annotated[Path, typer.Argument(help="workflow TOML file, e.g. workflows/demo.toml")]
+
+
+def _fail(message: str, code: int = 2) -> None:
+    typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
+    raise typer.Exit(code)
+
+
+def _load(path: Path, root: Optional[Path]):
+    import dataclasses
+
+    from .dag import WorkflowError, load_workflow
+
+    try:
+        wf = load_workflow(path)
+    except WorkflowError as exc:
+        _fail(str(exc))
+    if root is not None:
+        wf = dataclasses.replace(wf, run=dataclasses.replace(wf.run, root=str(root)))
+    return wf
+
+
+@data.command("run")
+def data_run(
+    workflow: WorkflowArg,
+    scheduler: Annotated[Optional[str], typer.Option(help="address of an existing dask scheduler, e.g. tcp://host:8786")] = None,
+    workers: Annotated[Optional[int], typer.Option(help="LocalCluster worker processes (default: CPU count)")] = None,
+    only: Annotated[Optional[list[str]], typer.Option(help="run this stage and what it needs (repeatable)")] = None,
+    force: Annotated[Optional[list[str]], typer.Option(help="recompute this stage even where complete (repeatable)")] = None,
+    root: Annotated[Optional[Path], typer.Option(help="store folder; overrides [run] root")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="plan only: task counts per stage, nothing runs")] = False,
+    progress: Annotated[bool, typer.Option(help="progress bars per stage")] = True,
+    as_json: Annotated[bool, typer.Option("--json", help="print the JSON report instead of the table")] = False,
+    strict: Annotated[bool, typer.Option(help="exit 1 if any sample failed")] = False,
+) -> None:
+    """Run or resume WORKFLOW: complete work is skipped, failures are recorded and the run goes on."""
+    from .dag import RunError, RunOptions, run_workflow
+    from .dag.report import summary_text
+
+    wf = _load(workflow, root)
+    opts = RunOptions(scheduler=scheduler, workers=workers, only=tuple(only or ()), force=tuple(force or ()),
+                      progress=progress, dry_run=dry_run)
+    try:
+        report = run_workflow(wf, opts)
+    except RunError as exc:
+        _fail(str(exc))
+    typer.echo(json.dumps(report, indent=1) if as_json else summary_text(report))
+    if strict and any(row["failed"] for row in report["stages"].values()):
+        raise typer.Exit(1)
+
+
+@data.command("status")
+def data_status(
+    workflow: WorkflowArg,
+    root: Annotated[Optional[Path], typer.Option(help="store folder; overrides [run] root")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+) -> None:
+    """Show, per stage, how many samples are complete, rejected, failed (with reasons) or pending."""
+    from .dag.report import status_text, store_status
+
+    status = store_status(_load(workflow, root))
+    typer.echo(json.dumps(status, indent=1) if as_json else status_text(status))
+
+
+@data.command("stages")
+def data_stages(
+    modules: Annotated[Optional[list[str]], typer.Option(help="extra plugin module (repeatable)")] = None,
+) -> None:
+    """List the stage kinds with their inputs and every config key (type, default, meaning)."""
+    from .dag.config import config_docs
+    from .dag.workflow import import_stage_modules
+
+    for name, kind in sorted(import_stage_modules(tuple(modules or ())).items()):
+        typer.echo(f"[stages.{name}]  (code_version {kind.code_version}; inputs: {', '.join(kind.inputs) or 'none'})")
+        for field, tp, default, doc in config_docs(kind.Config):
+            typer.echo(f"  {field} = {default}    # {tp}: {doc}")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,196 @@
+"""Executing a plan on dask.distributed: a LocalCluster by default, or an existing scheduler.
+
+Complete work is found from the store before any cluster starts, so resuming a finished run costs
+only the planning. Tasks carry their stages' resource annotations (GPU, blender, MEMORY in GiB), and
+a run that needs a resource no worker offers stops at once with the worker flag to add.
+"""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import fcntl
+import logging
+import os
+import time
+from pathlib import Path
+from typing import Any, Iterator
+
+from .execute import TaskResult, TaskSpec, run_task
+from .plan import PlannedSample, is_complete, make_plan
+from .report import build_report, write_report
+from .store import Store
+from .workflow import Workflow
+
+STATUSES = ("cached", "ok", "rejected", "failed", "skipped")
+
+
+class RunError(RuntimeError):
+    """The run could not start or was misconfigured (not a sample failure: those are data)."""
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RunOptions:
+    scheduler: str | None = None  # address of an existing dask scheduler; None: start a LocalCluster
+    workers: int | None = None  # LocalCluster worker processes (default: CPU count)
+    threads_per_worker: int = 1
+    only: tuple[str, ...] = ()  # run these stages and what they need, nothing downstream
+    force: tuple[str, ...] = ()  # recompute these stages even where complete
+    progress: bool = True
+    dry_run: bool = False
+
+
+@contextlib.contextmanager
+def run_lock(root: Path) -> Iterator[None]:
+    """One run per store at a time (temp folders of a live run must not be cleared by another)."""
+    root.mkdir(parents=True, exist_ok=True)
+    with open(root / ".run.lock", "a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunError(f"another nabc run is using {root}; wait for it or use another [run] root") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def resolve_device(device: str) -> str:
+    if device != "auto":
+        return device
+    import torch  # only when asked to probe
+
+    return "cuda" if torch.cuda.is_available() else "cpu"
+
+
+def _check_names(wf: Workflow, names: tuple[str, ...], flag: str) -> None:
+    unknown = [n for n in names if n not in wf.stages]
+    if unknown:
+        raise RunError(f"{flag} {', '.join(unknown)}: no such stage in {wf.path}; stages: {', '.join(wf.order)}")
+
+
+@contextlib.contextmanager
+def dask_client(opts: RunOptions, device: str) -> Iterator[Any]:
+    from distributed import Client, LocalCluster
+
+    if opts.scheduler:
+        client = Client(opts.scheduler, timeout="20s")
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = opts.workers or os.cpu_count() or 1
+    mem_gib = (os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")) / 2**30
+    resources = {"blender": 1, "MEMORY": round(mem_gib / n, 2)}
+    if device.startswith("cuda"):
+        resources["GPU"] = 1
+    threads = str(opts.threads_per_worker)
+    cluster = LocalCluster(n_workers=n, threads_per_worker=opts.threads_per_worker, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR, resources=resources,
+                           memory_limit=f"{mem_gib / n:.2f}GiB",
+                           env={"OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads, "OPENBLAS_NUM_THREADS": threads})
+    client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
+
+
+def _check_resources(client: Any, needs: dict[str, dict[str, float]]) -> None:
+    offered: dict[str, float] = {}
+    for w in client.scheduler_info(n_workers=-1)["workers"].values():
+        for k, v in (w.get("resources") or {}).items():
+            offered[k] = max(offered.get(k, 0.0), float(v))
+    for stage, res in needs.items():
+        for k, v in res.items():
+            if offered.get(k, 0.0) < v:
+                raise RunError(f"stage {stage} needs worker resource {k}={v:g}, which no worker offers; "
+                               f"start workers with `dask worker SCHEDULER --resources \"{k}={v:g}\"`")
+
+
+def _submit_and_wait(client: Any, specs: list[tuple[PlannedSample, TaskSpec, dict[str, float]]],
+                     store: Store, progress: bool) -> list[TaskResult]:
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    import dask
+
+    # One graph for the whole run: one scheduler update instead of one per task.
+    nodes: dict[tuple[str, str], Any] = {}
+    for p, spec, res in specs:
+        deps = list({id(d): d for d in (nodes.get((r.stage, r.sample_id)) for r in p.upstream) if d is not None}.values())
+        with dask.annotate(resources=res) if res else contextlib.nullcontext():
+            nodes[(p.stage, p.sample.id)] = dask.delayed(run_task, pure=False, traverse=False)(
+                spec, *deps, dask_key_name=f"nabc-{p.stage}-{p.key}")
+    futures = client.compute(list(nodes.values()), optimize_graph=False)
+    origin = {f.key: p for f, (p, _, _) in zip(futures, specs)}
+    per_stage: dict[str, int] = {}
+    for p, _, _ in specs:
+        per_stage[p.stage] = per_stage.get(p.stage, 0) + 1
+    bars = {s: tqdm(total=n, desc=f"{s:>12}", position=i, leave=True, disable=not progress or None,
+                    dynamic_ncols=True) for i, (s, n) in enumerate(per_stage.items())}
+    results = []
+    for fut in as_completed(futures):
+        p = origin[fut.key]
+        try:
+            res = fut.result()
+        except Exception as exc:  # the task never got to record it (a killed worker, a lost dependency)
+            reason = f"{type(exc).__name__}: {exc}"
+            store.record_failure(p.stage, p.key, {"stage": p.stage, "sample_id": p.sample.id, "key": p.key,
+                                                  "reason": reason, "traceback": "", "attempts": [],
+                                                  "time": time.time()})
+            res = TaskResult(p.stage, p.sample.id, p.key, "failed", reason=reason)
+        results.append(res)
+        bars[p.stage].update(1)
+        bars[p.stage].set_postfix_str(f"{res.status} {res.sample_id}"[:40], refresh=False)
+    for b in bars.values():
+        b.close()
+    return results
+
+
+def run_workflow(wf: Workflow, opts: RunOptions = RunOptions(), client: Any = None) -> dict[str, Any]:
+    """Run (or resume) `wf`; returns the run report (also written under `<root>/_runs/`).
+
+    `client`: an already connected dask Client to use (benchmarks, notebooks); else one is made
+    from `opts` (a LocalCluster, or `opts.scheduler`).
+    """
+    _check_names(wf, opts.only, "--only")
+    _check_names(wf, opts.force, "--force")
+    t0 = time.perf_counter()
+    stages = wf.upstream_closure(list(opts.only)) if opts.only else list(wf.order)
+    plan = make_plan(wf, stages)
+    store = Store(wf.root)
+    device = resolve_device(wf.run.device)
+    cached, todo = [], []
+    for stage, planned in plan.samples.items():
+        forced = stage in opts.force
+        for p in planned:
+            if not forced and is_complete(store, p) is not None:
+                cached.append(TaskResult(stage, p.sample.id, p.key, "cached"))
+            else:
+                todo.append(p)
+    if opts.dry_run:
+        return build_report(wf, plan, cached, [], time.perf_counter() - t0, dry_run=True, todo=todo)
+    results: list[TaskResult] = []
+    with run_lock(store.root):
+        for stage in stages:
+            store.clear_temp(stage)
+        if todo:
+            specs = []
+            needs: dict[str, dict[str, float]] = {}
+            for p in todo:
+                st = wf.stages[p.stage]
+                res = st.kind().resources(st.config, device)
+                if res:
+                    needs[p.stage] = res
+                specs.append((p, TaskSpec(root=str(store.root), stage=p.stage, kind=st.kind, config=st.config,
+                                          sample=p.sample, key=p.key, upstream=p.upstream, seed=wf.run.seed,
+                                          device=device, retries=st.retries, force=p.stage in opts.force,
+                                          modules=wf.run.modules), res))
+            with contextlib.nullcontext(client) if client is not None else dask_client(opts, device) as c:
+                _check_resources(c, needs)
+                results = _submit_and_wait(c, specs, store, opts.progress)
+        report = build_report(wf, plan, cached, results, time.perf_counter() - t0)
+        write_report(store.root, report)
+    return report

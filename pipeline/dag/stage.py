@@ -1,0 +1,135 @@
+"""What a stage is: a name, a code version, a frozen config, declared inputs and a pure-ish run.
+
+A stage subclasses `Stage` and registers itself with `@register`:
+
+    @register
+    class Square(Stage):
+        name = "square"
+        code_version = "1"
+        Config = SquareConfig            # frozen, kw_only dataclass, one doc per field
+        inputs = ("numbers",)            # upstream slots; a workflow may wire each to any stage
+
+        def samples(self, cfg, upstream):        # upstream: slot -> upstream sample ids
+            return [Sample(id=i, inputs={"numbers": (i,)}) for i in upstream["numbers"]]
+
+        def run(self, cfg, inputs, ctx):         # inputs: slot -> list[Artifact]
+            ...write files under ctx.out_dir...
+            return {"metric": 1.0}               # JSON metrics for the manifest
+
+`samples` depends on the config and the upstream sample ids only, never on upstream *outputs*, so a
+whole run is planned (and its task counts listed) before anything executes.
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class Sample:
+    """One unit of work of a stage.
+
+    id: unique within the stage, used in keys, rng streams and reports.
+    inputs: slot -> ids of the upstream samples this one reads.
+    params: JSON data derived from the config at plan time (e.g. this body's phenotypes).
+    """
+
+    id: str
+    inputs: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
+    params: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+
+class Rejected(Exception):
+    """Raised by `run` for a quality failure: files and metrics are kept, downstream excludes it."""
+
+    def __init__(self, reason: str, metrics: dict[str, Any] | None = None):
+        super().__init__(reason)
+        self.reason = reason
+        self.metrics = metrics or {}
+
+
+@dataclasses.dataclass
+class Context:
+    """What a stage may use besides its config and inputs (stages never read globals or env).
+
+    rng: the generator of (root seed, stage, sample). out_dir: where outputs go (a temp dir, moved
+    into the store on success). scratch: a temp dir, made on first use and deleted afterwards (on the
+    store's filesystem, so a file can be `os.replace`d from it into out_dir). device: 'cpu' or
+    'cuda[:N]'. resources: what the worker granted (threads, GPU, ...). attempt: 0 for the first
+    try, 1.. for retries, so a stage can retry with safer parameters.
+    """
+
+    stage: str
+    sample: Sample
+    rng: np.random.Generator
+    out_dir: Path
+    log: logging.Logger
+    device: str
+    resources: dict[str, float]
+    attempt: int
+
+    @property
+    def scratch(self) -> Path:
+        path = self.out_dir.with_name(self.out_dir.name + ".scratch")
+        path.mkdir(exist_ok=True)
+        return path
+
+
+class Stage:
+    """Base class of stages; see the module docstring."""
+
+    name: ClassVar[str]
+    code_version: ClassVar[str]
+    Config: ClassVar[type]
+    inputs: ClassVar[tuple[str, ...]] = ()
+    #: extra tries of a raising sample within a run (a retry sees ctx.attempt > 0)
+    retries: ClassVar[int] = 0
+    #: run each sample in a fresh subprocess (Blender, simulators: leaks and crashes stay there)
+    isolate: ClassVar[bool] = False
+    #: an aggregating stage runs with the inputs that exist when some upstream samples failed
+    allow_missing_inputs: ClassVar[bool] = False
+    #: importable distributions whose versions go into each manifest
+    dependencies: ClassVar[tuple[str, ...]] = ("numpy",)
+
+    def samples(self, cfg: Any, upstream: dict[str, list[str]]) -> list[Sample]:
+        raise NotImplementedError
+
+    def resources(self, cfg: Any, device: str) -> dict[str, float]:
+        """Dask worker resources a sample needs, e.g. {'GPU': 1} or {'blender': 1, 'MEMORY': 8}."""
+        return {}
+
+    def run(self, cfg: Any, inputs: dict[str, list["Artifact"]], ctx: Context) -> dict[str, Any]:
+        raise NotImplementedError
+
+
+_REGISTRY: dict[str, type[Stage]] = {}
+
+
+def register(cls: type[Stage]) -> type[Stage]:
+    """Class decorator: make a stage kind available to workflow files by its `name`."""
+    for attr in ("name", "code_version", "Config"):
+        if not hasattr(cls, attr):
+            raise TypeError(f"stage class {cls.__qualname__} lacks '{attr}'")
+    params = getattr(cls.Config, "__dataclass_params__", None)
+    if params is None or not params.frozen:
+        raise TypeError(f"{cls.__qualname__}.Config must be a frozen dataclass")
+    clash = {f.name for f in dataclasses.fields(cls.Config)} & {"kind", "inputs", "retries"}
+    if clash:
+        raise TypeError(f"{cls.__qualname__}.Config uses reserved workflow key(s) {sorted(clash)}")
+    other = _REGISTRY.get(cls.name)
+    if other is not None and other.__qualname__ != cls.__qualname__:
+        raise TypeError(f"two stage classes named '{cls.name}': {other.__qualname__}, {cls.__qualname__}")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def registered() -> dict[str, type[Stage]]:
+    """Stage kinds known in this process (product stages are imported by `pipeline.stages`)."""
+    return dict(_REGISTRY)
+
+
+from .store import Artifact  # noqa: E402  (typing only; store does not import stage)

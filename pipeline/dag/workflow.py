@@ -1,0 +1,169 @@
+"""Workflow files: TOML data naming stages, their configs and wiring; validated at load.
+
+    [run]
+    name = "demo"
+    root = "runs/demo"        # store folder (relative paths are relative to the working directory)
+    seed = 0
+
+    [stages.bodies]           # a stage instance; its kind defaults to the table name
+    count = 4                 # ...the stage's config fields...
+
+    [stages.patterns]
+    inputs = { bodies = "bodies" }   # optional: wire an input slot to another instance
+
+Reserved keys in a stage table: `kind`, `inputs`, `retries`. Everything else is the stage's config.
+Every error names the file, the key and the expected form.
+"""
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from .config import WorkflowError, build_config, doc_field
+from .stage import Stage, registered
+
+RESERVED = ("kind", "inputs", "retries")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RunSettings:
+    """The [run] table of a workflow file."""
+
+    name: str = doc_field("name of the run, used in reports")
+    root: str = doc_field("store folder of the run's artifacts; relative to the working directory")
+    seed: int = doc_field("root seed; every sample's rng derives from (seed, stage, sample id)", 0)
+    device: Literal["cpu", "cuda", "auto"] = doc_field("device for stages that can use a GPU", "cpu")
+    modules: tuple[str, ...] = doc_field("extra Python modules that register stage kinds (plugins)", ())
+
+
+@dataclasses.dataclass(frozen=True)
+class StageSpec:
+    """One stage instance of a workflow: its kind, config, input wiring and retry policy."""
+
+    name: str
+    kind: type[Stage]
+    config: Any
+    inputs: dict[str, str]
+    retries: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Workflow:
+    path: Path
+    run: RunSettings
+    stages: dict[str, StageSpec]
+    order: tuple[str, ...]  # topological: every stage after its inputs
+
+    @property
+    def root(self) -> Path:
+        return Path(self.run.root)
+
+    def upstream_closure(self, names: list[str]) -> list[str]:
+        """`names` and every stage they depend on, in topological order."""
+        want, todo = set(), list(names)
+        while todo:
+            n = todo.pop()
+            if n not in want:
+                want.add(n)
+                todo.extend(self.stages[n].inputs.values())
+        return [n for n in self.order if n in want]
+
+    def downstream_closure(self, names: list[str]) -> list[str]:
+        """`names` and every stage that depends on them, in topological order."""
+        want = set(names)
+        for n in self.order:
+            if any(u in want for u in self.stages[n].inputs.values()):
+                want.add(n)
+        return [n for n in self.order if n in want]
+
+
+def import_stage_modules(modules: tuple[str, ...] = ()) -> dict[str, type[Stage]]:
+    """Import the product stages and any plugin modules; return the registry."""
+    importlib.import_module("pipeline.stages")
+    for m in modules:
+        importlib.import_module(m)
+    return registered()
+
+
+def _topological_order(path: Path, stages: dict[str, StageSpec]) -> tuple[str, ...]:
+    order: list[str] = []
+    state: dict[str, str] = {}
+
+    def visit(n: str, trail: list[str]) -> None:
+        if state.get(n) == "done":
+            return
+        if state.get(n) == "active":
+            cycle = trail[trail.index(n):] + [n]
+            raise WorkflowError(f"{path}: stages form a cycle: {' -> '.join(cycle)}; "
+                                f"remove one of these 'inputs' wirings")
+        state[n] = "active"
+        for upstream in stages[n].inputs.values():
+            visit(upstream, trail + [n])
+        state[n] = "done"
+        order.append(n)
+
+    for n in stages:  # file order, so ties keep the author's order
+        visit(n, [])
+    return tuple(order)
+
+
+def _stage_spec(path: Path, name: str, table: Any, kinds: dict[str, type[Stage]]) -> StageSpec:
+    where = f"{path}: stages.{name}"
+    if not isinstance(table, dict):
+        raise WorkflowError(f"{where}: expected a table [stages.{name}], got {table!r}")
+    table = dict(table)
+    kind_name = table.pop("kind", name)
+    if kind_name not in kinds:
+        raise WorkflowError(f"{where}.kind: unknown stage kind '{kind_name}'; known kinds: "
+                            f"{', '.join(sorted(kinds)) or '(none)'} (plugins go in [run] modules)")
+    kind = kinds[kind_name]
+    wiring = table.pop("inputs", {})
+    if not isinstance(wiring, dict) or not all(isinstance(v, str) for v in wiring.values()):
+        raise WorkflowError(f"{where}.inputs: expected a table of slot = \"stage name\", got {wiring!r}")
+    unknown = sorted(set(wiring) - set(kind.inputs))
+    if unknown:
+        raise WorkflowError(f"{where}.inputs: unknown slot(s) {', '.join(unknown)}; stage kind "
+                            f"'{kind_name}' has slots: {', '.join(kind.inputs) or '(none)'}")
+    inputs = {slot: wiring.get(slot, slot) for slot in kind.inputs}
+    retries = table.pop("retries", kind.retries)
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise WorkflowError(f"{where}.retries: expected an integer >= 0, got {retries!r}")
+    config = build_config(kind.Config, table, where)
+    return StageSpec(name=name, kind=kind, config=config, inputs=inputs, retries=retries)
+
+
+def load_workflow(path: Path | str) -> Workflow:
+    """Read and validate a workflow file; raises `WorkflowError` naming the file and key."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise WorkflowError(f"{path}: no such workflow file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise WorkflowError(f"{path}: not valid TOML: {exc}") from None
+    unknown = sorted(set(data) - {"run", "stages"})
+    if unknown:
+        raise WorkflowError(f"{path}: unknown top-level table(s) {', '.join(unknown)}; "
+                            f"a workflow has [run] and [stages.NAME] tables")
+    if "run" not in data:
+        raise WorkflowError(f"{path}: missing [run] table (with at least name and root)")
+    run = build_config(RunSettings, data["run"], f"{path}: run")
+    try:
+        kinds = import_stage_modules(run.modules)
+    except ImportError as exc:
+        raise WorkflowError(f"{path}: run.modules: cannot import {exc.name!r}: {exc}") from None
+    tables = data.get("stages", {})
+    if not isinstance(tables, dict) or not tables:
+        raise WorkflowError(f"{path}: no stages; add at least one [stages.NAME] table")
+    stages = {name: _stage_spec(path, name, t, kinds) for name, t in tables.items()}
+    for spec in stages.values():
+        for slot, upstream in spec.inputs.items():
+            if upstream not in stages:
+                raise WorkflowError(
+                    f"{path}: stages.{spec.name}.inputs.{slot}: needs stage '{upstream}', which this "
+                    f"workflow does not define; add a [stages.{upstream}] table or wire the slot to "
+                    f"one of: {', '.join(stages)}")
+    return Workflow(path=path, run=run, stages=stages, order=_topological_order(path, stages))

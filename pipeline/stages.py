@@ -1,0 +1,1 @@
+"""The product's stage kinds: importing this module registers them all."""

@@ -1,0 +1,110 @@
+"""Test-only stages (numbers -> square -> total) that exercise the engine with real files.
+
+`trace` appends one line per execution to a file, so tests can count what was (re)done; `sleep_s`
+stretches a task so a test can kill a run mid-way; `fail_ids` makes chosen samples raise.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+
+import numpy as np
+
+from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+
+
+def _trace(path: str, stage: str, sample_id: str) -> None:
+    if path:
+        with open(path, "a") as fh:  # O_APPEND: one short line per write stays whole across processes
+            fh.write(f"{stage} {sample_id} {os.getpid()}\n")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class NumbersConfig:
+    count: int = doc_field("how many samples")
+    start: int = doc_field("first value", 0)
+    sleep_s: float = doc_field("seconds each sample sleeps", 0.0)
+    trace: str = doc_field("file that gets one line per execution", "")
+
+
+@register
+class Numbers(Stage):
+    name = "numbers"
+    code_version = "1"
+    Config = NumbersConfig
+
+    def samples(self, cfg, upstream):
+        return [Sample(id=f"n{i:03d}", params={"value": cfg.start + i}) for i in range(cfg.count)]
+
+    def run(self, cfg, inputs, ctx):
+        _trace(cfg.trace, ctx.stage, ctx.sample.id)
+        time.sleep(cfg.sleep_s)
+        np.save(ctx.out_dir / "noise.npy", ctx.rng.standard_normal(8).astype(np.float32))
+        (ctx.out_dir / "value.json").write_text(json.dumps({"value": ctx.sample.params["value"]}))
+        return {"value": ctx.sample.params["value"]}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SquareConfig:
+    offset: float = doc_field("added to each square", 0.0)
+    fail_ids: tuple[str, ...] = doc_field("sample ids that raise", ())
+    reject_ids: tuple[str, ...] = doc_field("sample ids that fail a quality gate", ())
+    crash_ids: tuple[str, ...] = doc_field("sample ids whose process dies (isolated stages only)", ())
+    sleep_s: float = doc_field("seconds each sample sleeps", 0.0)
+    trace: str = doc_field("file that gets one line per execution", "")
+
+
+@register
+class Square(Stage):
+    name = "square"
+    code_version = "1"
+    Config = SquareConfig
+    inputs = ("numbers",)
+
+    def samples(self, cfg, upstream):
+        return [Sample(id=i, inputs={"numbers": (i,)}) for i in upstream["numbers"]]
+
+    def run(self, cfg, inputs, ctx):
+        _trace(cfg.trace, ctx.stage, ctx.sample.id)
+        time.sleep(cfg.sleep_s)
+        if ctx.sample.id in cfg.crash_ids:
+            os._exit(3)
+        if ctx.sample.id in cfg.fail_ids:
+            raise ValueError(f"sample {ctx.sample.id} is configured to fail")
+        value = json.loads(inputs["numbers"][0].file("value.json").read_text())["value"]
+        result = value * value + cfg.offset
+        (ctx.out_dir / "square.json").write_text(json.dumps({"square": result}))
+        if ctx.sample.id in cfg.reject_ids:
+            raise Rejected("square too large", {"square": result})
+        return {"square": result}
+
+
+@register
+class IsolatedSquare(Square):
+    name = "isolated_square"
+    isolate = True
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TotalConfig:
+    trace: str = doc_field("file that gets one line per execution", "")
+
+
+@register
+class Total(Stage):
+    name = "total"
+    code_version = "1"
+    Config = TotalConfig
+    inputs = ("square",)
+    allow_missing_inputs = True
+
+    def samples(self, cfg, upstream):
+        return [Sample(id="all", inputs={"square": tuple(upstream["square"])})]
+
+    def run(self, cfg, inputs, ctx):
+        _trace(cfg.trace, ctx.stage, ctx.sample.id)
+        total = sum(json.loads(a.file("square.json").read_text())["square"] for a in inputs["square"])
+        (ctx.out_dir / "total.json").write_text(json.dumps({"total": total, "n": len(inputs["square"])}))
+        return {"total": total, "n": len(inputs["square"])}
