@@ -37,7 +37,7 @@ def main() -> None:
     os.environ["PYTHONPATH"] = os.pathsep.join([bench_dir, os.environ.get("PYTHONPATH", "")])
     engine, bare, resume = [], [], []
     with tempfile.TemporaryDirectory() as tmp, \
-            LocalCluster(n_workers=args.workers, threads_per_worker=1, dashboard_address=None) as cluster, \
+            LocalCluster(n_workers=args.workers, threads_per_worker=1, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
         client.run(lambda d=bench_dir: sys.path.insert(0, d))
         for rep in range(args.repeats):

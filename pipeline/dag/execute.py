@@ -173,10 +173,12 @@ def _close_log(log: logging.Logger) -> None:
 def run_task(spec: TaskSpec, *_upstream_results: TaskResult) -> TaskResult:
     """Run one sample (the dask task). Upstream results only order tasks; the store is the truth."""
     store = Store(spec.root)
-    if not spec.force:
-        done = store.load(spec.stage, spec.key)
-        if done is not None and is_current(store, done, failed_inputs_stale=False):
-            return TaskResult(spec.stage, spec.sample.id, spec.key, "cached")
+    done = store.load(spec.stage, spec.key)
+    if done is not None and not spec.force and is_current(store, done, failed_inputs_stale=False):
+        return TaskResult(spec.stage, spec.sample.id, spec.key, "cached")
+    # an artifact found now is forced or stale: ours replaces it; one that appears while we run
+    # comes from a duplicate of this task (same key, same output) and is kept
+    replace = done is not None
     inputs, missing = _gather_inputs(store, spec)
     if missing and not spec.kind.allow_missing_inputs:
         names = ", ".join(f"{r.stage}/{r.sample_id}" for r in missing[:3]) + (" ..." if len(missing) > 3 else "")
@@ -205,7 +207,7 @@ def run_task(spec: TaskSpec, *_upstream_results: TaskResult) -> TaskResult:
                     "versions": dependency_versions(spec.kind.dependencies),
                     "timings": {"started": started, "seconds": round(seconds, 6)},
                 }
-                store.commit(spec.stage, spec.key, out_dir, manifest, force=spec.force)
+                store.commit(spec.stage, spec.key, out_dir, manifest, replace=replace)
                 return TaskResult(spec.stage, spec.sample.id, spec.key, outcome["status"], seconds,
                                   outcome.get("reason", ""), outcome["metrics"])
             shutil.rmtree(out_dir, ignore_errors=True)

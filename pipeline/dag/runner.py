@@ -86,7 +86,7 @@ def dask_client(opts: RunOptions, device: str) -> Iterator[Any]:
         resources["GPU"] = 1
     threads = str(opts.threads_per_worker)
     cluster = LocalCluster(n_workers=n, threads_per_worker=opts.threads_per_worker, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR, resources=resources,
+                           dashboard_address=":0", silence_logs=logging.ERROR, resources=resources,
                            memory_limit=f"{mem_gib / n:.2f}GiB",
                            env={"OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads, "OPENBLAS_NUM_THREADS": threads})
     client = Client(cluster)

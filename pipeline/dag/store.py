@@ -97,11 +97,11 @@ class Store:
         tmp.mkdir(parents=True)
         return tmp
 
-    def commit(self, stage: str, key: str, tmp: Path, manifest: dict[str, Any], force: bool = False) -> Artifact:
+    def commit(self, stage: str, key: str, tmp: Path, manifest: dict[str, Any], replace: bool = False) -> Artifact:
         """Seal `tmp` with its manifest and move it to the artifact's place.
 
-        If another worker already committed the same key (a rescheduled task), its copy is kept
-        unless `force`; the outputs are the same by construction.
+        An existing complete artifact of the key is replaced only if `replace` (forced or stale);
+        otherwise it came from a duplicate task (same key, same output) and is kept.
         """
         files = {}
         for p in sorted(tmp.rglob("*")):
@@ -113,7 +113,7 @@ class Store:
         write_json_atomic(tmp / MANIFEST, manifest)
         final = self.artifact_dir(stage, key)
         if final.exists():
-            if not force and (final / MANIFEST).is_file():
+            if not replace and (final / MANIFEST).is_file():
                 shutil.rmtree(tmp, ignore_errors=True)
                 return self.load(stage, key)  # type: ignore[return-value]
             self._discard(stage, final)

@@ -50,6 +50,7 @@ class Numbers(Stage):
 class SquareConfig:
     offset: float = doc_field("added to each square", 0.0)
     fail_ids: tuple[str, ...] = doc_field("sample ids that raise", ())
+    fail_flag: str = doc_field("if set, fail_ids raise only while this file exists (a transient fault)", "")
     reject_ids: tuple[str, ...] = doc_field("sample ids that fail a quality gate", ())
     crash_ids: tuple[str, ...] = doc_field("sample ids whose process dies (isolated stages only)", ())
     sleep_s: float = doc_field("seconds each sample sleeps", 0.0)
@@ -71,7 +72,7 @@ class Square(Stage):
         time.sleep(cfg.sleep_s)
         if ctx.sample.id in cfg.crash_ids:
             os._exit(3)
-        if ctx.sample.id in cfg.fail_ids:
+        if ctx.sample.id in cfg.fail_ids and (not cfg.fail_flag or os.path.exists(cfg.fail_flag)):
             raise ValueError(f"sample {ctx.sample.id} is configured to fail")
         value = json.loads(inputs["numbers"][0].file("value.json").read_text())["value"]
         result = value * value + cfg.offset

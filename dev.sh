@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Set up this project's virtualenv (idempotent), then run the demo or the tests.
+#
+#   bash dev.sh demo [ARGS]   set up, then run the main job: nabc data run workflows/demo.toml [ARGS]
+#   bash dev.sh test [ARGS]   set up, then run the test suite: python -m pytest [ARGS]
+#   bash dev.sh setup         set up only
+#
+# The virtualenv is .venv/ in this folder; heavy caches (the Anny body model, warp kernels) go to
+# .cache/ in this folder. Nothing is installed outside them. torch==2.13.0 is installed first so that
+# no other requirement can pull a multi-GB CUDA build. PYTHON picks the interpreter (3.11: bpy needs it).
+set -euo pipefail
+cd "$(dirname "$0")"
+py=${PYTHON:-python3.11}
+command -v "$py" >/dev/null || py=python3
+venv=.venv
+if [ ! -x "$venv/bin/python" ]; then
+  "$py" -m venv "$venv"
+fi
+# Reinstall only when what defines the environment changed.
+want=$(cat pyproject.toml dev.sh | sha256sum | cut -d' ' -f1)
+if [ "$(cat "$venv/.installed" 2>/dev/null)" != "$want" ]; then
+  "$venv/bin/python" -m pip install -q --upgrade pip
+  "$venv/bin/python" -m pip install -q torch==2.13.0
+  "$venv/bin/python" -m pip install -q -e ".[test]"
+  echo "$want" > "$venv/.installed"
+fi
+export ANNY_CACHE_DIR=${ANNY_CACHE_DIR:-$PWD/.cache/anny}
+export WARP_CACHE_PATH=${WARP_CACHE_PATH:-$PWD/.cache/warp}
+cmd=${1:-}
+shift || true
+case "$cmd" in
+  demo)  exec "$venv/bin/nabc" data run workflows/demo.toml "$@" ;;
+  test)  exec "$venv/bin/python" -m pytest "$@" ;;
+  setup) echo "set up: $venv (activate with: source $venv/bin/activate)" ;;
+  *)     sed -n '2,11p' "$0"; exit 2 ;;
+esac
