@@ -114,29 +114,38 @@ def _submit_and_wait(client: Any, specs: list[tuple[PlannedSample, TaskSpec, dic
     from distributed import as_completed
     from tqdm import tqdm
 
-    import dask
+    from dask.highlevelgraph import HighLevelGraph, MaterializedLayer
 
-    # One graph for the whole run: one scheduler update instead of one per task.
-    nodes: dict[tuple[str, str], Any] = {}
+    # One graph for the whole run (one scheduler update, not one per task), one layer per stage
+    # carrying that stage's resource annotation. Raw task tuples keep dask from walking each spec.
+    layers: dict[str, dict[str, Any]] = {}
+    layer_res: dict[str, dict[str, float]] = {}
+    layer_deps: dict[str, set[str]] = {}
+    dask_key: dict[tuple[str, str], str] = {}
+    origin: dict[str, PlannedSample] = {}
     for p, spec, res in specs:
-        deps = list({id(d): d for d in (nodes.get((r.stage, r.sample_id)) for r in p.upstream) if d is not None}.values())
-        with dask.annotate(resources=res) if res else contextlib.nullcontext():
-            nodes[(p.stage, p.sample.id)] = dask.delayed(run_task, pure=False, traverse=False)(
-                spec, *deps, dask_key_name=f"nabc-{p.stage}-{p.key}")
-    futures = client.compute(list(nodes.values()), optimize_graph=False)
-    origin = {f.key: p for f, (p, _, _) in zip(futures, specs)}
+        k = f"nabc-{p.stage}-{p.key}"
+        deps = sorted({dask_key[(r.stage, r.sample_id)] for r in p.upstream if (r.stage, r.sample_id) in dask_key})
+        layers.setdefault(p.stage, {})[k] = (run_task, spec, *deps)
+        layer_res[p.stage] = res
+        layer_deps.setdefault(p.stage, set()).update(r.stage for r in p.upstream if r.stage in layers and r.stage != p.stage)
+        dask_key[(p.stage, p.sample.id)] = k
+        origin[k] = p
+    graph = HighLevelGraph(
+        {s: MaterializedLayer(t, annotations={"resources": layer_res[s]} if layer_res[s] else None)
+         for s, t in layers.items()},
+        layer_deps)
+    futures = list(client.get(graph, list(origin), sync=False))
     per_stage: dict[str, int] = {}
     for p, _, _ in specs:
         per_stage[p.stage] = per_stage.get(p.stage, 0) + 1
     bars = {s: tqdm(total=n, desc=f"{s:>12}", position=i, leave=True, disable=not progress or None,
                     dynamic_ncols=True) for i, (s, n) in enumerate(per_stage.items())}
     results = []
-    for fut in as_completed(futures):
+    for fut, res in _completed(as_completed(futures, with_results=True, raise_errors=False)):
         p = origin[fut.key]
-        try:
-            res = fut.result()
-        except Exception as exc:  # the task never got to record it (a killed worker, a lost dependency)
-            reason = f"{type(exc).__name__}: {exc}"
+        if isinstance(res, BaseException):  # the task never got to record it (a killed worker, a lost dependency)
+            reason = f"{type(res).__name__}: {res}"
             store.record_failure(p.stage, p.key, {"stage": p.stage, "sample_id": p.sample.id, "key": p.key,
                                                   "reason": reason, "traceback": "", "attempts": [],
                                                   "time": time.time()})
@@ -147,6 +156,14 @@ def _submit_and_wait(client: Any, specs: list[tuple[PlannedSample, TaskSpec, dic
     for b in bars.values():
         b.close()
     return results
+
+
+def _completed(stream: Any) -> Iterator[tuple[Any, Any]]:
+    """(future, result or exception) pairs; errors come as their exception object."""
+    for fut, res in stream:
+        if fut.status == "error" and not isinstance(res, BaseException):
+            res = fut.exception()
+        yield fut, res
 
 
 def run_workflow(wf: Workflow, opts: RunOptions = RunOptions(), client: Any = None) -> dict[str, Any]:

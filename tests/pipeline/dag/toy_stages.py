@@ -109,3 +109,21 @@ class Total(Stage):
         total = sum(json.loads(a.file("square.json").read_text())["square"] for a in inputs["square"])
         (ctx.out_dir / "total.json").write_text(json.dumps({"total": total, "n": len(inputs["square"])}))
         return {"total": total, "n": len(inputs["square"])}
+
+
+@register
+class BlenderSquare(Square):
+    """A Square that asks for the 'blender' worker resource (routing test)."""
+
+    name = "blender_square"
+
+    def resources(self, cfg, device):
+        return {"blender": 1}
+
+
+@register
+class GpuSquare(Square):
+    name = "gpu_square"
+
+    def resources(self, cfg, device):
+        return {"GPU": 1}

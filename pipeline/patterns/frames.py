@@ -1,0 +1,92 @@
+"""Body landmarks and the per-part frames panels are placed in.
+
+Landmarks are 3-D points in the body frame (metres, Z up, -Y forward, +X the body's left). The
+required set is `REQUIRED_LANDMARKS`; `complete_landmarks` adds derived ones (waist level points).
+A frame is (root (3,), axes (3, 3) with columns x, y, z): z runs along the body part towards its
+root (up the torso, from wrist to shoulder, from ankle to hip), y is the body's backward direction
+made orthogonal to z, x = y cross z (the body's left for torso and legs, the outer/upper side of
+the left arm). Mirroring the body in X maps frame `*_l` onto `*_r` with x flipped, so a placement
+mirrors by negating its x components.
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+
+REQUIRED_LANDMARKS = ("pelvis", "neck_base", "shoulder_l", "shoulder_r", "elbow_l", "elbow_r",
+                      "wrist_l", "wrist_r", "hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r")
+DERIVED_LANDMARKS = ("waist", "waist_l", "waist_r", "origin")
+LANDMARK_NAMES = REQUIRED_LANDMARKS + DERIVED_LANDMARKS
+
+# frame name -> (root landmark, landmark the z axis starts from); z = root - start
+FRAMES = {"body": None, "torso": ("neck_base", "pelvis"), "arm_l": ("shoulder_l", "wrist_l"),
+          "arm_r": ("shoulder_r", "wrist_r"), "leg_l": ("hip_l", "ankle_l"), "leg_r": ("hip_r", "ankle_r")}
+FRAME_ROOT = {"body": "origin", "torso": "pelvis", "arm_l": "shoulder_l", "arm_r": "shoulder_r",
+              "leg_l": "hip_l", "leg_r": "hip_r"}
+WAIST_FRACTION = 0.38
+"""The natural waist lies this fraction of the way from the pelvis joint to the neck base
+(anthropometric averages: hip joints ~0.50 H, waist ~0.62 H, neck base ~0.82 H)."""
+
+
+def mirror_name(name: str | None) -> str | None:
+    """Swap a trailing _l/_r (landmarks, frames, panels); other names are unchanged."""
+    if name is None:
+        return None
+    if name.endswith("_l"):
+        return name[:-2] + "_r"
+    if name.endswith("_r"):
+        return name[:-2] + "_l"
+    return name
+
+
+def complete_landmarks(landmarks: Mapping[str, object]) -> dict[str, np.ndarray]:
+    """Required landmarks as float arrays (3,) plus the derived ones; KeyError names a missing one."""
+    missing = [k for k in REQUIRED_LANDMARKS if k not in landmarks]
+    if missing:
+        raise KeyError(f"missing body landmarks: {missing}")
+    lm = {k: np.asarray(v, float).reshape(3) for k, v in landmarks.items()}
+    lm["waist"] = lm["pelvis"] + WAIST_FRACTION * (lm["neck_base"] - lm["pelvis"])
+    rise = lm["waist"] - lm["pelvis"]
+    lm["waist_l"], lm["waist_r"] = lm["hip_l"] + rise, lm["hip_r"] + rise
+    lm["origin"] = np.zeros(3)
+    return lm
+
+
+def frame_axes(frame: str, lm: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(root (3,), axes (3, 3), columns x y z) of a named frame from completed landmarks."""
+    if frame not in FRAMES:
+        raise KeyError(f"unknown frame {frame!r} (one of {sorted(FRAMES)})")
+    root = lm[FRAME_ROOT[frame]]
+    if FRAMES[frame] is None:
+        return root, np.eye(3)
+    top, bottom = FRAMES[frame]
+    z = lm[top] - lm[bottom]
+    z = z / np.linalg.norm(z)
+    y = np.array([0.0, 1.0, 0.0]) - z[1] * z
+    y = y / np.linalg.norm(y)
+    return root, np.stack([np.cross(y, z), y, z], axis=1)
+
+
+def nominal_landmarks(m: Mapping[str, float]) -> dict[str, np.ndarray]:
+    """A plausible A-pose skeleton (arms 45 deg down) from a measurement dict, feet at z = 0.
+
+    For exporting patterns without a body and for tests; the box mesh uses the real body's joints.
+    Proportions are anthropometric averages scaled by height, inseam, hips and shoulder width."""
+    h, inseam = m["height"], m["inseam"]
+    hip_z = inseam + 0.045 * h
+    hip_x = 0.085 * m["hips"]
+    sh_x, sh_z = 0.5 * m["shoulder_width"] - 0.025, 0.815 * h
+    lm = {"pelvis": (0.0, 0.0, hip_z + 0.02), "neck_base": (0.0, 0.01, 0.825 * h)}
+    arm = np.array([np.sin(np.pi / 4), 0.0, -np.cos(np.pi / 4)])
+    knee_z, ankle_z = 0.285 * h, 0.045 * h
+    for s, sign in (("l", 1.0), ("r", -1.0)):
+        shoulder = np.array([sign * sh_x, 0.01, sh_z])
+        mirror = np.array([sign, 1.0, 1.0])
+        lm[f"shoulder_{s}"] = shoulder
+        lm[f"elbow_{s}"] = shoulder + 0.46 * m["arm_length"] * arm * mirror
+        lm[f"wrist_{s}"] = shoulder + m["arm_length"] * arm * mirror
+        lm[f"hip_{s}"] = (sign * hip_x, 0.0, hip_z)
+        lm[f"knee_{s}"] = (sign * hip_x * 0.95, -0.01, knee_z)
+        lm[f"ankle_{s}"] = (sign * hip_x * 0.9, 0.01, ankle_z)
+    return complete_landmarks(lm)

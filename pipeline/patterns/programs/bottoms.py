@@ -1,0 +1,154 @@
+"""Lower-body blocks: trouser legs (four panels), skirts (pencil with hip curve; A-line and
+circle as annular sectors), and waistbands.
+
+Coordinates: the waist line at v = 0, the garment hanging down. Trouser panels put the leg's
+crease line at u = 0 so the box mesh can wrap them around the leg axis.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import Panel
+from ..ops import mirror_panel
+from .common import (BACK_ROT, FRONT_ROT, LEG_WRAP, TORSO_WRAP, Body, Outline, Stitches, band_panel,
+                     edge_len, placement)
+from ..model import Wrap
+
+
+def trouser_panels(body: Body, *, leg_length: float, hem_ratio: float, ease: float, waist_ease: float,
+                   back_rise: float = 0.03) -> tuple[list[Panel], Stitches, dict]:
+    """front_l, front_r, back_l, back_r with side, inseam and crotch seams sewn.
+
+    leg_length: inseam-side length below the crotch (m); hem_ratio: hem girth / leg girth at the
+    crotch. Returns (panels, stitches, waist edge index per panel)."""
+    a = body.hips * (1 + ease) / 8                       # half of a quarter hip: crease in the middle
+    wf = body.waist * (1 + waist_ease) / 4
+    ce = max(body.hips / 16, 0.04)                         # crotch extension
+    cd = body.crotch_depth
+    hip_d = min(body.hip_depth, 0.8 * cd)
+    leg_girth = 4 * a + 2 * ce
+    hw = max(hem_ratio * leg_girth / 4, 0.25 * body.leg_girth(leg_length) * (1 + ease), 0.06)
+    panels, idx = {}, {}
+    for name, rise in (("front_l", 0.0), ("back_r", back_rise)):
+        panels[name], idx[name] = _trouser_outline(name, a, wf, ce, cd, hip_d, leg_length, hw, rise, body)
+    panels["front_r"], m = mirror_panel(panels["front_l"], "front_r")
+    idx["front_r"] = {k: m[v] for k, v in idx["front_l"].items()}
+    panels["back_l"], m = mirror_panel(panels["back_r"], "back_l")
+    idx["back_l"] = {k: m[v] for k, v in idx["back_r"].items()}
+    st = Stitches()
+    for side in ("l", "r"):
+        f, b = f"front_{side}", f"back_{side}"
+        for seam in ("side_lo", "side_up", "inseam"):
+            st.add(f, idx[f][seam], b, idx[b][seam])
+    st.add("front_l", idx["front_l"]["crotch"], "front_r", idx["front_r"]["crotch"])
+    st.add("back_l", idx["back_l"]["crotch"], "back_r", idx["back_r"]["crotch"])
+    order = ["front_l", "front_r", "back_l", "back_r"]
+    return [panels[n] for n in order], st, {n: idx[n]["waist"] for n in order}
+
+
+def _trouser_outline(name, a, wf, ce, cd, hip_d, leg_length, hw, rise, body: Body):
+    """One panel in the front_l layout: crotch on the -u side, side seam on +u."""
+    bottom = -(cd + leg_length)
+    o = Outline((-hw, bottom))
+    e = {"hem": o.line((hw, bottom), "hem")}
+    e["side_lo"] = o.line((a, -hip_d), "side")
+    e["side_up"] = o.quad((a, -0.35 * hip_d), (wf - a, 0.0), "side")
+    e["waist"] = o.line((-a, rise), "waist")
+    crotch = (-a - ce, -cd)
+    e["crotch"] = o.cubic((-a, -0.55 * cd), (-a - 0.45 * ce, -cd), crotch, "crotch")
+    e["inseam"] = o.close_line("inseam")
+    back = name.startswith("back")
+    frame = "leg_l" if name.endswith("_l") else "leg_r"
+    d = 1.1 * body.thigh / (2 * np.pi)
+    pl = placement(frame, "waist" + name[-2:], BACK_ROT if back else FRONT_ROT,
+                   (0.0, d if back else -d, 0.0), LEG_WRAP)
+    return o.panel(name, pl, "leg"), e
+
+
+def skirt_panels(body: Body, *, style: str, length: float, ease: float, waist_ease: float,
+                 flare: float = 0.0, fullness: float = 1.0, anchor_drop: float | None = None
+                 ) -> tuple[list[Panel], Stitches, dict]:
+    """Front and back skirt panels sewn at the sides. style: pencil | aline | circle.
+
+    length: waist to hem (m). flare (aline): 0 = just enough to clear the hips, 1 = half circle.
+    fullness (circle): 0.5 = half circle, 1 = full circle. anchor_drop: if given, the waist is
+    placed this far below the neck base (dresses) instead of at the waist landmark. Returns
+    (panels, stitches, waist edge index per panel)."""
+    waist_len = body.waist * (1 + waist_ease)
+    if style == "pencil":
+        make = lambda n: _pencil(n, body, length, ease, waist_len)
+        wrap = TORSO_WRAP
+    else:
+        hip_d = min(body.hip_depth, 0.8 * length)
+        f_min = max((body.hips * (1 + ease) - waist_len) / (2 * np.pi * hip_d), 0.12)
+        f = (f_min + flare * max(0.5 - f_min, 0.0)) if style == "aline" else max(fullness, f_min)
+        f = min(f, 1.0)
+        make = lambda n: _sector(n, waist_len, length, f)
+        wrap = Wrap(kind="cone", apex=(0.0, waist_len / (2 * np.pi * f)), total_angle=2 * np.pi * f)
+    anchor, z = ("waist", 0.0) if anchor_drop is None else ("neck_base", -anchor_drop)
+    d = body.hip_depth_offset
+    panels, idx = [], {}
+    for name, rot, y in (("skirt_front", FRONT_ROT, -d), ("skirt_back", BACK_ROT, d)):
+        p, e = make(name)
+        panels.append(Panel(name=name, vertices=p.vertices, edges=p.edges, label="body",
+                            placement=placement("torso", anchor, rot, (0.0, y, z), wrap)))
+        idx[name] = e
+    st = Stitches()
+    f, b = idx["skirt_front"], idx["skirt_back"]
+    for seam in [k for k in f if k.startswith("side")]:
+        opposite = seam[:-1] + ("-" if seam.endswith("+") else "+")
+        if seam.endswith("+"):
+            st.add("skirt_front", f[seam], "skirt_back", b[opposite])
+            st.add("skirt_front", f[opposite], "skirt_back", b[seam])
+    return panels, st, {n: idx[n]["waist"] for n in idx}
+
+
+def _pencil(name, body: Body, length, ease, waist_len):
+    """Straight skirt: waist to hip curve, straight sides to the hem (tapered slightly)."""
+    hip_d = min(body.hip_depth, 0.6 * length)
+    hip_half = max(body.hips * (1 + ease) / 4, waist_len / 4 + 0.01)
+    hem_half = hip_half * (1.0 - 0.04 * min(length / body.waist_height, 1.0))
+    wf = waist_len / 4
+    o = Outline((-hem_half, -length))
+    e = {"hem": o.line((hem_half, -length), "hem")}
+    e["side_lo+"] = o.line((hip_half, -hip_d), "side")
+    e["side_up+"] = o.quad((hip_half, -0.4 * hip_d), (wf, 0.0), "side")
+    e["waist"] = o.line((-wf, 0.0), "waist")
+    e["side_up-"] = o.quad((-hip_half, -0.4 * hip_d), (-hip_half, -hip_d), "side")
+    e["side_lo-"] = o.close_line("side")
+    return o.panel(name, placement("torso", "waist", FRONT_ROT, (0, 0, 0), None)), e
+
+
+def _sector(name, waist_len, length, f):
+    """Annular sector: half of a skirt of fullness f (its panels together span 2 pi f)."""
+    phi = np.pi * f                            # this panel's angle
+    rw = waist_len / (2 * np.pi * f)
+    rh = rw + length
+    apex = np.array([0.0, rw])
+    pt = lambda r, a: tuple(apex + r * np.array([np.sin(a), -np.cos(a)]))
+    o = Outline(pt(rh, -phi / 2))
+    e = {"hem": o.arc(pt(rh, 0.0), pt(rh, phi / 2), "hem")}
+    e["side+"] = o.line(pt(rw, phi / 2), "side")
+    e["waist"] = o.arc(pt(rw, 0.0), pt(rw, -phi / 2), "waist")
+    e["side-"] = o.close_line("side")
+    return o.panel(name, placement("torso", "waist", FRONT_ROT, (0, 0, 0), None)), e
+
+
+def waistband(body: Body, front: list[float], back: list[float], height: float,
+              st: Stitches) -> tuple[list[Panel], dict]:
+    """Front and back waistband strips (bottom edges split to match the garment's waist edges,
+    listed left to right as seen from outside), sewn to each other at the sides."""
+    d = body.waist * 1.1 / (2 * np.pi)
+    pf, fi = band_panel("band_front", front, height,
+                        placement("torso", "waist", FRONT_ROT, (0.0, -d, 0.0), TORSO_WRAP))
+    pb, bi = band_panel("band_back", back, height,
+                        placement("torso", "waist", BACK_ROT, (0.0, d, 0.0), TORSO_WRAP))
+    st.add("band_front", fi["side+"], "band_back", bi["side-"])
+    st.add("band_front", fi["side-"], "band_back", bi["side+"])
+    return [pf, pb], {"band_front": fi, "band_back": bi}
+
+
+def waist_lengths(panels: list[Panel], waist_idx: dict, names: list[str]) -> list[float]:
+    """Lengths of the waist edges of the named panels, in the given order."""
+    by = {p.name: p for p in panels}
+    return [edge_len(by[n], waist_idx[n]) for n in names]

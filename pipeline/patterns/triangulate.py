@@ -1,0 +1,215 @@
+"""Our own quality triangulation of a panel outline (no Triangle/meshpy: their licence forbids
+commercial use).
+
+Method, for a closed boundary polyline already resampled at spacing ~h:
+ 1. fill the interior with a hexagonal (equilateral) lattice of spacing h, keeping points at
+    least `clearance * h` inside the boundary;
+ 2. Delaunay-triangulate boundary + interior points (scipy) and drop triangles whose centroid
+    lies outside the polygon;
+ 3. check that every boundary segment is a triangle edge (the boundary is dense enough that
+    Delaunay respects it); a missing segment is repaired by deleting interior points that
+    encroach on its diametral circle, and reported if boundary points themselves encroach;
+ 4. a few rounds of smoothing of the interior points (each moved to the area-weighted mean of
+    its triangles' circumcentres, optimal-Delaunay style), re-triangulating after each.
+Boundary points (the first M output points) never move, so stitched edges keep their vertices.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import Delaunay, cKDTree
+
+from .model import PatternError
+
+_CHUNK = 1 << 21  # pairwise work per numpy chunk (points x segments)
+
+
+class TriangulationError(PatternError):
+    """The boundary was too coarse somewhere: `segments` lists the boundary segment indices
+    (segment i joins boundary points i and i+1) Delaunay could not recover."""
+
+    def __init__(self, message: str, segments: np.ndarray):
+        super().__init__(message)
+        self.segments = np.asarray(segments, int)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TriangulationConfig:
+    """Settings of `triangulate_polygon`."""
+
+    clearance: float = 0.6
+    """Interior lattice points keep at least clearance * h from the boundary (0.5 - 0.7 is good)."""
+    smoothing_iterations: int = 6
+    """Rounds of interior smoothing + re-triangulation (0 = raw lattice, the naive baseline)."""
+
+
+def points_in_polygon(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Even-odd test of points p (N, 2) against a closed polygon (M, 2): bool (N,)."""
+    a, b = poly, np.roll(poly, -1, axis=0)
+    out = np.zeros(len(p), bool)
+    step = max(1, _CHUNK // len(poly))
+    dy = np.where(b[:, 1] == a[:, 1], 1e-300, b[:, 1] - a[:, 1])
+    for s in range(0, len(p), step):
+        px, py = p[s:s + step, 0:1], p[s:s + step, 1:2]
+        straddle = (a[:, 1] > py) != (b[:, 1] > py)
+        x_cross = a[:, 0] + (py - a[:, 1]) * (b[:, 0] - a[:, 0]) / dy
+        out[s:s + step] = (np.count_nonzero(straddle & (px < x_cross), axis=1) % 2) == 1
+    return out
+
+
+def distance_to_polyline(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Exact distance from points p (N, 2) to the closed polyline poly (M, 2): (N,)."""
+    a, ab = poly, np.roll(poly, -1, axis=0) - poly
+    ab2 = np.maximum((ab ** 2).sum(1), 1e-30)
+    out = np.empty(len(p))
+    step = max(1, _CHUNK // len(poly))
+    for s in range(0, len(p), step):
+        ap = p[s:s + step, None, :] - a[None]
+        t = np.clip((ap * ab).sum(-1) / ab2, 0.0, 1.0)
+        out[s:s + step] = np.sqrt(((ap - t[..., None] * ab) ** 2).sum(-1).min(1))
+    return out
+
+
+class BoundaryDistance:
+    """Fast approximate distance to a closed polyline: a k-d tree over the polyline resampled at
+    spacing <= h/4 (overestimates the true distance at 0.6 h by under 2% of h)."""
+
+    def __init__(self, poly: np.ndarray, h: float):
+        seg = np.roll(poly, -1, axis=0) - poly
+        n = np.maximum(np.ceil(np.linalg.norm(seg, axis=1) / (h / 4)).astype(int), 1)
+        t = np.concatenate([np.arange(k) / k for k in n])
+        self.tree = cKDTree(np.repeat(poly, n, axis=0) + t[:, None] * np.repeat(seg, n, axis=0))
+
+    def __call__(self, p: np.ndarray) -> np.ndarray:
+        return self.tree.query(p)[0]
+
+
+def hex_lattice(lo: np.ndarray, hi: np.ndarray, h: float) -> np.ndarray:
+    """Equilateral lattice points of spacing h covering the box [lo, hi]: (K, 2)."""
+    dy = h * np.sqrt(3) / 2
+    ys = np.arange(lo[1], hi[1] + dy, dy)
+    xs = np.arange(lo[0] - h, hi[0] + h, h)
+    X = xs[None, :] + (np.arange(len(ys)) % 2)[:, None] * (h / 2)
+    return np.stack([X.ravel(), np.repeat(ys, len(xs))], axis=1)
+
+
+def triangle_angles(p: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """Interior angles in degrees of each triangle: (T, 3)."""
+    a, b, c = p[tris[:, 0]], p[tris[:, 1]], p[tris[:, 2]]
+    def ang(u, v):
+        cos = (u * v).sum(1) / np.maximum(np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1), 1e-300)
+        return np.degrees(np.arccos(np.clip(cos, -1, 1)))
+    return np.stack([ang(b - a, c - a), ang(a - b, c - b), ang(a - c, b - c)], axis=1)
+
+
+def triangle_areas(p: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """Signed areas (T,) of 2-D triangles (positive counter-clockwise)."""
+    a, b, c = p[tris[:, 0]], p[tris[:, 1]], p[tris[:, 2]]
+    return 0.5 * ((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0])
+
+
+def _delaunay_inside(pts: np.ndarray, m: int, boundary: np.ndarray) -> np.ndarray:
+    """Delaunay triangles of pts inside the boundary (its first m points), counter-clockwise.
+
+    With every boundary segment recovered, a triangle with an interior vertex lies inside, so
+    only all-boundary triangles need the point-in-polygon test; zero-area triangles (Qhull's
+    triangulated collinear hull points) are dropped."""
+    tris = Delaunay(pts).simplices
+    area = triangle_areas(pts, tris)
+    scale = np.abs(area).max() if len(area) else 1.0
+    tris, area = tris[np.abs(area) > 1e-9 * scale], area[np.abs(area) > 1e-9 * scale]
+    on_b = (tris < m).all(axis=1)
+    keep = ~on_b
+    keep[on_b] = points_in_polygon(pts[tris[on_b]].mean(axis=1), boundary)
+    tris, area = tris[keep], area[keep]
+    tris[area < 0] = tris[area < 0][:, [0, 2, 1]]
+    return tris
+
+
+def _missing_segments(tris: np.ndarray, m: int, n: int) -> np.ndarray:
+    """Boundary segments i -> i+1 (mod m) that are not an edge of any triangle."""
+    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    keys = np.sort(e, axis=1) @ np.array([n, 1])
+    i = np.arange(m)
+    seg = np.sort(np.stack([i, (i + 1) % m], axis=1), axis=1) @ np.array([n, 1])
+    return np.flatnonzero(~np.isin(seg, keys))
+
+
+def _recover_boundary(boundary, interior, h):
+    """Triangulate; delete interior points encroaching on missing boundary segments until all are
+    present. Returns (interior, tris) or raises TriangulationError."""
+    m = len(boundary)
+    for _ in range(4):
+        pts = np.concatenate([boundary, interior])
+        tris = _delaunay_inside(pts, m, boundary)
+        miss = _missing_segments(tris, m, len(pts))
+        if len(miss) == 0:
+            return interior, tris
+        mid = 0.5 * (boundary[miss] + boundary[(miss + 1) % m])
+        rad = 0.5 * np.linalg.norm(boundary[(miss + 1) % m] - boundary[miss], axis=1)
+        d = np.linalg.norm(interior[:, None] - mid[None], axis=2) if len(interior) else np.zeros((0, len(miss)))
+        bad = (d < 1.05 * rad[None]).any(axis=1)
+        if not bad.any():
+            break
+        interior = interior[~bad]
+    raise TriangulationError(f"{len(miss)} boundary segment(s) not recovered by Delaunay; refine them", miss)
+
+
+def _circumcentres(p, tris):
+    a, b, c = p[tris[:, 0]], p[tris[:, 1]], p[tris[:, 2]]
+    ab, ac = b - a, c - a
+    d = 2 * (ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
+    d = np.where(np.abs(d) < 1e-30, 1e-30, d)
+    ab2, ac2 = (ab ** 2).sum(1), (ac ** 2).sum(1)
+    ux = (ac[:, 1] * ab2 - ab[:, 1] * ac2) / d
+    uy = (ab[:, 0] * ac2 - ac[:, 0] * ab2) / d
+    return a + np.stack([ux, uy], axis=1)
+
+
+def _smooth_step(pts, tris, m):
+    """ODT step: interior points (index >= m) -> area-weighted mean of incident circumcentres,
+    falling back to the triangle centroid for triangles whose circumcentre leaves the ring."""
+    area = np.abs(triangle_areas(pts, tris))
+    cc = _circumcentres(pts, tris)
+    cen = pts[tris].mean(axis=1)
+    far = ~(np.linalg.norm(cc - cen, axis=1) <= np.sqrt(area) * 1.5)  # slivers: unreliable centres
+    cc[far] = cen[far]
+    num = np.zeros_like(pts)
+    den = np.zeros(len(pts))
+    for k in range(3):
+        np.add.at(num, tris[:, k], cc * area[:, None])
+        np.add.at(den, tris[:, k], area)
+    new = pts.copy()
+    inner = np.arange(len(pts)) >= m
+    ok = inner & (den > 0)
+    new[ok] = num[ok] / den[ok, None]
+    return new
+
+
+def triangulate_polygon(boundary: np.ndarray, h: float,
+                        config: TriangulationConfig = TriangulationConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """Quality triangulation of a counter-clockwise closed polyline.
+
+    boundary: (M, 2) points, spacing ~h, no repeated first point. Returns points (N, 2) whose first
+    M rows are the boundary unchanged, and counter-clockwise triangles (T, 3) int."""
+    boundary = np.asarray(boundary, float)
+    dist = BoundaryDistance(boundary, h)
+    lattice = hex_lattice(boundary.min(0), boundary.max(0), h)
+    lattice = lattice[dist(lattice) >= config.clearance * h]
+    interior = lattice[points_in_polygon(lattice, boundary)]
+    interior, tris = _recover_boundary(boundary, interior, h)
+    m = len(boundary)
+    pts = np.concatenate([boundary, interior])
+    for _ in range(config.smoothing_iterations):
+        cand = _smooth_step(pts, tris, m)
+        # a point that moves less than (its boundary distance - 0.3 h) stays inside, clear of it
+        room = np.maximum(dist(pts[m:]) - 0.3 * h, 0.0)
+        step = cand[m:] - pts[m:]
+        length = np.linalg.norm(step, axis=1)
+        cand[m:] = pts[m:] + step * np.minimum(1.0, room / np.maximum(length, 1e-300))[:, None]
+        new_tris = _delaunay_inside(cand, m, boundary)
+        if len(_missing_segments(new_tris, m, len(cand))):
+            break  # smoothing pulled a point onto a boundary segment's circle: keep the last mesh
+        pts, tris = cand, new_tris
+    return pts, tris
