@@ -96,7 +96,8 @@ def _attempt_in_process(spec: TaskSpec, inputs: dict[str, list[Artifact]], out_d
                         attempt: int, log: logging.Logger) -> dict[str, Any]:
     """Run the stage once here; returns {'status': ok|rejected|error, ...}."""
     ctx = Context(stage=spec.stage, sample=spec.sample, rng=rng_for(spec.seed, spec.stage, spec.sample.id),
-                  out_dir=out_dir, log=log, device=spec.device, resources=_granted_resources(), attempt=attempt)
+                  out_dir=out_dir, log=log, device=spec.device, resources=_granted_resources(), attempt=attempt,
+                  seed=spec.seed)
     try:
         metrics = spec.kind().run(spec.config, inputs, ctx) or {}
         json.dumps(metrics, allow_nan=False)  # metrics must be JSON data: fail here, not at commit

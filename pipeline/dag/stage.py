@@ -71,6 +71,17 @@ class Context:
     device: str
     resources: dict[str, float]
     attempt: int
+    seed: int = 0
+
+    def named_rng(self, stream: str) -> np.random.Generator:
+        """A generator shared by every sample of this stage that asks for `stream`.
+
+        Why: a grid of K identities x M shapes needs identity k drawn the same way in each of its
+        M samples; `named_rng(f"identity/{k}")` gives exactly that, whatever runs where.
+        """
+        from .keys import rng_for
+
+        return rng_for(self.seed, f"{self.stage}#{stream}", "")
 
     @property
     def scratch(self) -> Path:
