@@ -56,7 +56,12 @@ def polyline_length(pts: np.ndarray) -> float:
 
 
 def edge_length(p0, p1, edge: Edge) -> float:
-    """Arc length of the edge in metres."""
+    """Arc length of the edge in metres (exact for lines and arcs, ~1e-6 relative for Beziers)."""
+    if edge.kind == "line":
+        return float(np.linalg.norm(np.asarray(p1, float) - np.asarray(p0, float)))
+    if edge.kind == "arc":
+        _, r, _, sweep = _arc_frame(np.asarray(p0, float), np.asarray(edge.controls[0], float), np.asarray(p1, float))
+        return r * abs(sweep)
     return polyline_length(dense_edge(p0, p1, edge))
 
 

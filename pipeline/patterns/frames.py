@@ -90,3 +90,35 @@ def nominal_landmarks(m: Mapping[str, float]) -> dict[str, np.ndarray]:
         lm[f"knee_{s}"] = (sign * hip_x * 0.95, -0.01, knee_z)
         lm[f"ankle_{s}"] = (sign * hip_x * 0.9, 0.01, ankle_z)
     return complete_landmarks(lm)
+
+
+def panel_transform(placement, lm: Mapping[str, np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
+    """World transform of a panel's (u, v, 0) plane: p = T + Q @ (u, v, 0); Q (3, 3), T (3,).
+
+    `lm` are completed landmarks; None is allowed only for frame "body" without an anchor."""
+    from .rotations import rotvec_to_matrix
+
+    if lm is None:
+        if placement.frame != "body" or placement.anchor not in (None, "origin"):
+            raise KeyError(f"placement in frame {placement.frame!r} at {placement.anchor!r} needs body landmarks")
+        root, F = np.zeros(3), np.eye(3)
+    else:
+        root, F = frame_axes(placement.frame, lm)
+    origin = root if placement.anchor is None else (lm[placement.anchor] if lm is not None else np.zeros(3))
+    Q = F @ rotvec_to_matrix(placement.rotation)
+    return Q, origin + F @ np.asarray(placement.translation, float)
+
+
+# Our landmark -> the body model's pose-joint name (model.body.spaces.POSE_JOINTS, Anny bones).
+BODY_JOINT_LANDMARKS = {
+    "pelvis": "pelvis", "neck_base": "neck", "shoulder_l": "left_shoulder", "shoulder_r": "right_shoulder",
+    "elbow_l": "left_elbow", "elbow_r": "right_elbow", "wrist_l": "left_wrist", "wrist_r": "right_wrist",
+    "hip_l": "left_hip", "hip_r": "right_hip", "knee_l": "left_knee", "knee_r": "right_knee",
+    "ankle_l": "left_ankle", "ankle_r": "right_ankle"}
+
+
+def landmarks_from_joints(joint_names, joints) -> dict[str, np.ndarray]:
+    """Landmarks from a body's joints (J, 3) named `joint_names` (model.body's POSE_JOINTS)."""
+    index = {n: i for i, n in enumerate(joint_names)}
+    j = np.asarray(joints, float)
+    return complete_landmarks({k: j[index[v]] for k, v in BODY_JOINT_LANDMARKS.items()})

@@ -50,7 +50,8 @@ class Edge:
         if self.kind not in EDGE_KINDS:
             raise PatternError(f"unknown edge kind {self.kind!r} (one of {sorted(EDGE_KINDS)})")
         if len(self.controls) != EDGE_KINDS[self.kind]:
-            raise PatternError(f"a {self.kind} edge takes {EDGE_KINDS[self.kind]} control point(s), got {len(self.controls)}")
+            raise PatternError(f"a {self.kind} edge takes {EDGE_KINDS[self.kind]} control point(s), "
+                               f"got {len(self.controls)}")
         object.__setattr__(self, "controls", tuple(_vec(c, 2) for c in self.controls))
 
 

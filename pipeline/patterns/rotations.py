@@ -22,20 +22,25 @@ def rotvec_to_matrix(r) -> np.ndarray:
 
 
 def matrix_to_rotvec(R) -> np.ndarray:
-    """(3, 3) proper rotation -> rotation vector (3,), robust near 0 and pi."""
+    """(3, 3) proper rotation -> rotation vector (3,), via a quaternion (Shepperd's method, exact
+    to rounding for every angle including pi)."""
     R = np.asarray(R, float)
-    cos = np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)
-    theta = float(np.arccos(cos))
-    if theta < 1e-12:
-        return np.zeros(3)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if np.pi - theta < 1e-6:  # sin(theta) ~ 0: the axis from the symmetric part (R + I)/2 = k k^T
-        B = (R + np.eye(3)) / 2
-        i = int(np.argmax(np.diag(B)))
-        k = B[:, i] / np.sqrt(max(B[i, i], 1e-30))
-        k = -k if k @ w < 0 else k
-        return theta * k / np.linalg.norm(k)
-    return theta * w / (2 * np.sin(theta))
+    t = np.trace(R)
+    i = int(np.argmax([t, R[0, 0], R[1, 1], R[2, 2]]))
+    if i == 0:
+        w = np.sqrt(1 + t) / 2
+        q = np.array([w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)])
+    else:
+        j, k = [(1, 2), (2, 0), (0, 1)][i - 1]
+        a = np.sqrt(max(1 + 2 * R[i - 1, i - 1] - t, 0.0)) / 2
+        q = np.empty(4)
+        q[0], q[i] = (R[k, j] - R[j, k]) / (4 * a), a
+        q[1 + j], q[1 + k] = (R[i - 1, j] + R[j, i - 1]) / (4 * a), (R[i - 1, k] + R[k, i - 1]) / (4 * a)
+    q = -q if q[0] < 0 else q
+    s = float(np.linalg.norm(q[1:]))
+    if s < 1e-15:
+        return 2 * q[1:] / max(q[0], 1e-300)
+    return q[1:] / s * (2 * np.arctan2(s, q[0]))
 
 
 def basis_rotvec(u, v) -> tuple[float, float, float]:
@@ -61,10 +66,11 @@ def euler_xyz_to_matrix(deg) -> np.ndarray:
 def matrix_to_euler_xyz(R) -> np.ndarray:
     """Inverse of euler_xyz_to_matrix (one of the equivalent solutions), degrees (3,)."""
     R = np.asarray(R, float)
-    b = np.arcsin(np.clip(-R[2, 0], -1.0, 1.0))
-    if abs(np.cos(b)) > 1e-9:
+    cb = np.hypot(R[0, 0], R[1, 0])  # |cos b|, well conditioned unlike arcsin near +-90 deg
+    b = np.arctan2(-R[2, 0], cb)
+    if cb > 1e-6:
         a, c = np.arctan2(R[2, 1], R[2, 2]), np.arctan2(R[1, 0], R[0, 0])
-    else:  # gimbal lock: put everything into a
+    else:  # gimbal lock (b = +-90 deg): only a -+ c is defined, put it all into a
         a, c = np.arctan2(-R[1, 2], R[1, 1]), 0.0
     return np.rad2deg([a, b, c])
 

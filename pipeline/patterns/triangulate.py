@@ -10,7 +10,10 @@ Method, for a closed boundary polyline already resampled at spacing ~h:
     Delaunay respects it); a missing segment is repaired by deleting interior points that
     encroach on its diametral circle, and reported if boundary points themselves encroach;
  4. a few rounds of smoothing of the interior points (each moved to the area-weighted mean of
-    its triangles' circumcentres, optimal-Delaunay style), re-triangulating after each.
+    its triangles' circumcentres, optimal-Delaunay style) on the fixed connectivity, then one
+    re-triangulation (Delaunay flips whatever the moves made non-Delaunay);
+ 5. Delaunay refinement of any triangle still below the minimum angle (circumcentre insertion,
+    as in Ruppert's algorithm but never splitting the boundary, whose points stitches share).
 Boundary points (the first M output points) never move, so stitched edges keep their vertices.
 """
 from __future__ import annotations
@@ -40,8 +43,11 @@ class TriangulationConfig:
 
     clearance: float = 0.6
     """Interior lattice points keep at least clearance * h from the boundary (0.5 - 0.7 is good)."""
-    smoothing_iterations: int = 6
-    """Rounds of interior smoothing + re-triangulation (0 = raw lattice, the naive baseline)."""
+    smoothing_iterations: int = 4
+    """Rounds of interior smoothing (0 = raw lattice, the naive baseline)."""
+    min_angle: float = 20.5
+    """Triangles with a smaller angle (deg) get their circumcentre inserted (Delaunay refinement;
+    0 = off)."""
 
 
 def points_in_polygon(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
@@ -187,6 +193,35 @@ def _smooth_step(pts, tris, m):
     return new
 
 
+def _refine(pts, tris, m, boundary, dist, h, min_angle, rounds: int = 6):
+    """Delaunay refinement: insert the circumcentres of triangles with an angle below
+    `min_angle` (skipping any that would fall outside or crowd a boundary segment), re-triangulate,
+    repeat. Repairs the slivers that arise where the boundary is much finer than h."""
+    for _ in range(rounds):
+        bad = triangle_angles(pts, tris).min(1) < min_angle
+        if not bad.any():
+            break
+        cc = _circumcentres(pts, tris[bad])
+        cc = cc[points_in_polygon(cc, boundary)]
+        # keep a new point off every boundary segment's diametral circle (it stays recoverable)
+        seg_mid = 0.5 * (boundary + np.roll(boundary, -1, axis=0))
+        seg_rad = 0.5 * np.linalg.norm(np.roll(boundary, -1, axis=0) - boundary, axis=1)
+        if len(cc):
+            d, j = cKDTree(seg_mid).query(cc, k=min(4, len(seg_mid)))
+            cc = cc[(d > 1.05 * seg_rad[j]).all(axis=1)]
+        if len(cc):  # one point per neighbourhood, none on top of an existing point
+            cc = cc[np.unique(np.round(cc / (0.25 * h)).astype(np.int64), axis=0, return_index=True)[1]]
+            cc = cc[cKDTree(pts).query(cc)[0] > 0.15 * h]
+        if not len(cc):
+            break
+        cand = np.concatenate([pts, cc])
+        new_tris = _delaunay_inside(cand, m, boundary)
+        if len(_missing_segments(new_tris, m, len(cand))):
+            break
+        pts, tris = cand, new_tris
+    return pts, tris
+
+
 def triangulate_polygon(boundary: np.ndarray, h: float,
                         config: TriangulationConfig = TriangulationConfig()) -> tuple[np.ndarray, np.ndarray]:
     """Quality triangulation of a counter-clockwise closed polyline.
@@ -201,15 +236,17 @@ def triangulate_polygon(boundary: np.ndarray, h: float,
     interior, tris = _recover_boundary(boundary, interior, h)
     m = len(boundary)
     pts = np.concatenate([boundary, interior])
+    if config.smoothing_iterations == 0 or len(interior) == 0:
+        return _refine(pts, tris, m, boundary, dist, h, config.min_angle)
+    # smooth with the connectivity fixed (moves are small on a lattice), then re-triangulate once
+    room = np.maximum(dist(interior) - 0.3 * h, 0.0)  # a point that moves less stays inside
+    cand = pts.copy()
     for _ in range(config.smoothing_iterations):
-        cand = _smooth_step(pts, tris, m)
-        # a point that moves less than (its boundary distance - 0.3 h) stays inside, clear of it
-        room = np.maximum(dist(pts[m:]) - 0.3 * h, 0.0)
-        step = cand[m:] - pts[m:]
+        cand = _smooth_step(cand, tris, m)
+        step = cand[m:] - interior
         length = np.linalg.norm(step, axis=1)
-        cand[m:] = pts[m:] + step * np.minimum(1.0, room / np.maximum(length, 1e-300))[:, None]
-        new_tris = _delaunay_inside(cand, m, boundary)
-        if len(_missing_segments(new_tris, m, len(cand))):
-            break  # smoothing pulled a point onto a boundary segment's circle: keep the last mesh
-        pts, tris = cand, new_tris
-    return pts, tris
+        cand[m:] = interior + step * np.minimum(1.0, room / np.maximum(length, 1e-300))[:, None]
+    new_tris = _delaunay_inside(cand, m, boundary)
+    if len(_missing_segments(new_tris, m, len(cand))):
+        cand, new_tris = pts, tris  # smoothing pulled a point onto a boundary segment's circle
+    return _refine(cand, new_tris, m, boundary, dist, h, config.min_angle)

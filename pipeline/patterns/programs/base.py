@@ -64,6 +64,7 @@ def check_measurements(m: Mapping[str, float]) -> dict[str, float]:
         v = float(m[k])
         lo, hi = _PLAUSIBLE[k]
         if not (lo <= v <= hi):
-            raise ValueError(f"measurement {k!r} = {v} m is implausible (expected {lo}-{hi} m; metres, girths as circumferences)")
+            raise ValueError(f"measurement {k!r} = {v} m is implausible (expected {lo}-{hi} m; "
+                             "metres, girths as circumferences)")
         out[k] = v
     return out

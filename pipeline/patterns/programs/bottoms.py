@@ -10,9 +10,9 @@ import numpy as np
 
 from ..model import Panel
 from ..ops import mirror_panel
-from .common import (BACK_ROT, FRONT_ROT, LEG_WRAP, TORSO_WRAP, Body, Outline, Stitches, band_panel,
-                     edge_len, placement)
 from ..model import Wrap
+from .common import (BACK_ROT, FRONT_ROT, LEG_WRAP, TORSO_WRAP, Body, Outline, Stitches, band_panel,
+                     edge_len, placement, remap)
 
 
 def trouser_panels(body: Body, *, leg_length: float, hem_ratio: float, ease: float, waist_ease: float,
@@ -32,9 +32,9 @@ def trouser_panels(body: Body, *, leg_length: float, hem_ratio: float, ease: flo
     for name, rise in (("front_l", 0.0), ("back_r", back_rise)):
         panels[name], idx[name] = _trouser_outline(name, a, wf, ce, cd, hip_d, leg_length, hw, rise, body)
     panels["front_r"], m = mirror_panel(panels["front_l"], "front_r")
-    idx["front_r"] = {k: m[v] for k, v in idx["front_l"].items()}
+    idx["front_r"] = remap(idx["front_l"], m)
     panels["back_l"], m = mirror_panel(panels["back_r"], "back_l")
-    idx["back_l"] = {k: m[v] for k, v in idx["back_r"].items()}
+    idx["back_l"] = remap(idx["back_r"], m)
     st = Stitches()
     for side in ("l", "r"):
         f, b = f"front_{side}", f"back_{side}"

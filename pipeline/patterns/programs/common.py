@@ -81,7 +81,7 @@ class Body:
             raise AttributeError(k) from None
 
     neck_half = property(lambda s: 1.15 * s.m["neck"] / (2 * np.pi))
-    shoulder_x = property(lambda s: 0.5 * s.m["shoulder_width"])
+    shoulder_x = property(lambda s: 0.47 * s.m["shoulder_width"])  # seam end, a little inside the breadth
     shoulder_drop = property(lambda s: 0.36 * (s.shoulder_x - s.neck_half))   # ~20 deg slope
     armhole_depth = property(lambda s: 0.125 * s.height)
     waist_depth = property(lambda s: 0.235 * s.height)
@@ -122,6 +122,11 @@ class Stitches:
 
     def add(self, pa: str, ea: int, pb: str, eb: int, reversed: bool = True) -> None:
         self.items.append(Stitch(EdgeRef(pa, int(ea)), EdgeRef(pb, int(eb)), reversed))
+
+
+def remap(idx: dict, m: list[int]) -> dict:
+    """Apply an old -> new edge index map (from mirror_panel) to an edge-index dict."""
+    return {k: (m[v] if isinstance(v, int) else [m[x] for x in v]) for k, v in idx.items()}
 
 
 def edge_len(panel: Panel, i: int) -> float:

@@ -13,7 +13,7 @@ import numpy as np
 from ..ops import mirror_panel
 from ..model import Panel
 from .common import (BACK_ROT, FRONT_ROT, LIMB_WRAP, SLEEVE_ROT, TORSO_WRAP, Body, Outline, Stitches,
-                     edge_len, placement, solve_monotone)
+                     edge_len, placement, remap, solve_monotone)
 
 
 @dataclass(frozen=True)
@@ -34,10 +34,12 @@ def bodice_shape(body: Body, *, length: float, ease: float, neck_style: str, fro
                  hem_girth: float | None = None, strap: tuple[float, float] | None = None,
                  armhole_drop: float = 0.0, neck_depth: float | None = None) -> BodiceShape:
     """Standard bodice measurements. `strap` = (centre u, width) makes a tank-top shoulder;
-    `hem_girth` overrides the body girth at the hem (e.g. the waist for a dress bodice)."""
+    `hem_girth` (ease included) sets the hem, e.g. to match a skirt's waist."""
     chest_half = body.chest * (1 + ease) / 4
-    girth = hem_girth if hem_girth is not None else max(body.chest, body.torso_girth(length))
-    hem_half = girth * (1 + ease) / 4
+    if hem_girth is not None:
+        hem_half = hem_girth / 4
+    else:
+        hem_half = max(body.chest, body.torso_girth(length)) * (1 + ease) / 4
     sx, drop = body.shoulder_x, body.shoulder_drop
     nw = body.neck_half * (1.25 if neck_style == "scoop" else 1.0)
     out, inner = (sx, -drop), (nw, 0.0)
@@ -107,7 +109,8 @@ def torso_placements(body: Body, anchor_drop: float = 0.0):
 def sleeve_panels(body: Body, armhole_len: float, *, length: float, ease: float,
                   cuff_girth: float | None = None) -> tuple[Panel, dict, Panel, dict]:
     """Left and right one-piece sleeves. The cap (two halves meeting at the top, u = 0) is solved
-    so each half is exactly `armhole_len` long; `length` runs from the cap top to the cuff.
+    so each half is exactly `armhole_len` long; `length` runs from the cap top to the cuff (at
+    least 5 cm below the cap).
     Returns (left, its edges, right, its edges) with edge keys cuff, under+, under-, cap_front,
     cap_back."""
     bw = min(body.bicep * (1 + ease) / 2, 0.85 * armhole_len)
@@ -118,13 +121,14 @@ def sleeve_panels(body: Body, armhole_len: float, *, length: float, ease: float,
         return _sleeve_outline(bw, cw, ch, length)[0]
 
     ch = solve_monotone(lambda h: edge_len(cap(h), 2), armhole_len, 0.01, 0.6 * length + 0.3)
+    length = max(length, ch + 0.05)  # a cap sleeve still needs an underarm seam
     left, idx = _sleeve_outline(bw, cw, ch, length)
     d = body.bicep / (2 * np.pi) + 0.02
     left = Panel(name="sleeve_l", vertices=left.vertices, edges=left.edges, label="arm",
                  placement=placement("arm_l", "shoulder_l", SLEEVE_ROT, (d, 0.0, 0.05), LIMB_WRAP))
     right, m = mirror_panel(left, "sleeve_r")
     idx_l = {"cuff": idx[0], "under+": idx[1], "cap_back": idx[2], "cap_front": idx[3], "under-": idx[4]}
-    idx_r = {k: m[v] for k, v in idx_l.items()}
+    idx_r = remap(idx_l, m)
     idx_r["under+"], idx_r["under-"] = idx_r["under-"], idx_r["under+"]
     return left, idx_l, right, idx_r
 

@@ -1,0 +1,2 @@
+"""Models of the neural-abc project: the parametric body (``model.body``), shared by the dataset
+pipeline and the four-space implicit model."""

@@ -1,0 +1,200 @@
+"""Place triangulated panels around a body: rigid placement from landmarks, then a wrap of the
+flat panel around its body part at a clearance, then a push-out of any vertex still too close.
+
+Wraps (see model.Wrap), in the part frame (axis d from frames.py, n the panel's outward
+normal made perpendicular to d, t = d x n the panel's across direction):
+- revolve: a point at axial position s and across coordinate w (both from the rigid placement)
+  goes to radius R(s) at angle w / R(s) about the axis: rows keep their length, so the panel's
+  rest shape is kept across. R(s) per 2 cm row = the farthest relevant body point in the
+  panel's angular sector plus the clearance, at least the radius that keeps the panel within
+  `max_angle`.
+- cone: an annular-sector panel (flared skirt) rolls onto a cone about the axis, isometric when
+  its sectors close to a full circle (sin alpha = total_angle / 2 pi), offset outwards to clear
+  the body.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .frames import frame_axes, panel_transform
+from .model import Panel
+
+ARM_GROUPS = {"arm_l", "arm_r"}
+RELEVANT = {"torso": {"torso", "head", "leg_l", "leg_r"}, "leg_l": {"torso", "leg_l"},
+            "leg_r": {"torso", "leg_r"}, "arm_l": {"arm_l"}, "arm_r": {"arm_r"}}
+# Above the crotch a leg panel wraps the whole pelvis (its rows' ellipses are centred on the
+# body, not the leg), with the panel's crease (w = 0) kept where the ellipse crosses the leg axis.
+SIN_MAX = 0.85  # steepest cone flank: a full circle skirt becomes a cone of ~58 deg, not a flat disc
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlacementConfig:
+    """Settings of the panel wrap."""
+
+    clearance: float = 0.02
+    """Gap (m) kept between wrapped panels and the relevant body part."""
+    row_height: float = 0.02
+    """Height (m) of the rows in which the revolve radius is chosen."""
+    sector_margin: float = 0.3
+    """Extra angle (rad) either side of a panel's sector when looking for body points."""
+    min_radius: float = 0.03
+    """Smallest wrap radius (m)."""
+
+
+def body_groups(body_v: np.ndarray, lm) -> np.ndarray:
+    """Body part of each body vertex (torso, head, arm_l, arm_r, leg_l, leg_r) by its nearest
+    skeleton segment, distances scaled by each segment's typical radius: (V,) str."""
+    up = lm["neck_base"] - lm["pelvis"]
+    segs = [("torso", lm["pelvis"] - 0.15 * up, lm["neck_base"]), ("head", lm["neck_base"], lm["neck_base"] + 0.8 * up)]
+    for s in ("l", "r"):
+        hand = lm[f"wrist_{s}"] + 0.35 * (lm[f"wrist_{s}"] - lm[f"elbow_{s}"])
+        foot = lm[f"ankle_{s}"] + np.array([0.0, -0.15, -0.04])
+        segs += [(f"arm_{s}", lm[f"shoulder_{s}"], lm[f"elbow_{s}"]), (f"arm_{s}", lm[f"elbow_{s}"], lm[f"wrist_{s}"]),
+                 (f"arm_{s}", lm[f"wrist_{s}"], hand), (f"leg_{s}", lm[f"hip_{s}"], lm[f"knee_{s}"]),
+                 (f"leg_{s}", lm[f"knee_{s}"], lm[f"ankle_{s}"]), (f"leg_{s}", lm[f"ankle_{s}"], foot)]
+    a = np.array([p for _, p, _ in segs])
+    ab = np.array([q for _, _, q in segs]) - a
+    t = np.clip(np.einsum("vsk,sk->vs", body_v[:, None] - a[None], ab) / (ab ** 2).sum(1), 0, 1)
+    dist = np.linalg.norm(body_v[:, None] - (a[None] + t[..., None] * ab[None]), axis=2)
+    near = dist.argmin(1)
+    radius = np.array([np.percentile(dist[near == k, k], 75) if (near == k).sum() > 10 else 0.05
+                       for k in range(len(segs))])
+    near = (dist / np.maximum(radius, 0.02)).argmin(1)  # a wide torso should not lose its sides to the arms
+    return np.array([segs[k][0] for k in near])
+
+
+def _part_frame(panel: Panel, lm, P: np.ndarray):
+    """Axis root, axis d, outward n (perpendicular to d) and across t of the panel's wrap."""
+    root, F = frame_axes(panel.placement.frame, lm)
+    d = F[:, 2]
+    Q, _ = panel_transform(panel.placement, lm)
+    n = Q[:, 2] - (Q[:, 2] @ d) * d
+    if np.linalg.norm(n) < 1e-6:  # panel lies across the axis: face it along the mean offset
+        off = P.mean(0) - root
+        n = off - (off @ d) * d
+    n = n / np.linalg.norm(n)
+    return root, d, n, np.cross(d, n)
+
+
+def _cylindrical(X, root, d, n, t):
+    rel = X - root
+    s, x, y = rel @ d, rel @ n, rel @ t
+    return s, np.hypot(x, y), np.arctan2(y, x)
+
+
+def _in_sector(beta, lo, hi, margin):
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) + margin
+    return np.abs((beta - centre + np.pi) % (2 * np.pi) - np.pi) <= half
+
+
+def _row_ellipses(s, w, sb, xb, yb, h, max_angle, clearance, min_radius):
+    """Per row of height h: ellipse centre (cx, cy) and semi-axes (A along n, B along t) around
+    the body points of the row plus the clearance, enlarged so the panel's row fits within the
+    max_angle share of the perimeter. Returns the row centres and (rows, 4) parameters."""
+    edges = np.arange(s.min() - h, s.max() + 2 * h, h)
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    k = np.clip(np.digitize(s, edges) - 1, 0, len(centres) - 1)
+    reach = np.zeros(len(centres))
+    np.maximum.at(reach, k, np.abs(w))
+    rows = np.flatnonzero(reach > 0)
+    reach = np.interp(np.arange(len(centres)), rows, reach[rows])
+    prm = np.zeros((len(centres), 4))
+    near = np.abs(sb[None, :] - centres[:, None]) <= 1.5 * h          # (rows, body points)
+    for r in range(len(centres)):
+        x, y = xb[near[r]], yb[near[r]]
+        if len(x) < 3:
+            prm[r] = (0.0, 0.0, min_radius, min_radius)
+            continue
+        cx, cy = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
+        A, B = max(0.5 * (x.max() - x.min()), 0.01), max(0.5 * (y.max() - y.min()), 0.01)
+        grow = np.sqrt((((x - cx) / A) ** 2 + ((y - cy) / B) ** 2).max())  # contain every point
+        prm[r] = (cx, cy, A * grow, B * grow)
+    has = np.array([near[r].sum() >= 3 for r in range(len(centres))])
+    if has.any():  # rows beyond the body part take the nearest row that has one
+        idx = np.flatnonzero(has)
+        prm[~has] = prm[idx[np.abs(np.flatnonzero(~has)[:, None] - idx[None]).argmin(1)]]
+    prm[:, 2:] = np.maximum(prm[:, 2:] + clearance, min_radius)
+    A, B = prm[:, 2], prm[:, 3]
+    perimeter = np.pi * (3 * (A + B) - np.sqrt((3 * A + B) * (A + 3 * B)))   # Ramanujan
+    scale = np.maximum(1.0, 2 * reach / (max_angle / (2 * np.pi) * perimeter))
+    prm[:, 2:] *= scale[:, None]
+    prm[:, 2:] = np.maximum.reduce([prm[:, 2:], np.roll(prm[:, 2:], 1, 0), np.roll(prm[:, 2:], -1, 0)])
+    return centres, prm
+
+
+def _ellipse_arc_table(A, B, samples: int = 129):
+    """psi grid (samples,) on [0, pi] and arc length from psi = 0 on each ellipse (N, samples)."""
+    psi = np.linspace(0.0, np.pi, samples)
+    speed = np.sqrt((A[:, None] * np.sin(psi)) ** 2 + (B[:, None] * np.cos(psi)) ** 2)
+    steps = 0.5 * (speed[:, 1:] + speed[:, :-1]) * (psi[1] - psi[0])
+    return psi, np.concatenate([np.zeros((len(A), 1)), np.cumsum(steps, 1)], 1)
+
+
+def _ellipse_at_arclength(A, B, w, psi0=None, samples: int = 129):
+    """Angle psi (N,) on ellipses (A cos psi, B sin psi) at signed arc length w from psi0
+    (default 0)."""
+    psi, L = _ellipse_arc_table(A, B, samples)
+    r = np.arange(len(A))
+    if psi0 is not None:  # arc length of psi0, added to w
+        j0 = np.clip(np.searchsorted(psi, np.abs(psi0)), 1, samples - 1)
+        f0 = (np.abs(psi0) - psi[j0 - 1]) / (psi[j0] - psi[j0 - 1])
+        w = w + np.sign(psi0) * (L[r, j0 - 1] + f0 * (L[r, j0] - L[r, j0 - 1]))
+    target = np.minimum(np.abs(w), L[:, -1])
+    j = np.clip((L < target[:, None]).sum(1), 1, samples - 1)
+    f = (target - L[r, j - 1]) / np.maximum(L[r, j] - L[r, j - 1], 1e-300)
+    return np.sign(w) * (psi[j - 1] + f * (psi[j] - psi[j - 1]))
+
+
+def _revolve(P, body, frame, max_angle, cfg: PlacementConfig):
+    root, d, n, t = frame
+    rel = P - root
+    s, w = rel @ d, rel @ t
+    B_rel = body - root
+    centres, prm = _row_ellipses(s, w, B_rel @ d, B_rel @ n, B_rel @ t, cfg.row_height, max_angle,
+                                 cfg.clearance, cfg.min_radius)
+    cx, cy, A, B = (np.interp(s, centres, prm[:, i]) for i in range(4))
+    psi0 = np.arcsin(np.clip(-cy / B, -1.0, 1.0))  # where the ellipse crosses the part axis (front side)
+    psi = _ellipse_at_arclength(A, B, w, psi0)
+    x, y = cx + A * np.cos(psi), cy + B * np.sin(psi)
+    return root + s[:, None] * d + x[:, None] * n + y[:, None] * t
+
+
+def _cone(uv, P, body, frame, wrap, cfg: PlacementConfig, lm, panel):
+    root, d, n, t = frame
+    rel2 = uv - np.asarray(wrap.apex)
+    rho = np.linalg.norm(rel2, axis=1)
+    phi = np.arctan2(rel2[:, 0], -rel2[:, 1])       # from straight down, towards +u
+    sin_a = min(wrap.total_angle / (2 * np.pi), SIN_MAX)
+    cos_a = np.sqrt(1 - sin_a ** 2)
+    c = min(1 / sin_a, 2 * np.pi / wrap.total_angle)
+    Q, T = panel_transform(panel.placement, lm)
+    s_apex_rigid = (T + Q @ np.array([*wrap.apex, 0.0]) - root) @ d
+    rho_w = rho.min()
+    s_apex = s_apex_rigid - rho_w + rho_w * cos_a   # the waist stays at its rigid height
+    sb, rb, beta = _cylindrical(body, root, d, n, t)
+    rho_b = (s_apex - sb) / cos_a
+    th = c * phi
+    sel = (rho_b >= rho_w - cfg.row_height) & (rho_b <= rho.max()) & _in_sector(beta, th.min(), th.max(), cfg.sector_margin)
+    delta = max(0.0, float((rb[sel] + cfg.clearance - np.maximum(rho_b[sel], rho_w) * sin_a).max())) if sel.any() else 0.0
+    radius = rho * sin_a + delta
+    s = s_apex - rho * cos_a
+    return root + s[:, None] * d + radius[:, None] * (np.cos(th)[:, None] * n + np.sin(th)[:, None] * t)
+
+
+def place_panel(panel: Panel, uv: np.ndarray, lm, body_v: np.ndarray, groups: np.ndarray,
+                cfg: PlacementConfig = PlacementConfig()) -> np.ndarray:
+    """3-D positions (N, 3) of a panel's mesh vertices with 2-D rest coordinates uv (N, 2).
+
+    lm: completed landmarks; body_v (V, 3) body vertices and their part `groups` (V,)."""
+    Q, T = panel_transform(panel.placement, lm)
+    P = T + np.c_[uv, np.zeros(len(uv))] @ Q.T
+    wrap = panel.placement.wrap
+    if wrap is None or panel.placement.frame == "body":
+        return P
+    frame = _part_frame(panel, lm, P)
+    body = body_v[np.isin(groups, list(RELEVANT[panel.placement.frame]))]
+    if wrap.kind == "cone":
+        return _cone(uv, P, body, frame, wrap, cfg, lm, panel)
+    return _revolve(P, body, frame, wrap.max_angle, cfg)
