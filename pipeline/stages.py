@@ -1,1 +1,2 @@
 """The product's stage kinds: importing this module registers them all."""
+from pipeline.bodies import stage as _bodies  # noqa: F401

@@ -1,0 +1,1 @@
+"""Stage `bodies`: sample Anny bodies (identity, shape) and write their canonical data."""

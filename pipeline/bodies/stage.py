@@ -1,0 +1,89 @@
+"""Stage `bodies`: per body the canonical mesh, the mean-shape identity mesh, joints, skinning
+weights, alignment to the mean body, measurements and a front/side preview.
+
+Files per sample (metres, Z up, -Y forward, canonical A-pose):
+  canonical.ply               rest mesh at (identity, shape), Anny topology (13,718 vertices)
+  mean_shape_identity.ply     the same identity on the mean shape (all phenotypes 0.5)
+  joints.npy                  (J, 3) float32 rest joints of POSE_JOINTS
+  skin_weights.npy            (V, J) float32 per-vertex weights over POSE_JOINTS
+  measurements.json           metres, see model.body.measure
+  body.json                   beta_s / beta_i by label, ids, joint names, alignment r, t
+  preview.png                 front | side render
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+
+import numpy as np
+
+from model.body import spaces
+from pipeline.dag import Sample, Stage, doc_field, register
+from pipeline.meshio import write_ply
+
+from .sampling import BodySampling, draw_parameters, plan_bodies
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class BodiesConfig(BodySampling):
+    preview: bool = doc_field("write preview.png (front and side)", True)
+    anny_cache: str = doc_field("Anny's cache folder; empty: <repo>/.cache/anny", "")
+
+
+@functools.lru_cache(maxsize=2)
+def body_model(cache_dir: str, device: str):
+    """One BodyModel per worker process (loading it costs ~1 s; building it once ~50 s)."""
+    from model.body import BodyModel
+
+    return BodyModel(cache_dir=cache_dir or None, device=device)
+
+
+def _json(path, data) -> None:
+    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+
+
+@register
+class Bodies(Stage):
+    name = "bodies"
+    code_version = "1"
+    Config = BodiesConfig
+    dependencies = ("numpy", "torch", "anny")
+
+    def samples(self, cfg: BodiesConfig, upstream) -> list[Sample]:
+        return plan_bodies(cfg)
+
+    def run(self, cfg: BodiesConfig, inputs, ctx):
+        import torch
+
+        from model.body import align, measure, preview
+
+        torch.set_num_threads(max(1, int(ctx.resources.get("threads", 1))))
+        model = body_model(cfg.anny_cache, ctx.device)
+        beta_s, beta_i = draw_parameters(cfg, ctx.sample.params, ctx.rng, ctx.named_rng)
+        mean_s = np.full((1, len(spaces.SHAPE_LABELS)), spaces.MEAN_SHAPE_VALUE)
+        with torch.no_grad():
+            out = model.rest(np.stack([beta_s, mean_s[0], mean_s[0]]), np.stack([beta_i, beta_i, 0 * beta_i]))
+        verts = out.vertices.double().cpu().numpy()
+        joints = out.rest_joints.double().cpu().numpy()
+        body_v, identity_v, mean_j = verts[0], verts[1], joints[2]
+        faces = model.faces
+        write_ply(ctx.out_dir / "canonical.ply", body_v, faces)
+        write_ply(ctx.out_dir / "mean_shape_identity.ply", identity_v, faces)
+        np.save(ctx.out_dir / "joints.npy", joints[0].astype(np.float32))
+        np.save(ctx.out_dir / "skin_weights.npy", model.skin_weights.cpu().numpy().astype(np.float32))
+        m = measure.measure(body_v, faces, joints[0])
+        m = {k: round(float(v), 6) for k, v in m.items()}
+        _json(ctx.out_dir / "measurements.json", m)
+        al = align.align_to_mean(joints[0], mean_j)
+        err = float(align.landmark_error(al, mean_j))
+        _json(ctx.out_dir / "body.json", {
+            "beta_s": {k: float(v) for k, v in zip(spaces.SHAPE_LABELS, beta_s)},
+            "beta_i": [float(v) for v in beta_i], "identity_labels": list(spaces.IDENTITY_LABELS),
+            "identity_id": ctx.sample.params["identity_id"], "shape_id": ctx.sample.params["shape_id"],
+            "joint_names": list(spaces.POSE_JOINTS),
+            "alignment": {"r": al.r.tolist(), "t": al.t.tolist(), "landmark_rms_m": err},
+            "n_vertices": int(len(body_v)), "n_faces": int(len(faces))})
+        if cfg.preview:
+            preview.render_front_side_png(body_v, model.shell_faces, ctx.out_dir / "preview.png")
+        return {"height_m": m["height"], "waist_m": m["waist"], "alignment_rms_m": round(err, 6)}
