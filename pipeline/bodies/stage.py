@@ -46,7 +46,7 @@ def _json(path, data) -> None:
 @register
 class Bodies(Stage):
     name = "bodies"
-    code_version = "1"
+    code_version = "2"  # 2: adult height range 0.25-0.6
     Config = BodiesConfig
     dependencies = ("numpy", "torch", "anny")
 

@@ -1,0 +1,144 @@
+"""Stage `patterns`: per (design, body) a made-to-measure sewing pattern and its box mesh.
+
+Designs come from three sources, in this order of ids: sampled (`d000`...: drawn once per run from
+the design block, so design d is the same garment on every body), listed (`x000`...: explicit
+`designs` tables) and imported GarmentCode files (`gc_<file stem>`, used as drawn, not re-sized).
+
+Files per sample:
+  design.json        the design (type and parameters) or the imported file's name
+  pattern.json       our pattern (metres), lossless
+  pattern_gc.json    the same in GarmentCode's specification format (centimetres, Y up)
+  pattern.svg/.png   the flat pattern, panels and stitches labelled
+  box_mesh.npz       vertices, faces, panel_id, rest_uv, stitch_pairs, ... (see BoxMesh)
+  box_mesh.ply       the placed panels (panel_id and uv as vertex properties)
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PatternsConfig:
+    types: tuple[str, ...] = doc_field("garment types to sample (see pipeline.patterns.GARMENTS) or ['all']",
+                                       ("tshirt", "skirt"))
+    count: int = doc_field("number of sampled designs", 2)
+    weights: tuple[float, ...] = doc_field("relative frequency of each type (empty: equal)", ())
+    params: dict[str, Any] = doc_field(
+        "design parameter overrides: name or 'type.name' -> [lo, hi], [choices...] or a value", default_factory=dict)
+    designs: tuple[dict[str, Any], ...] = doc_field(
+        "listed designs: tables {type = 'skirt', style = 'aline', ...}", ())
+    garmentcode: tuple[str, ...] = doc_field("GarmentCode pattern JSON files to import as designs", ())
+    bodies_per_design: int = doc_field("0: every design on every body; N: each design on N bodies, spread", 0)
+    edge_length: float = doc_field("target box-mesh edge length (m)", 0.01)
+    clearance: float = doc_field("gap between the placed panels and the body (m)", 0.02)
+    stitch_tolerance: float = doc_field("largest relative length difference of stitched edges", 0.01)
+
+    def design_block(self) -> dict[str, Any]:
+        block: dict[str, Any] = {"types": "all" if self.types == ("all",) else list(self.types), "count": self.count,
+                                 "params": dict(self.params)}
+        if self.weights:
+            block["weights"] = list(self.weights)
+        return block
+
+    def __post_init__(self) -> None:
+        from . import design_from_dict, sample_designs
+
+        if self.bodies_per_design < 0 or self.edge_length <= 0 or self.clearance < 0:
+            raise ValueError("bodies_per_design >= 0, edge_length > 0 and clearance >= 0 are required")
+        sample_designs(self.design_block(), np.random.default_rng(0))  # checks types, ranges, weights now
+        for i, d in enumerate(self.designs):
+            try:
+                design_from_dict(d)
+            except (ValueError, TypeError, KeyError) as exc:
+                raise ValueError(f"designs[{i}]: {exc}") from None
+        for f in self.garmentcode:
+            if not Path(f).is_file():
+                raise ValueError(f"garmentcode: no such file {f!r} (paths are relative to the working directory)")
+
+
+def _design_ids(cfg: PatternsConfig) -> list[tuple[str, dict[str, Any]]]:
+    ids = [(f"d{i:03d}", {"source": "sampled", "index": i}) for i in range(cfg.count)]
+    ids += [(f"x{i:03d}", {"source": "listed", "index": i}) for i in range(len(cfg.designs))]
+    for f in cfg.garmentcode:
+        # the key follows the file's content, never its path
+        digest = hashlib.sha256(Path(f).read_bytes()).hexdigest()
+        ids.append((f"gc_{Path(f).stem}", {"source": "garmentcode", "file": f, "sha256": digest}))
+    return ids
+
+
+def _design_and_pattern(cfg: PatternsConfig, params: dict, measurements: dict, named_rng):
+    from . import build_pattern, design_from_dict, read_garmentcode, sample_designs
+
+    if params["source"] == "sampled":
+        design = sample_designs(cfg.design_block(), named_rng("designs"))[params["index"]]
+        return design.to_dict(), build_pattern(design, measurements)
+    if params["source"] == "listed":
+        design = design_from_dict(cfg.designs[params["index"]])
+        return design.to_dict(), build_pattern(design, measurements)
+    text = Path(params["file"]).read_bytes()
+    if hashlib.sha256(text).hexdigest() != params["sha256"]:
+        raise RuntimeError(f"{params['file']} changed since the run was planned; rerun to replan")
+    return {"type": "garmentcode", "file": Path(params["file"]).name}, read_garmentcode(params["file"])
+
+
+@register
+class Patterns(Stage):
+    name = "patterns"
+    code_version = "1"
+    Config = PatternsConfig
+    inputs = ("bodies",)
+    dependencies = ("numpy", "scipy", "libigl")
+
+    def samples(self, cfg: PatternsConfig, upstream) -> list[Sample]:
+        bodies = upstream["bodies"]
+        out = []
+        for d, (design_id, params) in enumerate(_design_ids(cfg)):
+            n = cfg.bodies_per_design
+            chosen = bodies if n == 0 or n >= len(bodies) else [bodies[(d * n + j) % len(bodies)] for j in range(n)]
+            out += [Sample(id=f"{design_id}__{b}", inputs={"bodies": (b,)}, params={**params, "design": design_id})
+                    for b in chosen]
+        return out
+
+    def run(self, cfg: PatternsConfig, inputs, ctx):
+        import igl
+
+        from model.body.mesh import largest_component_faces
+        from model.body.spaces import POSE_JOINTS
+        from pipeline.meshio import read_ply
+
+        from . import (BoxMeshConfig, PlacementConfig, ValidationConfig, build_box_mesh, landmarks_from_joints,
+                       validate_pattern, write_garmentcode, write_pattern_png, write_pattern_svg)
+
+        body = inputs["bodies"][0]
+        measurements = json.loads(body.file("measurements.json").read_text())
+        design, pattern = _design_and_pattern(cfg, ctx.sample.params, measurements, ctx.named_rng)
+        validate_pattern(pattern, ValidationConfig(length_tol=cfg.stitch_tolerance))
+        body_v, body_f, _ = read_ply(body.file("canonical.ply"))
+        shell = largest_component_faces(body_f)  # the skin: eyes and tongue are separate shells
+        landmarks = landmarks_from_joints(POSE_JOINTS, np.load(body.file("joints.npy")))
+        box = build_box_mesh(pattern, body_v, shell, landmarks,
+                             BoxMeshConfig(edge_length=cfg.edge_length, placement=PlacementConfig(clearance=cfg.clearance)))
+        out = ctx.out_dir
+        (out / "design.json").write_text(json.dumps(design, indent=1, sort_keys=True) + "\n")
+        (out / "pattern.json").write_text(pattern.to_json() + "\n")
+        write_garmentcode(pattern, out / "pattern_gc.json", landmarks)
+        write_pattern_svg(pattern, out / "pattern.svg")
+        write_pattern_png(pattern, out / "pattern.png")
+        box.write_npz(out / "box_mesh.npz")
+        box.write_ply(out / "box_mesh.ply")
+        wn = igl.winding_number(body_v, shell, box.vertices)
+        metrics = {"garment_type": design["type"], "vertices": int(len(box.vertices)), "faces": int(len(box.faces)),
+                   "panels": len(box.panel_names), "stitch_pairs": int(len(box.stitch_pairs)),
+                   "min_angle_deg": round(float(min(box.info["min_angle_deg"].values())), 3),
+                   "pushed_vertices": int(box.info["pushed_vertices"]), "inside_body": int((wn > 0.5).sum())}
+        if metrics["inside_body"]:
+            raise Rejected(f"{metrics['inside_body']} box-mesh vertices start inside the body", metrics)
+        return metrics
