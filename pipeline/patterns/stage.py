@@ -2,7 +2,7 @@
 
 Designs come from three sources, in this order of ids: sampled (`d000`...: drawn once per run from
 the design block, so design d is the same garment on every body), listed (`x000`...: explicit
-`designs` tables) and imported GarmentCode files (`gc_<file stem>`, used as drawn, not re-sized).
+`designs` tables) and imported GarmentCode files (`gc000_<file stem>`, used as drawn, not re-sized).
 
 Files per sample:
   design.json        the design (type and parameters) or the imported file's name
@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline import ids
 from pipeline.dag import Rejected, Sample, Stage, doc_field, register
 
 
@@ -65,13 +66,14 @@ class PatternsConfig:
 
 
 def _design_ids(cfg: PatternsConfig) -> list[tuple[str, dict[str, Any]]]:
-    ids = [(f"d{i:03d}", {"source": "sampled", "index": i}) for i in range(cfg.count)]
-    ids += [(f"x{i:03d}", {"source": "listed", "index": i}) for i in range(len(cfg.designs))]
-    for f in cfg.garmentcode:
+    out = [(f"d{i:03d}", {"source": "sampled", "index": i}) for i in range(cfg.count)]
+    out += [(f"x{i:03d}", {"source": "listed", "index": i}) for i in range(len(cfg.designs))]
+    for i, f in enumerate(cfg.garmentcode):
         # the key follows the file's content, never its path
         digest = hashlib.sha256(Path(f).read_bytes()).hexdigest()
-        ids.append((f"gc_{Path(f).stem}", {"source": "garmentcode", "file": f, "sha256": digest}))
-    return ids
+        stem = "_".join(p for p in Path(f).stem.split("_") if p)  # ids use '__' as their separator
+        out.append((f"gc{i:03d}_{stem}", {"source": "garmentcode", "file": f, "sha256": digest}))
+    return out
 
 
 def _design_and_pattern(cfg: PatternsConfig, params: dict, measurements: dict, named_rng):
@@ -103,7 +105,7 @@ class Patterns(Stage):
         for d, (design_id, params) in enumerate(_design_ids(cfg)):
             n = cfg.bodies_per_design
             chosen = bodies if n == 0 or n >= len(bodies) else [bodies[(d * n + j) % len(bodies)] for j in range(n)]
-            out += [Sample(id=f"{design_id}__{b}", inputs={"bodies": (b,)}, params={**params, "design": design_id})
+            out += [Sample(id=ids.join(design_id, b), inputs={"bodies": (b,)}, params={**params, "design": design_id})
                     for b in chosen]
         return out
 
