@@ -1,0 +1,184 @@
+"""Training samples per body / garment / pose, as dicts of float32 (and uint8) numpy arrays laid
+out as the shard records of `pipeline.shards.schema` (one record each).
+
+- `identity_sdf_samples`: SDF of a (mean-shape identity) body; sign by `SignConfig`.
+- `clothing_udf_samples`: clipped UDF and its gradient of a (mean-shape) garment.
+- `shape_pairs`: points on/near the mean body and garment and the same points on the shaped ones.
+- `skinning_samples`: points near a body with the skinning weights of their closest body point.
+- `pose_samples`: canonical <-> posed correspondences (x^c, x^p) of body and garment, and UDF query
+  points around the posed clothed surface.
+Every function takes an explicit numpy Generator; device/backend/threads go to the mesh queries.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import numpy as np
+
+from ._doc import doc_field
+
+from .mixes import SdfMix, UdfMix, mix_points
+from .query import MeshQuery
+from .sdf import SignConfig, SignedDistanceField
+from .trigeom import sample_surface
+from .udf import UnsignedDistanceField
+
+F32 = np.float32
+
+
+def _np(t) -> np.ndarray:
+    return t.detach().cpu().numpy()
+
+
+def _surface_points(vertices, faces, face, bary) -> np.ndarray:
+    return np.einsum("nc,ncd->nd", bary, np.asarray(vertices, np.float64)[np.asarray(faces, np.int64)[face]])
+
+
+def _face_normals(vertices, faces, face) -> np.ndarray:
+    v = np.asarray(vertices, np.float64)
+    tri = v[np.asarray(faces, np.int64)[face]]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def identity_sdf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generator, mix: SdfMix = SdfMix(),
+                         *, sign: SignConfig = SignConfig(), face_weights: np.ndarray | None = None,
+                         **query_kw) -> dict[str, np.ndarray]:
+    """SDF samples of a closed body mesh (V, 3) / (F, 3) (the skin shell): points (N, 3),
+    sdf (N,) (m, negative inside), gradient (N, 3) unit, group (N,) uint8 (see mixes)."""
+    qp = mix_points(vertices, faces, mix, rng, face_weights)
+    res = SignedDistanceField(vertices, faces, sign=sign, **query_kw)(qp.points)
+    sdf = _np(res.sdf)
+    sdf[qp.group == 0] = 0.0  # surface samples: exactly on the surface
+    return {"points": qp.points.astype(F32), "sdf": sdf.astype(F32), "gradient": _np(res.gradient).astype(F32),
+            "group": qp.group}
+
+
+def clothing_udf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generator, mix: UdfMix = UdfMix(),
+                         **query_kw) -> dict[str, np.ndarray]:
+    """UDF samples of a garment mesh: points (N, 3), udf (N,) in [0, clip] (m), gradient (N, 3)
+    unit (for surface points, udf 0, the gradient is undefined: the sampled triangle's normal is
+    stored, see udf.py), group (N,) uint8."""
+    qp = mix_points(vertices, faces, mix, rng)
+    udf = np.zeros(len(qp.points))
+    grad = np.zeros((len(qp.points), 3))
+    on = qp.group == 0
+    grad[on] = _face_normals(vertices, faces, qp.face[on])  # no query needed on the surface
+    if (~on).any():
+        res = UnsignedDistanceField(vertices, faces, clip=mix.clip, **query_kw)(qp.points[~on])
+        udf[~on], grad[~on] = _np(res.udf), _np(res.gradient)
+    return {"points": qp.points.astype(F32), "udf": udf.astype(F32), "gradient": grad.astype(F32), "group": qp.group}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ShapePairConfig:
+    """Counts of `shape_pairs`."""
+
+    body_surface_count: int = doc_field("points on the body surface", 20_000)
+    body_near_count: int = doc_field("points near the body (moved with the local surface frame)", 20_000)
+    near_sigma: float = doc_field("standard deviation (m) of the near points' offsets", 0.02)
+    garment_surface_count: int = doc_field("points on the garment surface", 20_000)
+
+
+def shape_pairs(mean_body: np.ndarray, shaped_body: np.ndarray, body_faces: np.ndarray, rng: np.random.Generator,
+                cfg: ShapePairConfig = ShapePairConfig(), *, garment_mean: np.ndarray | None = None,
+                garment_shaped: np.ndarray | None = None, garment_faces: np.ndarray | None = None) -> dict:
+    """Shape correspondences: mean (N, 3) points on/near the mean body (V, 3) and garment, shaped
+    (N, 3) the same points on the shaped body (V, 3, same topology, aligned) and garment (the
+    canon.shape_transfer correspondence), part (N,) uint8 (0 body surface, 1 near body, 2 garment)."""
+    from pipeline.canon.shape_transfer import local_frames
+
+    n_s, n_n = cfg.body_surface_count, cfg.body_near_count
+    face, bary = sample_surface(mean_body, body_faces, n_s + n_n, rng)
+    foot_m, frame_m = local_frames(mean_body, body_faces, face, bary)
+    foot_s, frame_s = local_frames(shaped_body, body_faces, face, bary)
+    local = np.zeros((n_s + n_n, 3))
+    local[n_s:] = rng.standard_normal((n_n, 3)) * cfg.near_sigma
+    mean = [foot_m + np.einsum("nkd,nk->nd", frame_m, local)]
+    shaped = [foot_s + np.einsum("nkd,nk->nd", frame_s, local)]
+    part = [np.repeat(np.array([0, 1], np.uint8), [n_s, n_n])]
+    if garment_mean is not None and cfg.garment_surface_count:
+        gface, gbary = sample_surface(garment_mean, garment_faces, cfg.garment_surface_count, rng)
+        mean.append(_surface_points(garment_mean, garment_faces, gface, gbary))
+        shaped.append(_surface_points(garment_shaped, garment_faces, gface, gbary))
+        part.append(np.full(cfg.garment_surface_count, 2, np.uint8))
+    return {"mean": np.concatenate(mean).astype(F32), "shaped": np.concatenate(shaped).astype(F32),
+            "part": np.concatenate(part)}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SkinningSampleConfig:
+    """Counts of `skinning_samples`."""
+
+    surface_count: int = doc_field("points on the body surface", 50_000)
+    near_counts: tuple[int, ...] = doc_field("points near the body per sigma", (50_000, 50_000))
+    near_sigmas: tuple[float, ...] = doc_field("standard deviation (m) of each near group", (0.01, 0.05))
+    garment_count: int = doc_field("points on the garment (with its transferred weights)", 20_000)
+
+
+def skinning_samples(vertices: np.ndarray, faces: np.ndarray, weights: np.ndarray, rng: np.random.Generator,
+                     cfg: SkinningSampleConfig = SkinningSampleConfig(), *, garment_vertices: np.ndarray | None = None,
+                     garment_faces: np.ndarray | None = None, garment_weights: np.ndarray | None = None,
+                     **query_kw) -> dict[str, np.ndarray]:
+    """Skinning samples around a rest body (V, 3) / (F, 3) with vertex weights (V, J): points
+    (N, 3), weights (N, J) rows summing to 1 (those of the closest body surface point; on the
+    garment, its transferred weights), group (N,) uint8 (0 body surface, 1 + k near sigma k,
+    254 garment)."""
+    mix = SdfMix(surface_count=cfg.surface_count, near_counts=cfg.near_counts, near_sigmas=cfg.near_sigmas,
+                 uniform_count=0)
+    qp = mix_points(vertices, faces, mix, rng)
+    c = MeshQuery(vertices, faces, **query_kw).closest(qp.points)
+    corners = np.asarray(faces, np.int64)[_np(c.face)]
+    w = np.einsum("nc,ncj->nj", _np(c.bary), np.asarray(weights, np.float64)[corners])
+    points, out_w, group = [qp.points], [w], [qp.group]
+    if garment_vertices is not None and cfg.garment_count:
+        gface, gbary = sample_surface(garment_vertices, garment_faces, cfg.garment_count, rng)
+        gc = np.asarray(garment_faces, np.int64)[gface]
+        points.append(_surface_points(garment_vertices, garment_faces, gface, gbary))
+        out_w.append(np.einsum("nc,ncj->nj", gbary, np.asarray(garment_weights, np.float64)[gc]))
+        group.append(np.full(cfg.garment_count, 254, np.uint8))
+    w = np.concatenate(out_w)
+    w /= w.sum(1, keepdims=True)
+    return {"points": np.concatenate(points).astype(F32), "weights": w.astype(F32), "group": np.concatenate(group)}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PoseSampleConfig:
+    """Counts of `pose_samples`."""
+
+    body_surface_count: int = doc_field("body surface correspondences", 20_000)
+    garment_surface_count: int = doc_field("garment surface correspondences", 20_000)
+    query_mix: UdfMix = doc_field("UDF query points around the posed surface", default_factory=lambda: UdfMix(
+        surface_count=0, near_counts=(20_000, 20_000, 5_000), near_sigmas=(0.003, 0.01, 0.1), uniform_count=5_000))
+    query_surface: Literal["clothed", "garment"] = doc_field(
+        "the UDF's surface: the posed body and garment together, or the garment alone", "clothed")
+
+
+def pose_samples(canonical_body: np.ndarray, posed_body: np.ndarray, body_faces: np.ndarray,
+                 rng: np.random.Generator, cfg: PoseSampleConfig = PoseSampleConfig(), *,
+                 garment_canonical: np.ndarray | None = None, garment_posed: np.ndarray | None = None,
+                 garment_faces: np.ndarray | None = None, **query_kw) -> dict[str, np.ndarray]:
+    """Pose correspondences: canonical (N, 3) x^c on the canonical body-with-shape and garment,
+    posed (N, 3) x^p the same material points posed, part (N,) uint8 (0 body, 1 garment); and
+    query (M, 3) posed-space points with query_udf (M,) (clipped) and query_gradient (M, 3) of
+    the posed surface, query_group (M,) uint8."""
+    face, bary = sample_surface(canonical_body, body_faces, cfg.body_surface_count, rng)
+    canon = [_surface_points(canonical_body, body_faces, face, bary)]
+    posed = [_surface_points(posed_body, body_faces, face, bary)]
+    part = [np.zeros(len(face), np.uint8)]
+    surf_v, surf_f = np.asarray(posed_body, np.float64), np.asarray(body_faces, np.int64)
+    if garment_canonical is not None:
+        gface, gbary = sample_surface(garment_canonical, garment_faces, cfg.garment_surface_count, rng)
+        canon.append(_surface_points(garment_canonical, garment_faces, gface, gbary))
+        posed.append(_surface_points(garment_posed, garment_faces, gface, gbary))
+        part.append(np.ones(len(gface), np.uint8))
+        gv, gf = np.asarray(garment_posed, np.float64), np.asarray(garment_faces, np.int64)
+        if cfg.query_surface == "garment":
+            surf_v, surf_f = gv, gf
+        else:
+            surf_v, surf_f = np.concatenate([surf_v, gv]), np.concatenate([surf_f, gf + len(surf_v)])
+    udf = clothing_udf_samples(surf_v, surf_f, rng, cfg.query_mix, **query_kw)
+    return {"canonical": np.concatenate(canon).astype(F32), "posed": np.concatenate(posed).astype(F32),
+            "part": np.concatenate(part), "query": udf["points"], "query_udf": udf["udf"],
+            "query_gradient": udf["gradient"], "query_group": udf["group"]}

@@ -1,0 +1,184 @@
+"""Signed distance to a closed, outward-oriented triangle mesh (negative inside), fast.
+
+Distance: the exact closest point (`query.MeshQuery`). Sign, by `SignConfig.method`:
+- "winding_number": fast winding number > threshold -> inside, for every point (the reference
+  `igl.signed_distance(..., SIGNED_DISTANCE_TYPE_FAST_WINDING_NUMBER)` uses; slowest);
+- "pseudonormal": the angle-weighted pseudonormal at the closest point (free once the closest
+  point is known; exact for a closed mesh without self-intersections);
+- "hybrid" (default): pseudonormal, except for points whose closest triangle lies near a
+  self-intersection of the mesh, which get the winding number. Those triangles are found once per
+  mesh: the triangles that cross another one (Moeller's test on BVH candidates, warp backend),
+  plus the patches buried inside another sheet of the surface (e.g. where the Anny skin folds
+  into itself behind the knee, or fingers interpenetrate), found by a flood fill from the
+  crossing ones that probes each triangle with the winding number just outside and just inside
+  its centroid (a probe on the wrong side means buried), plus `rings` rings around those.
+  A closed component lying wholly inside another (no crossing) is caught by probing one triangle
+  per component. (Without the crossing test, igl backend: every triangle is probed.) Why: if a
+  point's closest point c is on triangle T and the point is inside another sheet, the segment to
+  c crosses no surface (c is closest), so c is buried too: T is crossing or buried.
+
+Note: igl's FAST_WINDING_NUMBER signed distance returns (1 - 2 w) * d, not +-d (libigl PR #2348),
+so compare its sign, and compare distances with |P - C| or igl.point_mesh_squared_distance.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import torch
+
+from . import trigeom
+from ._doc import doc_field
+from .query import SURFACE_EPS, Closest, MeshQuery
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SignConfig:
+    """How the inside/outside sign of a signed distance is decided."""
+
+    method: Literal["hybrid", "pseudonormal", "winding_number"] = doc_field(
+        "hybrid: pseudonormal + winding number near self-intersections; or one of the two alone", "hybrid")
+    winding_threshold: float = doc_field("winding number above which a point is inside", 0.5)
+    winding_accuracy: float = doc_field(
+        "Barnes-Hut accuracy (beta) of the fast winding number: 2 is igl's default; 1 is ~3x faster, "
+        "off by at most ~0.15 on the Anny body (no sign changed among 200k points)", 1.0)
+    probe_offset: float = doc_field("distance (m) of the per-triangle probes from each centroid (hybrid)", 1e-3)
+    rings: int = doc_field("rings of neighbouring triangles added around each buried one (hybrid)", 1)
+
+    def __post_init__(self) -> None:
+        if self.method not in ("hybrid", "pseudonormal", "winding_number"):
+            raise ValueError(f"SignConfig.method must be hybrid, pseudonormal or winding_number, got {self.method!r}")
+        if not 0 < self.winding_threshold < 1 or self.probe_offset <= 0 or self.rings < 0 \
+                or self.winding_accuracy <= 0:
+            raise ValueError("need 0 < winding_threshold < 1, probe_offset > 0, rings >= 0 and winding_accuracy > 0")
+
+
+@dataclass
+class SdfResult:
+    """sdf (N,) float64 (m, negative inside); gradient (N, 3) float64 unit vectors (the
+    direction of steepest ascent: sign * (p - c) / |p - c|, or the feature's pseudonormal for a
+    point on the surface); closest: the closest points."""
+
+    sdf: torch.Tensor
+    gradient: torch.Tensor
+    closest: Closest
+
+
+def grow_faces(faces: torch.Tensor, flagged: torch.Tensor, rings: int) -> torch.Tensor:
+    """Flags (F,) bool grown by `rings` rings of vertex-sharing neighbours."""
+    n_vertices = int(faces.max()) + 1
+    for _ in range(rings):
+        touched = torch.zeros(n_vertices, dtype=torch.bool, device=faces.device)
+        touched[faces[flagged].reshape(-1)] = True
+        flagged = touched[faces].any(dim=1)
+    return flagged
+
+
+class SignedDistanceField:
+    """Signed distance queries to one closed mesh, structures built once.
+
+    Args:
+        vertices: (V, 3) metres; faces: (F, 3) int, closed and outward-oriented (for the Anny
+            body: `BodyModel.shell_faces`, the skin without eyes and tongue).
+        device, backend, threads: see `query.MeshQuery`.
+        sign: see `SignConfig`.
+    """
+
+    def __init__(self, vertices, faces, *, device: str | torch.device = "cpu", backend: str = "auto",
+                 sign: SignConfig = SignConfig(), threads: int = 0) -> None:
+        self.sign = sign
+        self.query = MeshQuery(vertices, faces, device=device, backend=backend, threads=threads)
+        self.device = self.query.device
+        v, f = self.query.vertices, self.query.faces
+        self.normals = trigeom.pseudonormals(v, f)
+        self.suspect = torch.zeros(len(f), dtype=torch.bool, device=self.device)
+        if sign.method == "hybrid":
+            self.suspect = self._buried_faces()
+
+    def _probe_buried(self, which: torch.Tensor) -> torch.Tensor:
+        """(len(which),) bool: whether each listed triangle is buried in another sheet, by the
+        winding number just outside and just inside its centroid."""
+        v, f = self.query.vertices, self.query.faces[which]
+        centre = v[f].mean(1)
+        n = self.normals.face[which] * self.sign.probe_offset
+        w = self.query.winding_number(torch.cat([centre + n, centre - n]), self.sign.winding_accuracy)
+        t = self.sign.winding_threshold
+        return (w[:len(f)] > t) | (w[len(f):] <= t)
+
+    def _buried_components(self, crossing: torch.Tensor) -> torch.Tensor:
+        """(F,) bool: the triangles of connected components lying wholly inside another. Such a
+        component crosses nothing, so only components without crossing triangles are probed,
+        one triangle each."""
+        from model.body.mesh import graph_components  # numpy only
+
+        f = self.query.faces.cpu().numpy()
+        edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])  # duplicates are harmless here
+        _, comp = np.unique(graph_components(edges, int(f.max()) + 1)[f[:, 0]], return_inverse=True)
+        comp = torch.as_tensor(comp, device=self.device)
+        n_comp = int(comp.max()) + 1
+        touched = torch.zeros(n_comp, dtype=torch.bool, device=self.device)
+        touched[comp[crossing]] = True
+        first = torch.full((n_comp,), len(f), dtype=torch.int64, device=self.device)
+        first.scatter_reduce_(0, comp, torch.arange(len(f), device=self.device), reduce="amin")
+        buried = torch.zeros(n_comp, dtype=torch.bool, device=self.device)
+        clean = torch.nonzero(~touched).reshape(-1)
+        if len(clean):
+            buried[clean] = self._probe_buried(first[clean])
+        return buried[comp]
+
+    def _buried_faces(self) -> torch.Tensor:
+        """(F,) bool: triangles near a self-intersection (see the module doc), grown by rings.
+
+        With a self-intersection test (warp backend): the crossing triangles, plus the buried
+        patches they bound, found by a flood fill that probes only the fill's frontier (a buried
+        patch is bounded by intersection curves, so it touches a crossing triangle). Without one
+        (igl backend): every triangle is probed."""
+        f = self.query.faces
+        crossing = self.query.self_intersecting_faces()
+        if crossing is None:
+            buried = self._probe_buried(torch.arange(len(f), device=self.device))
+            return grow_faces(f, buried, self.sign.rings)
+        suspect, probed = crossing.clone(), torch.zeros_like(crossing)
+        suspect |= self._buried_components(crossing)
+        frontier = grow_faces(f, crossing, 1) & ~crossing
+        while frontier.any():
+            idx = torch.nonzero(frontier).reshape(-1)
+            probed[idx] = True
+            new = torch.zeros_like(crossing)
+            new[idx[self._probe_buried(idx)]] = True
+            new &= ~suspect
+            suspect |= new
+            frontier = grow_faces(f, new, 1) & ~probed
+        return crossing | grow_faces(f, suspect & ~crossing, self.sign.rings)
+
+    def __call__(self, points) -> SdfResult:
+        """Signed distances of points (N, 3) (m); see `SdfResult`."""
+        pts = trigeom.as_tensor(points, self.device).reshape(-1, 3)
+        c = self.query.closest(pts)
+        inside, gradient = self.query.pseudonormal_side(c, self.normals)
+        if self.sign.method == "winding_number":
+            redo = torch.arange(len(pts), device=self.device)
+        elif self.sign.method == "hybrid":
+            redo = torch.nonzero(self.suspect[c.face]).reshape(-1)
+        else:
+            redo = torch.zeros(0, dtype=torch.int64, device=self.device)
+        if len(redo):
+            # Winding-number sign where the pseudonormal cannot be trusted; the gradient keeps
+            # pointing away from the closest point, outwards for outside points.
+            wn = self.query.winding_number(pts[redo], self.sign.winding_accuracy)
+            wn_inside = wn > self.sign.winding_threshold
+            moved = c.distance[redo] > SURFACE_EPS
+            inside[redo] = wn_inside & moved
+            flipped = torch.where(wn_inside[:, None], -c.direction[redo], c.direction[redo])
+            gradient[redo] = torch.where(moved[:, None], flipped, gradient[redo])
+        sign = 1.0 - 2.0 * inside.to(torch.float64)
+        return SdfResult(sdf=sign * c.distance, gradient=gradient, closest=c)
+
+
+def signed_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                    **kwargs) -> np.ndarray:
+    """Convenience: (N,) float64 signed distances (builds a SignedDistanceField; reuse one for
+    many query sets)."""
+    return SignedDistanceField(vertices, faces, **kwargs)(points).sdf.cpu().numpy()

@@ -1,0 +1,185 @@
+"""Triangle geometry in torch (float64, any device): closest points on triangles, normals,
+angle-weighted pseudonormals, local frames and area-weighted surface sampling.
+
+Pure functions on flat tensors, batched over points; nothing here loops over vertices. The same
+code runs on CPU and CUDA (the device of the inputs).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+_TINY = 1e-300
+
+
+def as_tensor(x, device=None, dtype=torch.float64) -> torch.Tensor:
+    """x (numpy or torch) as a tensor of dtype on device (default: x's device, or CPU)."""
+    if isinstance(x, torch.Tensor):
+        return x.to(device=device or x.device, dtype=dtype)
+    return torch.as_tensor(np.asarray(x), dtype=dtype, device=device)
+
+
+def closest_barycentrics(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor,
+                         c: torch.Tensor) -> torch.Tensor:
+    """Barycentrics (..., 3) of the closest point to p on triangle (a, b, c), all (..., 3).
+
+    Voronoi-region classification (vertex, edge, interior; Ericson, Real-Time Collision
+    Detection 5.1.5). Vertex and edge regions get exact zeros, which `feature_normals` uses to
+    tell which feature (vertex, edge, face) the closest point lies on.
+    """
+    ab, ac = b - a, c - a
+    ap, bp, cp = p - a, p - b, p - c
+    d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
+    d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
+    d5, d6 = (ab * cp).sum(-1), (ac * cp).sum(-1)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    one, zero = torch.ones_like(d1), torch.zeros_like(d1)
+    # 1. Interior by default; then each boundary region overrides, lowest priority first, so
+    #    that a point on a region border ends in the vertex/edge region (exact zeros).
+    denom = (va + vb + vc).clamp_min(_TINY)
+    v, w = vb / denom, vc / denom
+    bary = torch.stack([1 - v - w, v, w], -1)
+
+    def put(mask, u0, u1, u2):
+        return torch.where(mask[..., None], torch.stack([u0, u1, u2], -1), bary)
+
+    t = ((d4 - d3) / ((d4 - d3) + (d5 - d6)).clamp_min(_TINY)).clamp(0, 1)
+    bary = put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), zero, 1 - t, t)  # edge bc
+    t = (d2 / (d2 - d6).clamp_min(_TINY)).clamp(0, 1)
+    bary = put((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1 - t, zero, t)  # edge ac
+    bary = put((d6 >= 0) & (d5 <= d6), zero, zero, one)  # vertex c
+    t = (d1 / (d1 - d3).clamp_min(_TINY)).clamp(0, 1)
+    bary = put((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1 - t, t, zero)  # edge ab
+    bary = put((d3 >= 0) & (d4 <= d3), zero, one, zero)  # vertex b
+    return put((d1 <= 0) & (d2 <= 0), one, zero, zero)  # vertex a
+
+
+def interpolate(values: torch.Tensor, faces: torch.Tensor, face: torch.Tensor,
+                bary: torch.Tensor) -> torch.Tensor:
+    """Barycentric interpolation (N, ...) of per-vertex values (V, ...) at (face (N,), bary (N, 3))."""
+    corners = values[faces[face]]  # (N, 3, ...)
+    shape = bary.shape + (1,) * (corners.dim() - 2)
+    return (bary.to(corners.dtype).reshape(shape) * corners).sum(1)
+
+
+def face_normals(vertices: torch.Tensor, faces: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Unit normals (F, 3) (right-hand rule on the corner order) and areas (F,) (m^2)."""
+    tri = vertices[faces]
+    cross = torch.linalg.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = cross.norm(dim=-1)
+    return cross / norm.clamp_min(_TINY)[:, None], 0.5 * norm
+
+
+def corner_angles(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+    """Interior angle (F, 3) at each corner of each triangle (rad), by atan2(|u x w|, u . w)
+    (accurate for small and large angles alike)."""
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    ab, bc, ca = b - a, c - b, a - c
+    out = []
+    for u, w in ((ab, -ca), (bc, -ab), (ca, -bc)):  # the two edges leaving each corner
+        out.append(torch.atan2(torch.linalg.cross(u, w).norm(dim=-1), (u * w).sum(-1)))
+    return torch.stack(out, dim=1)
+
+
+def vertex_normals(vertices: torch.Tensor, faces: torch.Tensor,
+                   face_n: torch.Tensor | None = None) -> torch.Tensor:
+    """Angle-weighted unit vertex normals (V, 3); zero for vertices used by no face
+    (face_n: the unit face normals, if already known)."""
+    n = face_normals(vertices, faces)[0] if face_n is None else face_n
+    ang = corner_angles(vertices, faces)
+    out = torch.zeros_like(vertices)
+    out.index_add_(0, faces.reshape(-1), (ang[..., None] * n[:, None, :]).reshape(-1, 3))
+    return out / out.norm(dim=-1, keepdim=True).clamp_min(_TINY)
+
+
+@dataclass
+class PseudoNormals:
+    """Angle-weighted pseudonormals of a closed mesh (Baerentzen & Aanaes 2005): the sign of
+    (p - c) . n at the closest point c, with n the pseudonormal of the feature c lies on, is the
+    inside/outside test of a closed, non-self-intersecting, consistently oriented mesh.
+
+    face (F, 3) unit face normals; edge (F, 3, 3) normal of edge k = (corner k, corner k+1) of
+    each face (sum of its two faces' normals; the face's own normal on a boundary edge); vertex
+    (V, 3) angle-weighted vertex normals.
+    """
+
+    face: torch.Tensor
+    edge: torch.Tensor
+    vertex: torch.Tensor
+
+
+def pseudonormals(vertices: torch.Tensor, faces: torch.Tensor) -> PseudoNormals:
+    """Pseudonormals of mesh (V (V, 3), F (F, 3) int64) on their device."""
+    fn, _ = face_normals(vertices, faces)
+    nf = faces.shape[0]
+    # 1. Half-edges (f, k) with undirected keys; matching keys pair a half-edge with its twin.
+    a, b = faces, faces[:, [1, 2, 0]]
+    key = (torch.minimum(a, b) * vertices.shape[0] + torch.maximum(a, b)).reshape(-1)
+    order = torch.argsort(key, stable=True)
+    sk = key[order]
+    twin = torch.arange(3 * nf, device=faces.device)  # default: itself (boundary edge)
+    same = sk[1:] == sk[:-1]
+    i, j = order[:-1][same], order[1:][same]
+    twin[i], twin[j] = j, i
+    # 2. Edge normal = own face normal + twin's face normal (twin = self doubles it: same direction).
+    own = fn.repeat_interleave(3, dim=0)
+    edge = own + fn[twin // 3]
+    edge = edge / edge.norm(dim=-1, keepdim=True).clamp_min(_TINY)
+    return PseudoNormals(face=fn, edge=edge.reshape(nf, 3, 3), vertex=vertex_normals(vertices, faces, fn))
+
+
+def feature_normals(pn: PseudoNormals, faces: torch.Tensor, face: torch.Tensor,
+                    bary: torch.Tensor) -> torch.Tensor:
+    """Pseudonormal (N, 3) of the feature each closest point (face (N,), bary (N, 3) from
+    `closest_barycentrics`) lies on: a vertex (two zero coordinates), an edge (one zero), or the
+    face interior."""
+    zero = bary == 0
+    nz = zero.sum(-1)
+    out = pn.face[face]
+    # Edge: the zero coordinate z is opposite edge k = z + 1 (mod 3) = (corner k, corner k+1).
+    zi = torch.argmax(zero.to(torch.int8), dim=-1)
+    k = (zi + 1) % 3
+    out = torch.where((nz == 1)[:, None], pn.edge[face, k], out)
+    # Vertex: the one non-zero coordinate.
+    corner = torch.argmax(bary, dim=-1)
+    vnorm = pn.vertex[faces[face, corner]]
+    return torch.where((nz >= 2)[:, None], vnorm, out)
+
+
+def triangle_frames(vertices: torch.Tensor, faces: torch.Tensor, face: torch.Tensor,
+                    normal: torch.Tensor) -> torch.Tensor:
+    """Orthonormal frames (N, 3, 3), rows (t1, t2, n): n the given unit normals (N, 3), t1 the
+    triangle's first edge (corner 0 -> 1) projected onto the plane normal to n, t2 = n x t1.
+    The frame follows the triangle rigidly, so offsets expressed in it can be re-applied on the
+    same triangle of another mesh with the same topology."""
+    tri = vertices[faces[face]]
+    e = tri[:, 1] - tri[:, 0]
+    t1 = e - (e * normal).sum(-1, keepdim=True) * normal
+    t1 = t1 / t1.norm(dim=-1, keepdim=True).clamp_min(_TINY)
+    t2 = torch.linalg.cross(normal, t1)
+    return torch.stack([t1, t2, normal], dim=1)
+
+
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator,
+                   face_weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """n area-weighted uniform surface samples: face (n,) int64 and barycentrics (n, 3) float64.
+
+    Args:
+        vertices (V, 3), faces (F, 3); face_weights: optional (F,) extra density per face (e.g.
+        to oversample the head), multiplied with the area.
+    """
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    if face_weights is not None:
+        area = area * np.asarray(face_weights, np.float64)
+    cdf = np.cumsum(area)
+    face = np.minimum(np.searchsorted(cdf, rng.random(int(n)) * cdf[-1], side="right"), len(f) - 1)
+    # Uniform on a triangle: fold the unit square's upper half back (no rejection, no sqrt bias).
+    r = rng.random((int(n), 2))
+    flip = r.sum(1) > 1
+    r[flip] = 1 - r[flip]
+    bary = np.stack([1 - r[:, 0] - r[:, 1], r[:, 0], r[:, 1]], 1)
+    return face, bary
