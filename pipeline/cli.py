@@ -76,6 +76,20 @@ def data_status(
     typer.echo(json.dumps(status, indent=1) if as_json else status_text(status))
 
 
+@data.command("verify")
+def data_verify(
+    dataset: Annotated[Path, typer.Argument(help="a shard dataset folder (with index.json)")],
+    as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+) -> None:
+    """Check a shard dataset: checksums, schema, NaN and range checks; names each bad shard. Exit 1 if bad."""
+    from .shards import verify_dataset
+
+    report = verify_dataset(dataset)
+    typer.echo(json.dumps(report.to_dict(), indent=1) if as_json else report.summary())
+    if not report.ok:
+        raise typer.Exit(1)
+
+
 @data.command("stages")
 def data_stages(
     modules: Annotated[Optional[list[str]], typer.Option(help="extra plugin module (repeatable)")] = None,

@@ -177,3 +177,20 @@ def test_shard_size_limit_by_bytes(tmp_path):
     one = sum(a.nbytes for a in items[0][1].arrays.values())
     index = write_dataset(tmp_path / "b", items, ShardConfig(max_bytes=2 * one + 1), PARAMS)
     assert [s.records for s in index.kinds["clothing_udf"].shards] == [2, 2, 2]
+
+
+def test_nabc_data_verify_command(dataset):
+    from typer.testing import CliRunner
+
+    from pipeline.cli import app
+
+    root, _, index = dataset
+    result = CliRunner().invoke(app, ["data", "verify", str(root)])
+    assert result.exit_code == 0 and "OK" in result.output, result.output
+    shard = sorted(root.glob("*.safetensors"))[0] if list(root.glob("*.safetensors")) else \
+        sorted(p for p in root.rglob("*") if p.is_file() and p.name != "index.json")[0]
+    data = bytearray(shard.read_bytes())
+    data[-5] ^= 0xFF
+    shard.write_bytes(bytes(data))
+    result = CliRunner().invoke(app, ["data", "verify", str(root)])
+    assert result.exit_code == 1 and shard.name in result.output, result.output
