@@ -11,6 +11,12 @@ app = typer.Typer(no_args_is_help=True, add_completion=False,
                   help="neural-abc: open clothed-human data synthesis and four-space implicit models.")
 data = typer.Typer(no_args_is_help=True, add_completion=False, help="Dataset DAG: run, inspect and verify.")
 app.add_typer(data, name="data")
+try:  # the model half: `nabc model train | generate | interpolate | edit | animate`
+    from model.cli import app as _model_app
+except ImportError:  # a partial install without the model package
+    _model_app = None
+if _model_app is not None:
+    app.add_typer(_model_app, name="model", help="The four-space implicit model: train, generate, interpolate, edit, animate.")
 
 WorkflowArg = Annotated[Path, typer.Argument(help="workflow TOML file, e.g. workflows/demo.toml")]
 

@@ -1,0 +1,158 @@
+"""Training throughput of each network of the four-space model: query points per second of a
+full training step (forward, loss terms incl. the double backward of the eikonal/gradient
+terms, backward, Adam step), on synthetic batches with the data contract's shapes.
+
+Prints one JSON line per network (identity, clothing, shape, skinning, pose) and one with the
+device's measured bf16 matmul peak (CUDA). Baseline in the same run: fp32 (TF32 off) against
+bf16 autocast + TF32 (CUDA) or fp32 against CPU bf16 autocast; "peak_fraction" = achieved
+matmul FLOP/s (FLOPs of one step counted by torch.utils.flop_counter) / the measured peak.
+Only torch and numpy are imported (no anny/igl/scipy), so it runs on the GPU machine.
+
+    python benchmarks/train.py [--device cuda] [--size default|small] [--points N] [--repeats 5]
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from model.body.spaces import MEAN_REST_JOINTS  # noqa: E402  (numpy-only module)
+from model.nets.model import FourSpaceModel, ModelConfig  # noqa: E402
+from model.train.config import TrainConfig  # noqa: E402
+from model.train.losses import TERMS, weighted_total  # noqa: E402
+from model.train.trainer import stage_parameters  # noqa: E402
+
+STAGES = ("identity", "clothing", "shape", "skinning", "pose")
+
+
+def synthetic_batch(stage: str, b: int, n: int, m: int, device) -> dict[str, torch.Tensor]:
+    """A batch with the contract's keys and shapes (values random but plausible)."""
+    g = torch.Generator().manual_seed(0)
+    pts = lambda k: (torch.rand(b, k, 3, generator=g) - 0.5) * torch.tensor([1.0, 0.6, 1.8])  # noqa: E731
+    unit = lambda k: torch.nn.functional.normalize(torch.randn(b, k, 3, generator=g), dim=-1)  # noqa: E731
+    obj = torch.arange(b) % 2
+    if stage == "identity":
+        out = {"object": obj, "points": pts(n), "sdf": torch.randn(b, n, generator=g) * 0.05, "normals": unit(n)}
+    elif stage == "clothing":
+        out = {"object": obj, "points": pts(n), "udf": torch.rand(b, n, generator=g) * 0.1, "grad": unit(n)}
+    elif stage == "shape":
+        out = {"points_mean": pts(n), "points_shaped": pts(n), "beta_s": torch.rand(b, 6, generator=g)}
+    elif stage == "skinning":
+        out = {"points": pts(n), "weights": torch.softmax(torch.randn(b, n, 20, generator=g), -1)}
+    else:
+        out = {"identity": obj, "garment": obj, "beta_s": torch.rand(b, 6, generator=g),
+               "theta": torch.randn(b, 20, 3, generator=g) * 0.2,
+               "rest_joints": torch.as_tensor(MEAN_REST_JOINTS, dtype=torch.float32).expand(b, 20, 3).clone(),
+               "x_c": pts(n), "x_p": pts(n), "garment_mask": torch.rand(b, n, generator=g) > 0.5,
+               "udf_points": pts(m), "udf": torch.rand(b, m, generator=g) * 0.05, "surface_p": pts(m)}
+    return {k: v.to(device) for k, v in out.items()}
+
+
+def make_step(model, stage: str, cfg, batch, device, bf16: bool):
+    nets, codes = stage_parameters(model, stage)
+    ids = {id(p) for p in nets + codes}
+    for p in model.parameters():
+        p.requires_grad_(id(p) in ids)
+    opt = torch.optim.Adam([{"params": nets, "lr": 1e-5}] + ([{"params": codes, "lr": 1e-5}] if codes else []))
+    scfg = cfg.stage(stage)
+
+    def step():
+        ctx = torch.autocast(device.type, dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
+        with ctx:
+            total = weighted_total(stage, TERMS[stage](model, {k: v.clone() for k, v in batch.items()}, scfg), scfg)
+        opt.zero_grad(set_to_none=True)
+        total.backward()
+        opt.step()
+    return step
+
+
+def median_seconds(fn, repeats: int, device) -> float:
+    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
+    for _ in range(2):
+        fn()
+    sync()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        sync()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def step_flops(fn) -> float:
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        fn()
+    return float(counter.get_total_flops())
+
+
+def matmul_peak(device, repeats: int) -> float | None:
+    """Measured bf16 matmul FLOP/s (8192^3 products) on CUDA; None on the CPU."""
+    if device.type != "cuda":
+        return None
+    a = torch.randn(8192, 8192, device=device, dtype=torch.bfloat16)
+    b = torch.randn(8192, 8192, device=device, dtype=torch.bfloat16)
+    t = median_seconds(lambda: [a @ b for _ in range(10)], repeats, device)
+    return 10 * 2 * 8192 ** 3 / t
+
+
+def model_config(size: str) -> ModelConfig:
+    if size == "default":
+        return ModelConfig()
+    from model.train.small import small_model_config
+
+    return small_model_config()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--size", choices=("default", "small"), default="default")
+    ap.add_argument("--objects", type=int, default=None, help="objects per batch (default 8 cuda, 2 cpu)")
+    ap.add_argument("--points", type=int, default=None, help="points per object (default 16384 cuda, 2048 cpu)")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    args = ap.parse_args()
+    device = torch.device(args.device)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    cuda = device.type == "cuda"
+    b = args.objects or (8 if cuda else 2)
+    n = args.points or (16384 if cuda else 2048)
+    peak = matmul_peak(device, args.repeats)
+    if peak is not None:
+        print(json.dumps({"benchmark": "train", "what": "bf16_matmul_peak", "device": torch.cuda.get_device_name(device),
+                          "tflops": round(peak / 1e12, 1)}), flush=True)
+    cfg = TrainConfig(model=model_config(args.size))
+    torch.manual_seed(0)
+    model = FourSpaceModel(cfg.model, ["a", "b"], ["c", "d"]).to(device)
+    for stage in STAGES:
+        batch = synthetic_batch(stage, b, n, n // 4, device)
+        row = {"benchmark": "train", "network": stage, "device": str(device), "size": args.size,
+               "points_per_step": b * n, "torch": torch.__version__}
+        variants = {"fp32": False, "bf16_autocast": True}
+        for name, bf16 in variants.items():
+            torch.backends.cuda.matmul.allow_tf32 = bf16
+            step = make_step(model, stage, cfg, batch, device, bf16)
+            t = median_seconds(step, args.repeats, device)
+            row[f"{name}_points_per_s"] = round(b * n / t)
+            row[f"{name}_step_ms"] = round(1e3 * t, 2)
+            if peak is not None:
+                row[f"{name}_peak_fraction"] = round(step_flops(step) / t / peak, 4)
+        row["bf16_speedup"] = round(row["bf16_autocast_points_per_s"] / row["fp32_points_per_s"], 2)
+        print(json.dumps(row), flush=True)
+
+
+if __name__ == "__main__":
+    main()

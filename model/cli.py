@@ -1,0 +1,208 @@
+"""`nabc model ...`: train, generate, interpolate, edit and animate four-space models.
+
+Samples are given as JSON: {"identity": 0 | "name" | "random" | "mean" | [codes] | "file.npy",
+"garment": (same), "shape": "mean" | {"height": 0.8, ...} | [6 values], "pose": "t_pose" |
+"bvh:clip.bvh:12" | "pose.npy"}; missing keys mean training object 0, mean shape, rest pose.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+app = typer.Typer(no_args_is_help=True, add_completion=False,
+                  help="Four-space implicit model: train, generate, interpolate, edit, animate.")
+
+ModelArg = Annotated[Path, typer.Argument(help="model folder (model.safetensors + model.json), e.g. a training out dir")]
+OutArg = Annotated[Path, typer.Argument(help="output folder")]
+Resolution = Annotated[int, typer.Option(help="extraction grid points along the longest side")]
+Device = Annotated[str, typer.Option(help="cpu or cuda")]
+Seed = Annotated[int, typer.Option(help="seed of random codes")]
+
+
+def _fail(message: str) -> None:
+    typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
+    raise typer.Exit(2)
+
+
+def _setup(model_dir: Path, resolution: int, device: str):
+    from model.extract.grid import GridConfig
+    from model.generate.session import Mesher
+    from model.train.checkpoint import CheckpointError, load_model
+
+    try:
+        model = load_model(model_dir, device)
+    except CheckpointError as exc:
+        _fail(str(exc))
+    return model, Mesher(model, GridConfig(resolution=resolution))
+
+
+def _resolve(model, text: Optional[str], seed: int):
+    import numpy as np
+
+    from model.generate.session import parse_spec, resolve
+
+    try:
+        return resolve(model, parse_spec(text), np.random.default_rng(seed))
+    except (ValueError, OSError) as exc:
+        _fail(str(exc))
+
+
+@app.command()
+def train(
+    data: Annotated[Path, typer.Argument(help="data folder (<root>/names.json + <root>/<stage>/*.npz), or 'demo' to build demo data")],
+    out: OutArg,
+    config: Annotated[Optional[Path], typer.Option(help="TrainConfig JSON (default: the small CPU config)")] = None,
+    stage: Annotated[Optional[list[str]], typer.Option(help="run only these stages (repeatable)")] = None,
+    resume: Annotated[bool, typer.Option(help="continue from out's latest checkpoint")] = True,
+    device: Device = "cpu",
+    budget: Annotated[Optional[float], typer.Option(help="total training seconds (split by stage time_share)")] = None,
+    progress: Annotated[bool, typer.Option(help="progress bars")] = True,
+) -> None:
+    """Train (or resume) a model in stages; writes checkpoints, model files and curves.png into OUT."""
+    import json
+
+    from model.nets.configio import from_dict
+    from model.train.checkpoint import CheckpointError
+    from model.train.config import TrainConfig
+    from model.train.data import DataError, load_npz_folder
+    from model.train.small import small_train_config
+    from model.train.trainer import train as run
+
+    try:
+        cfg = from_dict(TrainConfig, json.loads(config.read_text())) if config else small_train_config()
+        if str(data) == "demo":
+            from model.train.demo_data import make_demo_data
+
+            source = make_demo_data()[0]
+        else:
+            source = load_npz_folder(str(data))
+        result = run(cfg, source, out, stages=tuple(stage) if stage else None, resume=resume,
+                     device=device, budget_s=budget, progress=progress)
+    except (ValueError, DataError, CheckpointError, OSError) as exc:
+        _fail(str(exc))
+    for name, s in result.stages.items():
+        typer.echo(f"{name}: {json.dumps(s)}")
+    typer.echo(f"model and curves in {out}")
+
+
+@app.command("make-demo-data")
+def make_demo_data_cmd(out: OutArg) -> None:
+    """Build small real training data (Anny bodies, box-mesh garments) as an npz folder."""
+    from model.train.data import save_npz_folder
+    from model.train.demo_data import make_demo_data
+
+    save_npz_folder(make_demo_data()[0], str(out))
+    typer.echo(f"demo data in {out}")
+
+
+@app.command()
+def generate(
+    model_dir: ModelArg, out: OutArg,
+    sample: Annotated[Optional[str], typer.Option(help='sample JSON, e.g. \'{"identity": "random", "pose": "t_pose"}\'')] = None,
+    count: Annotated[int, typer.Option(help="samples to draw (random codes differ per sample)")] = 1,
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+) -> None:
+    """Generate clothed bodies (body and garment .ply, a picture each) from codes, shapes and poses."""
+    from model.generate.render import render_sample_png
+    from model.generate.session import write_sample
+
+    model, mesher = _setup(model_dir, resolution, device)
+    for k in range(count):
+        meshes = mesher.meshes(_resolve(model, sample, seed + k))
+        paths = write_sample(meshes, out, f"sample{k:03d}")
+        paths.append(render_sample_png(meshes.body, meshes.garment, out / f"sample{k:03d}.png"))
+        typer.echo("\n".join(str(p) for p in paths))
+
+
+@app.command()
+def interpolate(
+    model_dir: ModelArg, out: OutArg,
+    space: Annotated[str, typer.Option(help="identity, clothing, shape or pose")],
+    a: Annotated[str, typer.Option(help="sample JSON at t = 0")] = "{}",
+    b: Annotated[str, typer.Option(help="sample JSON at t = 1 (only SPACE is taken from it)")] = '{"identity": 1}',
+    steps: Annotated[int, typer.Option(min=2, help="number of samples, ends included")] = 5,
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+) -> None:
+    """Walk one space linearly between two samples: meshes per step and a picture strip."""
+    from model.generate.render import render_strip_png
+    from model.generate.session import SPACES, write_sample
+
+    if space not in SPACES:
+        _fail(f"space must be one of {', '.join(SPACES)}")
+    model, mesher = _setup(model_dir, resolution, device)
+    sa, sb = _resolve(model, a, seed), _resolve(model, b, seed + 1)
+    frames = []
+    for k in range(steps):
+        m = mesher.meshes(sa.mix(sb, space, k / (steps - 1)))
+        write_sample(m, out, f"{space}_{k:02d}")
+        frames.append((m.body, m.garment))
+    typer.echo(str(render_strip_png(frames, out / f"interpolate_{space}.png")))
+
+
+@app.command()
+def edit(
+    model_dir: ModelArg, out: OutArg,
+    a: Annotated[str, typer.Option(help="sample JSON to edit")] = "{}",
+    b: Annotated[str, typer.Option(help="sample JSON to take codes from")] = '{"identity": 1, "garment": 1}',
+    swap: Annotated[list[str], typer.Option(help="space(s) to take from B: identity, clothing, shape, pose")] = ["clothing"],
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+) -> None:
+    """Swap codes between two samples: writes A, B, and A with B's chosen spaces (+ a strip)."""
+    from model.generate.render import render_strip_png
+    from model.generate.session import SPACES, write_sample
+
+    bad = [s for s in swap if s not in SPACES]
+    if bad:
+        _fail(f"unknown space(s) {bad}; use {', '.join(SPACES)}")
+    model, mesher = _setup(model_dir, resolution, device)
+    sa, sb = _resolve(model, a, seed), _resolve(model, b, seed + 1)
+    edited = sa
+    for s in swap:
+        edited = edited.swap(sb, s)
+    frames = []
+    for stem, s in (("a", sa), ("b", sb), ("a_with_b_" + "_".join(swap), edited)):
+        m = mesher.meshes(s)
+        write_sample(m, out, stem)
+        frames.append((m.body, m.garment))
+    typer.echo(str(render_strip_png(frames, out / "edit.png")))
+
+
+@app.command()
+def animate(
+    model_dir: ModelArg, out: OutArg,
+    bvh: Annotated[Optional[Path], typer.Option(help="BVH clip (CMU/Mixamo joint names) to follow")] = None,
+    poses: Annotated[Optional[str], typer.Option(help="comma-separated named poses, instead of a BVH")] = None,
+    every: Annotated[int, typer.Option(min=1, help="keep every k-th frame")] = 1,
+    fps: Annotated[Optional[float], typer.Option(help="resample the BVH to this rate first")] = None,
+    sample: Annotated[Optional[str], typer.Option(help="sample JSON (its pose is ignored)")] = None,
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+) -> None:
+    """Pose one clothed body along a motion: meshes per frame and a strip of up to 8 frames."""
+    import numpy as np
+
+    from model.generate import codes
+    from model.generate.render import render_strip_png
+    from model.generate.session import write_sample
+
+    if (bvh is None) == (poses is None):
+        _fail("give exactly one of --bvh or --poses")
+    try:
+        thetas = codes.bvh_poses(bvh, fps) if bvh else np.stack([codes.pose_from_spec(p.strip()) for p in poses.split(",")])
+    except (ValueError, OSError) as exc:
+        _fail(str(exc))
+    model, mesher = _setup(model_dir, resolution, device)
+    base = _resolve(model, sample, seed)
+    frames = []
+    for k, theta in enumerate(thetas[::every]):
+        base.theta = theta
+        m = mesher.meshes(base)
+        write_sample(m, out, f"frame{k:04d}")
+        frames.append((m.body, m.garment))
+    pick = np.linspace(0, len(frames) - 1, min(8, len(frames))).round().astype(int)
+    typer.echo(str(render_strip_png([frames[i] for i in pick], out / "animation.png")))
+
+
+if __name__ == "__main__":
+    app()

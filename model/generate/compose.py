@@ -1,0 +1,71 @@
+"""Clothed bodies from codes: canonical meshes extracted from the implicit fields (body from the
+identity SDF, garment from the clothing UDF, separately), then their vertices carried to any
+shape and pose by the deformation fields (``FourSpaceModel.deform``)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from model.extract.grid import GridConfig
+from model.extract.sdf import SDFExtractConfig, extract_sdf
+from model.extract.udf import UDFExtractConfig, extract_udf
+from model.nets.model import FourSpaceModel
+
+Mesh = tuple[np.ndarray, np.ndarray]
+
+
+@dataclass
+class ClothedBody:
+    """One generated sample: meshes (vertices (V, 3) m, faces (F, 3)) and the parameters."""
+
+    body: Mesh
+    garment: Mesh
+    z_i: torch.Tensor
+    z_c: torch.Tensor
+    beta_s: np.ndarray
+    theta: np.ndarray | None
+
+
+def body_mesh(model: FourSpaceModel, z_i: torch.Tensor, grid: GridConfig,
+              cfg: SDFExtractConfig = SDFExtractConfig()) -> Mesh:
+    """Canonical body of identity code z_i (1, Di): marching cubes of f_i."""
+    z = z_i.to(model.device)
+    return extract_sdf(lambda p: model.body_sdf(p[None], z)[0], grid, cfg, model.device)
+
+
+def garment_mesh(model: FourSpaceModel, z_c: torch.Tensor, grid: GridConfig, z_i: torch.Tensor | None = None,
+                 cfg: UDFExtractConfig = UDFExtractConfig()) -> Mesh:
+    """Canonical garment of clothing code z_c (1, Dc): MeshUDF extraction of f_c."""
+    zc = z_c.to(model.device)
+    zi = None if z_i is None else z_i.to(model.device)
+    return extract_udf(lambda p: model.garment_udf(p[None], zc, zi)[0], grid, cfg, model.device)
+
+
+def deform_vertices(model: FourSpaceModel, vertices: np.ndarray, z_i: torch.Tensor, z_c: torch.Tensor,
+                    beta_s: np.ndarray, theta: np.ndarray | None, rest_joints: np.ndarray | None,
+                    chunk: int = 65536) -> np.ndarray:
+    """Canonical vertices (V, 3) -> vertices (V, 3) at shape beta_s (6,) and pose theta (20, 3)
+    (None: rest), with rest_joints (20, 3) of that shape."""
+    dev = model.device
+    args = [t.to(dev) for t in (z_i, z_c)]
+    args.append(torch.as_tensor(beta_s, dtype=torch.float32, device=dev).reshape(1, 6))
+    args.append(None if theta is None else torch.as_tensor(theta, dtype=torch.float32, device=dev).reshape(1, 20, 3))
+    args.append(None if rest_joints is None else
+                torch.as_tensor(rest_joints, dtype=torch.float32, device=dev).reshape(1, 20, 3))
+    v = torch.as_tensor(vertices, dtype=torch.float32, device=dev)
+    out = []
+    with torch.no_grad():
+        for s in range(0, len(v), chunk):
+            out.append(model.deform(v[s:s + chunk][None], *args)["x_p"][0])
+    return torch.cat(out).cpu().numpy() if out else np.zeros((0, 3), np.float32)
+
+
+def clothed_body(model: FourSpaceModel, z_i: torch.Tensor, z_c: torch.Tensor, beta_s: np.ndarray,
+                 theta: np.ndarray | None, rest_joints: np.ndarray | None, grid: GridConfig,
+                 canonical: tuple[Mesh, Mesh] | None = None) -> ClothedBody:
+    """Extract (or reuse ``canonical`` = (body, garment)) and deform both meshes."""
+    body, garment = canonical or (body_mesh(model, z_i, grid), garment_mesh(model, z_c, grid, z_i))
+    posed = [(deform_vertices(model, m[0], z_i, z_c, beta_s, theta, rest_joints), m[1]) for m in (body, garment)]
+    return ClothedBody(body=posed[0], garment=posed[1], z_i=z_i, z_c=z_c, beta_s=beta_s, theta=theta)

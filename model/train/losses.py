@@ -1,0 +1,108 @@
+"""Loss terms of each training stage (pure functions of the model, a batch and the stage config).
+
+Each returns {term: scalar tensor} of *unweighted* terms; ``weighted_total`` applies the
+config's documented weights. Batches follow ``model.train.data`` with a leading batch axis B.
+"""
+from __future__ import annotations
+
+import torch
+
+from model.nets.model import FourSpaceModel
+from model.train.config import ClothingStage, IdentityStage, PoseStage, ShapeStage, SkinningStage
+
+
+def spatial_gradient(value: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    """d value / d x (B, N, 3) with a graph, so losses on it train the network."""
+    (g,) = torch.autograd.grad(value.sum(), x, create_graph=True)
+    return g.float()
+
+
+def identity_terms(model: FourSpaceModel, batch: dict, cfg: IdentityStage) -> dict[str, torch.Tensor]:
+    """sdf (L1, clamped), eikonal, normal (if normals given) and latent terms."""
+    # 1. SDF at the samples, with its spatial gradient.
+    x = batch["points"].requires_grad_(True)
+    z = model.identity_codes(batch["object"])
+    f = model.body_sdf(x, z).float()
+    grad = spatial_gradient(f, x)
+    c = cfg.sdf_clamp
+    terms = {"sdf": (f.clamp(-c, c) - batch["sdf"].clamp(-c, c)).abs().mean(),
+             # 2. A distance field has unit gradients.
+             "eikonal": ((grad.norm(dim=-1) - 1.0) ** 2).mean(),
+             "latent": (z.float() ** 2).sum(-1).mean()}
+    if "normals" in batch:
+        # 3. ... pointing along the true SDF gradient.
+        cos = torch.nn.functional.cosine_similarity(grad, batch["normals"], dim=-1, eps=1e-8)
+        terms["normal"] = (1.0 - cos).mean()
+    return terms
+
+
+def clothing_terms(model: FourSpaceModel, batch: dict, cfg: ClothingStage) -> dict[str, torch.Tensor]:
+    """udf (L1), grad (squared error where the target gradient exists) and latent terms."""
+    x = batch["points"].requires_grad_(True)
+    z_c = model.garment_codes(batch["object"])
+    z_i = model.identity_codes(batch["identity"]) if model.cfg.clothing.identity_code_dim else None
+    f = model.garment_udf(x, z_c, None if z_i is None else z_i.detach()).float()
+    terms = {"udf": (f - batch["udf"]).abs().mean(), "latent": (z_c.float() ** 2).sum(-1).mean()}
+    if cfg.grad_weight > 0:  # double backward is most of a step's cost: skip it when unused
+        grad = spatial_gradient(f, x)
+        mask = ((batch["udf"] > cfg.grad_min) & (batch["udf"] < cfg.grad_max)).float()
+        grad_err = ((grad - batch["grad"]) ** 2).sum(-1)
+        terms["grad"] = (grad_err * mask).sum() / mask.sum().clamp_min(1.0)
+    return terms
+
+
+def shape_terms(model: FourSpaceModel, batch: dict, cfg: ShapeStage) -> dict[str, torch.Tensor]:
+    """points: mean Euclidean error (m) of x + dx_s(x, beta_s)."""
+    x = batch["points_mean"]
+    pred = x + model.shape(x, batch["beta_s"]).float()
+    return {"points": (pred - batch["points_shaped"]).norm(dim=-1).mean()}
+
+
+def skinning_terms(model: FourSpaceModel, batch: dict, cfg: SkinningStage) -> dict[str, torch.Tensor]:
+    """weights: sum over joints of |W(x) - w|, mean over points."""
+    w = model.skinning(batch["points"])
+    return {"weights": (w - batch["weights"]).abs().sum(-1).mean()}
+
+
+def _nearest(query: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
+    """(B, M) distance from each query (B, M, 3) to its nearest cloud point (B, K, 3)."""
+    return torch.cdist(query.float(), cloud.float()).min(-1).values
+
+
+def pose_terms(model: FourSpaceModel, batch: dict, cfg: PoseStage) -> dict[str, torch.Tensor]:
+    """landmark, displacement, collision and (with UDF queries) udf_consistency terms."""
+    z_i, z_c = (z.detach() for z in model.codes(batch["identity"], batch["garment"]))
+    args = (z_i, z_c, batch["beta_s"], batch["theta"], batch["rest_joints"])
+    # 1. Correspondences: posed canonical points against their posed positions.
+    out = model.deform(batch["x_c"], *args)
+    terms = {"landmark": (out["x_p"] - batch["x_p"]).norm(dim=-1).mean(),
+             "displacement": out["dx_p"].float().abs().sum(-1).mean()}
+    # 2. Collision: displaced garment points stay outside the (frozen) body SDF.
+    mask = batch["garment_mask"].float()
+    f = model.body_sdf(out["x_d"], z_i).float()
+    terms["collision"] = (torch.relu(cfg.collision_eps - f) * mask).sum() / mask.sum().clamp_min(1.0)
+    # 3. UDF consistency: a query's distance to the garment survives the deformation.
+    if "udf_points" in batch:
+        posed_q = model.deform(batch["udf_points"], *args)["x_p"]
+        terms["udf_consistency"] = (_nearest(posed_q, batch["surface_p"]) - batch["udf"]).abs().mean()
+    return terms
+
+
+TERMS = {"identity": identity_terms, "clothing": clothing_terms, "shape": shape_terms,
+         "skinning": skinning_terms, "pose": pose_terms}
+
+# term name -> config field holding its weight, per stage
+WEIGHTS = {
+    "identity": {"sdf": "sdf_weight", "eikonal": "eikonal_weight", "normal": "normal_weight",
+                 "latent": "latent_weight"},
+    "clothing": {"udf": "udf_weight", "grad": "grad_weight", "latent": "latent_weight"},
+    "shape": {"points": "points_weight"},
+    "skinning": {"weights": "weights_weight"},
+    "pose": {"landmark": "landmark_weight", "displacement": "displacement_weight",
+             "collision": "collision_weight", "udf_consistency": "udf_consistency_weight"},
+}
+
+
+def weighted_total(stage: str, terms: dict[str, torch.Tensor], cfg) -> torch.Tensor:
+    """sum_t weight_t * term_t with the stage config's weights."""
+    return sum(getattr(cfg, WEIGHTS[stage][name]) * value for name, value in terms.items())

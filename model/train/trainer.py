@@ -1,0 +1,264 @@
+"""The staged auto-decoder training loop: identity, clothing, shape, skinning, pose.
+
+    result = train(TrainConfig(...), data, "runs/model", device="cuda")
+
+Each stage optimises its own network (and, for identity and clothing, the latent codes of the
+training objects) with Adam, warm-up + cosine decay, gradient clipping; CUDA runs use bf16
+autocast and TF32. Progress: a tqdm bar per stage; the loss history goes to the checkpoints and
+to ``curves.png``. Re-running on the same out_dir resumes from the latest checkpoint (the stage
+and step it reached, optimiser moments included).
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+import torch
+
+from model.nets.configio import from_dict, to_dict, write_json
+from model.nets.model import FourSpaceModel
+from model.train import checkpoint as ckpt
+from model.train.config import StageConfig, TrainConfig
+from model.train.data import POINT_GROUPS, TrainingData, check_sample, collate
+from model.train.losses import TERMS, weighted_total
+
+
+@dataclass
+class TrainResult:
+    """What ``train`` did: the model, its folder and per-stage summaries."""
+
+    model: FourSpaceModel
+    out_dir: Path
+    stages: dict[str, dict[str, Any]]
+    history: dict[str, list[list[float]]]
+
+
+def stage_parameters(model: FourSpaceModel, stage: str) -> tuple[list, list]:
+    """(network params, code params) trained in a stage."""
+    net = {"identity": model.identity, "clothing": model.clothing, "shape": model.shape,
+           "skinning": model.skinning, "pose": model.pose}[stage]
+    codes = {"identity": [model.identity_codes.codes], "clothing": [model.garment_codes.codes]}
+    return list(net.parameters()), codes.get(stage, [])
+
+
+def learning_rate_factor(step: int, cfg: StageConfig) -> float:
+    """Linear warm-up from 1% to 1, then cosine decay to final_lr_factor."""
+    if step < cfg.warmup_steps:
+        return 0.01 + 0.99 * step / max(cfg.warmup_steps, 1)
+    span = max(cfg.steps - cfg.warmup_steps, 1)
+    t = min((step - cfg.warmup_steps) / span, 1.0)
+    return cfg.final_lr_factor + (1.0 - cfg.final_lr_factor) * 0.5 * (1.0 + math.cos(math.pi * t))
+
+
+def _subsample(batch: dict[str, torch.Tensor], stage: str, cfg: StageConfig,
+               gen: torch.Generator) -> dict[str, torch.Tensor]:
+    """Cut every point group down to the configured count (sources may give more points)."""
+    groups = POINT_GROUPS[stage]
+    for k, (group, keys) in enumerate(groups.items()):
+        want = cfg.points if k == 0 else cfg.extra_points
+        present = [key for key in keys if key in batch]
+        if not present or batch[present[0]].shape[1] <= want:
+            continue
+        pick = torch.randperm(batch[present[0]].shape[1], generator=gen)[:want]
+        for key in present:
+            batch[key] = batch[key][:, pick]
+    return batch
+
+
+def batches(source, stage: str, cfg: StageConfig, device: torch.device, seed: int) -> Iterator[dict]:
+    """Endless batches of B samples, validated once, on the device."""
+    gen = torch.Generator().manual_seed(seed)
+    it = iter(source)
+    first = True
+    while True:
+        samples = [next(it) for _ in range(cfg.batch_objects)]
+        if first:
+            for s in samples:
+                check_sample(stage, s)
+            first = False
+        batch = _subsample(collate(samples), stage, cfg, gen)
+        yield {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
+class _NoBar:
+    """Stand-in for tqdm where it is not installed (the GPU machine has torch and numpy only)."""
+
+    def __init__(self, it) -> None:
+        self.it = it
+
+    def __iter__(self):
+        return iter(self.it)
+
+    def set_postfix(self, **_: Any) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(it, desc: str, enabled: bool):
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        return _NoBar(it)
+    return tqdm(it, desc=desc, disable=not enabled, leave=False)
+
+
+def _autocast(device: torch.device, amp: bool):
+    if device.type == "cuda" and amp:
+        return torch.autocast("cuda", dtype=torch.bfloat16)
+    return contextlib.nullcontext()
+
+
+def _source(data: TrainingData, stage: str, cfg: StageConfig):
+    groups = list(POINT_GROUPS[stage])
+    want = {g: (cfg.points if k == 0 else cfg.extra_points) for k, g in enumerate(groups)}
+    try:
+        return data.stage(stage, points=want)
+    except TypeError:  # a source without the points hint
+        return data.stage(stage)
+
+
+class _Run:
+    """State of one training run (model, device, history, checkpoint bookkeeping)."""
+
+    def __init__(self, cfg: TrainConfig, model: FourSpaceModel, out_dir: Path, device: torch.device,
+                 state: dict[str, Any] | None, progress: bool) -> None:
+        self.cfg, self.model, self.out_dir, self.device, self.progress = cfg, model, out_dir, device, progress
+        self.state = state or {"stage": "", "step": 0, "completed": [], "history": {}, "summary": {}}
+
+    def checkpoint(self, opt, stage: str, step: int) -> None:
+        self.state.update(stage=stage, step=step)
+        ckpt.save_checkpoint(self.out_dir, self.model, opt, self.state, keep=self.cfg.keep_checkpoints)
+
+    def run_stage(self, stage: str, source, opt_state: dict | None, deadline: float | None) -> None:
+        cfg = self.cfg.stage(stage)
+        nets, codes = stage_parameters(self.model, stage)
+        # 1. Only this stage's parameters take gradients (the frozen networks still pass them
+        #    to their inputs: the pose stage differentiates through the body SDF and skinning).
+        train_ids = {id(p) for p in nets + codes}
+        for p in self.model.parameters():
+            p.requires_grad_(id(p) in train_ids)
+        groups = [{"params": nets, "lr": cfg.lr, "peak": cfg.lr}]
+        if codes:
+            groups.append({"params": codes, "lr": cfg.code_lr, "peak": cfg.code_lr})
+        opt = torch.optim.Adam(groups)
+        start = 0
+        if opt_state is not None and self.state["stage"] == stage:
+            opt.load_state_dict(opt_state)
+            start = int(self.state["step"])
+        history = self.state["history"].setdefault(stage, [])
+        data = batches(source, stage, cfg, self.device, self.cfg.seed * 1000 + start)
+        # 2. The loop.
+        bar = _progress(range(start, cfg.steps), stage, self.progress)
+        step, began, terms = start - 1, time.monotonic(), {}
+        self.model.train()
+        for step in bar:
+            for g in opt.param_groups:
+                g["lr"] = g["peak"] * learning_rate_factor(step, cfg)
+            batch = next(data)
+            with _autocast(self.device, self.cfg.amp):
+                terms = TERMS[stage](self.model, batch, cfg)
+                total = weighted_total(stage, terms, cfg)
+            opt.zero_grad(set_to_none=True)
+            total.backward()
+            if cfg.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(nets + codes, cfg.grad_clip)
+            opt.step()
+            if step % self.cfg.log_every == 0 or step == cfg.steps - 1:
+                row = [step, float(total.detach())] + [float(terms[k].detach()) for k in sorted(terms)]
+                history.append(row)
+                bar.set_postfix(loss=f"{row[1]:.4g}")
+            if (step + 1) % self.cfg.checkpoint_every == 0 and step + 1 < cfg.steps:
+                self.checkpoint(opt, stage, step + 1)
+            if deadline is not None and time.monotonic() > deadline:
+                break
+        bar.close()
+        # 3. Stage summary and its closing checkpoint.
+        self.state["summary"][stage] = {
+            "steps": step + 1, "planned_steps": cfg.steps, "seconds": round(time.monotonic() - began, 3),
+            "final_loss": history[-1][1] if history else None,
+            "terms": sorted(terms) or self.state["summary"].get(stage, {}).get("terms", []),
+            "stopped_by_budget": step + 1 < cfg.steps}
+        self.state["completed"].append(stage)
+        self.checkpoint(opt, stage, step + 1)
+        for p in self.model.parameters():
+            p.requires_grad_(True)
+
+
+def _prepare_out_dir(cfg: TrainConfig, out_dir: Path, resume: bool) -> dict | None:
+    """Write or check train_config.json; the latest checkpoint folder when resuming."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg_file = out_dir / "train_config.json"
+    latest = ckpt.latest_checkpoint(out_dir) if resume else None
+    if latest is not None and cfg_file.exists():
+        old = from_dict(TrainConfig, ckpt._load_json(cfg_file))
+        if to_dict(old.model) != to_dict(cfg.model):
+            raise ckpt.CheckpointError(f"{cfg_file}: the model config differs from the one to resume with; "
+                                       "use a new out_dir or --no-resume")
+    write_json(cfg_file, to_dict(cfg))
+    return latest
+
+
+def train(cfg: TrainConfig, data: TrainingData, out_dir: str | Path, *, stages: tuple[str, ...] | None = None,
+          resume: bool = True, device: str | torch.device = "cpu", budget_s: float | None = None,
+          progress: bool = True) -> TrainResult:
+    """Train (or resume) the four-space model in stages.
+
+    Args:
+        cfg: the run's config; data: a ``TrainingData`` source (see model.train.data).
+        out_dir: checkpoints, the final model and curves.png go here.
+        stages: a subset of cfg.stages to run now (default all); completed stages are skipped.
+        resume: continue from out_dir's latest checkpoint when there is one.
+        device: "cpu" or "cuda[:k]"; budget_s: total seconds, split by each stage's time_share.
+    Returns TrainResult; the model is also in out_dir/model.safetensors + model.json.
+    """
+    out_dir, device = Path(out_dir), torch.device(device)
+    if device.type == "cuda" and cfg.amp:
+        torch.backends.cuda.matmul.allow_tf32 = True
+        torch.backends.cudnn.allow_tf32 = True
+    latest = _prepare_out_dir(cfg, out_dir, resume)
+    torch.manual_seed(cfg.seed)
+    model, state, opt_state = FourSpaceModel(cfg.model, data.identities, data.garments), None, None
+    if latest is not None:
+        model, state, opt_state = ckpt.load_checkpoint(latest)
+        if model.identity_codes.names != list(data.identities) or model.garment_codes.names != list(data.garments):
+            raise ckpt.CheckpointError(f"{latest}: its identities/garments differ from the data's")
+    model.to(device)
+    run = _Run(cfg, model, out_dir, device, state, progress)
+    todo = [s for s in (stages or cfg.stages) if s not in run.state["completed"]]
+    shares = {s: cfg.stage(s).time_share for s in todo}
+    started = time.monotonic()
+    for k, stage in enumerate(todo):
+        source = _source(data, stage, cfg.stage(stage))
+        if source is None:
+            run.state["summary"][stage] = {"skipped": "no data for this stage"}
+            continue
+        deadline = None
+        if budget_s is not None:
+            left = budget_s - (time.monotonic() - started)
+            deadline = time.monotonic() + left * shares[stage] / sum(shares[s] for s in todo[k:])
+        run.run_stage(stage, source, opt_state, deadline)
+        opt_state = None
+    model.eval()
+    ckpt.save_model(model, out_dir)
+    write_json(out_dir / "history.json", {"columns": _columns(run.state), "history": run.state["history"],
+                                          "summary": run.state["summary"]})
+    try:
+        from model.train.plot import training_curves_png
+
+        training_curves_png(run.state["history"], _columns(run.state), out_dir / "curves.png")
+    except ImportError:  # no pillow (GPU machine): history.json still has every curve
+        pass
+    return TrainResult(model=model, out_dir=out_dir, stages=run.state["summary"], history=run.state["history"])
+
+
+def _columns(state: dict) -> dict[str, list[str]]:
+    """Column names of each stage's history rows: step, total, then the sorted terms."""
+    return {s: ["step", "total"] + list(v.get("terms", [])) for s, v in state["summary"].items()
+            if "terms" in v}

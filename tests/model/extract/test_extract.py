@@ -1,0 +1,83 @@
+"""Mesh extraction: marching cubes on analytic fields (watertight, oriented, accurate), the
+derived case table, and MeshUDF on an open surface (boundary loops kept)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from model.body.mesh import is_consistently_oriented, is_watertight, unique_edges
+from model.extract.grid import GridConfig
+from model.extract.marching import marching_cubes
+from model.extract.meshops import boundary_loops
+from model.extract.sdf import extract_sdf
+from model.extract.tables import triangle_table
+from model.extract.udf import extract_udf
+
+DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+
+
+def _sphere_grid(n: int, r: float):
+    g = torch.linspace(-1, 1, n)
+    x, y, z = torch.meshgrid(g, g, g, indexing="ij")
+    return (x ** 2 + y ** 2 + z ** 2).sqrt() - r, 2.0 / (n - 1)
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_sphere_is_watertight_oriented_and_accurate(device):
+    values, h = _sphere_grid(48, 0.63)
+    v, f = marching_cubes(values.to(device), (-1, -1, -1), h)
+    v, f = v.cpu().numpy().astype(np.float64), f.cpu().numpy()
+    assert is_watertight(f) and is_consistently_oriented(f)
+    edges, _ = unique_edges(f)
+    assert len(v) - len(edges) + len(f) == 2  # one sphere: Euler characteristic 2
+    assert np.abs(np.linalg.norm(v, axis=1) - 0.63).max() < h  # radius error below a voxel
+    volume = np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum() / 6
+    assert volume == pytest.approx(4 / 3 * np.pi * 0.63 ** 3, rel=0.01)  # > 0: normals outward
+
+
+def test_table_gives_manifold_edges_on_noise():
+    """Every interior edge of the mesh of a random field has exactly two triangles (no
+    non-manifold edges from ambiguous faces); the table's trivial cases are right."""
+    torch.manual_seed(0)
+    v, f = marching_cubes(torch.randn(14, 14, 14), (0, 0, 0), 1.0)
+    _, counts = unique_edges(f.numpy())
+    assert set(np.unique(counts)) <= {1, 2}
+    table, n = triangle_table()
+    assert n[0] == n[255] == 0 and n[1] == 1 and table.shape == (256, 5, 3)
+    assert table[1, 0].tolist() == [0, 4, 8]  # corner 0 cut off by its x, y and z edges
+
+
+def _cylinder_udf(p: torch.Tensor) -> torch.Tensor:
+    """Distance to an open cylinder (radius 0.3, |z| <= 0.3): a surface with two boundary loops."""
+    r = (p[:, 0] ** 2 + p[:, 1] ** 2).sqrt()
+    dz = (p[:, 2].abs() - 0.3).clamp_min(0)
+    return ((r - 0.3) ** 2 + dz ** 2 + 1e-12).sqrt()
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_udf_extraction_keeps_an_open_surface_open(device):
+    grid = GridConfig(resolution=48, lo=(-0.5, -0.5, -0.5), hi=(0.5, 0.5, 0.5), chunk=20000)
+    v, f = extract_udf(_cylinder_udf, grid, device=device)
+    h = grid.spacing
+    assert boundary_loops(f) == 2  # hem and top edge
+    r = np.hypot(v[:, 0], v[:, 1])
+    assert np.abs(r - 0.3).max() < h
+    assert abs(v[:, 2].max() - 0.3) < h and abs(v[:, 2].min() + 0.3) < h
+    _, counts = unique_edges(f)
+    assert (counts == 2).mean() > 0.95  # a surface, not a soup
+
+
+def test_sdf_extraction_from_a_callable_and_grid_shape():
+    grid = GridConfig(resolution=40, lo=(-0.5, -0.3, -0.5), hi=(0.5, 0.3, 0.5))
+    assert grid.shape[1] < grid.shape[0] == grid.shape[2] == 40
+    v, f = extract_sdf(lambda p: p.norm(dim=-1) - 0.25, grid)
+    assert is_watertight(f) and np.abs(np.linalg.norm(v, axis=1) - 0.25).max() < grid.spacing
+
+
+def test_empty_fields_give_empty_meshes():
+    grid = GridConfig(resolution=8, lo=(0, 0, 0), hi=(1, 1, 1))
+    v, f = extract_sdf(lambda p: torch.ones(len(p)), grid)
+    assert len(v) == 0 and len(f) == 0
+    v, f = extract_udf(lambda p: torch.ones(len(p)) + 0 * p.sum(-1), grid)
+    assert len(f) == 0

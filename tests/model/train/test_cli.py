@@ -1,0 +1,56 @@
+"""The `model` commands end to end on a tiny trained model (extraction at a coarse grid)."""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from model.cli import app
+from model.train.small import small_train_config
+from model.train.trainer import train
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def model_dir(demo, tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli_model")
+    cfg = small_train_config(scale=0.05)
+    train(dataclasses.replace(cfg, checkpoint_every=10 ** 9), demo[0], out, progress=False)
+    return out
+
+
+@pytest.mark.parametrize("command", ["train", "generate", "interpolate", "edit", "animate", "make-demo-data"])
+def test_help(command):
+    res = runner.invoke(app, [command, "--help"])
+    assert res.exit_code == 0 and "Usage" in res.output
+
+
+def test_generate_interpolate_edit_animate(model_dir, tmp_path):
+    sample = json.dumps({"identity": "random", "garment": 1, "shape": {"height": 0.7}, "pose": "walk"})
+    res = runner.invoke(app, ["generate", str(model_dir), str(tmp_path / "g"), "--sample", sample, "--resolution", "40"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "g" / "sample000_body.ply").is_file() and (tmp_path / "g" / "sample000.png").is_file()
+    res = runner.invoke(app, ["interpolate", str(model_dir), str(tmp_path / "i"), "--space", "shape",
+                              "--b", '{"shape": {"weight": 1.0}}', "--steps", "3", "--resolution", "40"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "i" / "interpolate_shape.png").is_file()
+    res = runner.invoke(app, ["edit", str(model_dir), str(tmp_path / "e"), "--swap", "clothing", "--swap", "pose",
+                              "--b", '{"garment": 1, "pose": "sit"}', "--resolution", "40"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "e" / "a_with_b_clothing_pose_body.ply").is_file()
+    res = runner.invoke(app, ["animate", str(model_dir), str(tmp_path / "a"), "--poses", "canonical,walk",
+                              "--resolution", "40"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "a" / "frame0001_body.ply").is_file()
+
+
+def test_errors_are_messages(model_dir, tmp_path):
+    res = runner.invoke(app, ["generate", str(tmp_path / "nowhere"), str(tmp_path / "o")])
+    assert res.exit_code == 2 and "model.json: missing" in res.output
+    res = runner.invoke(app, ["generate", str(model_dir), str(tmp_path / "o"), "--sample", '{"garment": 7}'])
+    assert res.exit_code == 2 and "out of range" in res.output
+    res = runner.invoke(app, ["interpolate", str(model_dir), str(tmp_path / "o"), "--space", "colour"])
+    assert res.exit_code == 2 and "space must be" in res.output
