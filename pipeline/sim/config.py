@@ -1,0 +1,155 @@
+"""Settings of the cloth simulator as frozen, keyword-only dataclasses (one doc per field), so a
+DAG stage can embed them in its own config and key its results on them.
+
+Units: metres, seconds, kilograms. A "frame" is `SolverConfig.frame_dt` of simulated time,
+split into `substeps` solver steps; budgets and settling are counted in frames.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pipeline.dag import doc_field
+
+
+@dataclass(frozen=True, kw_only=True)
+class ClothMaterial:
+    """Fabric (VBD membrane + discrete-shell bending). Defaults: a light cotton jersey."""
+
+    density: float = doc_field("areal density (kg/m^2); cotton T-shirt jersey is 0.12-0.20", 0.15)
+    stretch_ke: float = doc_field("membrane stiffness (VBD tri_ke, N/m): resists stretch and shear", 1.0e4)
+    area_ka: float = doc_field("area stiffness (VBD tri_ka, N/m): resists area change", 1.0e4)
+    stretch_kd: float = doc_field("membrane damping (VBD tri_kd, s): damps in-plane oscillation", 1.0e-5)
+    bend_ke: float = doc_field("bending stiffness (VBD edge_ke, N m); 0 = no bending resistance", 5.0e-4)
+    bend_kd: float = doc_field("bending damping (VBD edge_kd)", 1.0e-6)
+    radius: float = doc_field("particle contact radius (m): cloth half-thickness seen by the body", 0.003)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ContactConfig:
+    """Cloth-body contact (penalty springs from the body mesh). With Newton's default stiffness
+    (~1e3) the cloth sinks through the body; 1e4-1e5 with a ~1 cm detection band holds."""
+
+    ke: float = doc_field("normal contact stiffness (N/m)", 5.0e4)
+    kd: float = doc_field("normal contact damping (N s/m)", 1.0e-3)
+    mu: float = doc_field("Coulomb friction of cloth on skin (cotton on skin is ~0.4-0.9; lower lets "
+                          "skirts slide below the waist)", 0.8)
+    margin: float = doc_field("body surface offset (m): cloth rests at radius + margin from the skin", 0.004)
+    gap: float = doc_field("extra detection distance (m): particles up to radius + margin + gap away, "
+                           "or that deep inside, get a contact", 0.02)
+    friction_epsilon: float = doc_field("slip speed (m/s) below which friction ramps linearly (VBD regularisation); "
+                                        "smaller = stickier, less creep", 1.0e-3)
+    full_surface: bool = doc_field("also collide cloth edges and triangle interiors with the body (Newton's "
+                                   "full-surface soft contact), not only cloth vertices", False)
+    sew_mu: float = doc_field("friction while the seams close (0: panels slide over the body)", 0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SolverConfig:
+    """Time stepping (Newton's VBD solver)."""
+
+    frame_dt: float = doc_field("simulated seconds per frame", 1.0 / 60.0)
+    substeps: int = doc_field("solver steps per frame (dt = frame_dt / substeps; 2 -> dt 1/120 s)", 2)
+    iterations: int = doc_field("VBD Gauss-Seidel iterations per step", 10)
+    gravity: float = doc_field("gravity (m/s^2, along -Z) after the seams are closed", 9.81)
+    air_damping: float = doc_field("velocity damping (1/s) after the seams are closed: v *= exp(-c dt) per step; "
+                                   "stands in for air drag so loose cloth stops swinging within the budget", 3.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SewConfig:
+    """Seam closing: zero-length springs between stitched vertices, without gravity, then weld."""
+
+    spring_ke: float = doc_field("stitch spring stiffness (N/m); stiffer pulls seams through the body", 3.0e3)
+    spring_kd: float = doc_field("stitch spring damping (N s/m)", 1.0)
+    close_frames: int = doc_field("frames over which the stitch rest length shrinks linearly to 0 "
+                                  "(a gradual pull keeps panels from snapping through the body)", 30)
+    max_frames: int = doc_field("frame budget of the sewing phase", 90)
+    weld_tolerance: float = doc_field("weld once every stitched pair is closer than this fraction of the median "
+                                      "rest edge length (contact keeps coarse seams about an edge apart)", 1.0)
+    shoulder_deg: float = doc_field("arms raised by this much (deg) while sewing, so the armpit seams meet "
+                                    "outside the body (needs a posable body; 0: sew in the canonical pose)", 25.0)
+    smooth_weights: int = doc_field("neighbour-averaging rounds of the cloth's skinning weights for the sewing pose", 50)
+    lower_frames: int = doc_field("frames to bring the arms back to the canonical pose after welding", 30)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PinConfig:
+    """Temporary attachments: vertices on the named edges are held by springs to anchors on the
+    skin next to them (e.g. a skirt's waistband, drawn onto the waist and held there while the
+    seams close and the garment settles, then let go)."""
+
+    labels: tuple[str, ...] = doc_field("edge labels to pin (e.g. 'waist'); empty: none", ("waist",))
+    ke: float = doc_field("pin spring stiffness (N/m); must beat the elastic pull of a loosely placed panel", 1.0e4)
+    release_frame: int = doc_field("frames after the start of the gravity phase at which pins let go", 30)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SettleConfig:
+    """When a drape counts as settled, and its budgets."""
+
+    max_frames: int = doc_field("frame budget after sewing (gravity phase)", 150)
+    min_frames: int = doc_field("frames before settling is checked (let the garment drop first)", 30)
+    speed: float = doc_field("a vertex is moving if it travels more than this per frame (m)", 5.0e-4)
+    moving_fraction: float = doc_field("settled when fewer than this fraction of vertices move", 0.01)
+    window: int = doc_field("... for this many consecutive frames", 5)
+    wall_time: float = doc_field("wall-clock budget per sample (s); the run stops, unsettled, past it", 300.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class GuardConfig:
+    """Explosion / NaN detection: the run stops early and reports a failure reason."""
+
+    max_speed: float = doc_field("largest plausible vertex speed (m/s)", 20.0)
+    max_extent: float = doc_field("the cloth may reach this far (m) outside the body's bounding box", 1.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DrapeConfig:
+    """Everything `drape` needs besides its inputs."""
+
+    cloth: ClothMaterial = doc_field("fabric", default_factory=ClothMaterial)
+    contact: ContactConfig = doc_field("cloth-body contact", default_factory=ContactConfig)
+    solver: SolverConfig = doc_field("time stepping", default_factory=SolverConfig)
+    sew: SewConfig = doc_field("seam closing", default_factory=SewConfig)
+    pins: PinConfig = doc_field("temporary attachments", default_factory=PinConfig)
+    settle: SettleConfig = doc_field("settling detection and budgets", default_factory=SettleConfig)
+    guard: GuardConfig = doc_field("explosion detection", default_factory=GuardConfig)
+
+    def __post_init__(self) -> None:
+        s = self.solver
+        if s.frame_dt <= 0 or s.substeps < 1 or s.iterations < 1:
+            raise ValueError("solver: frame_dt > 0, substeps >= 1 and iterations >= 1 are required")
+        if self.sew.close_frames < 1 or self.sew.max_frames < self.sew.close_frames:
+            raise ValueError("sew: 1 <= close_frames <= max_frames is required")
+        if self.settle.window < 1 or self.settle.max_frames < 1:
+            raise ValueError("settle: window >= 1 and max_frames >= 1 are required")
+        if min(self.cloth.density, self.cloth.radius, self.contact.ke) <= 0:
+            raise ValueError("cloth density, radius and contact ke must be > 0")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PoseConfig:
+    """Posing a draped garment: the body moves from the canonical pose to each target pose."""
+
+    frames: int = doc_field("frames of body motion from one pose to the next (slerp per joint)", 40)
+    settle_frames: int = doc_field("frame budget to settle at each target pose", 60)
+    min_settle_frames: int = doc_field("frames held at each target before settling is checked", 10)
+    from_canonical: bool = doc_field("start every target from the canonical drape (True) or continue "
+                                     "from the previous target pose (False, cheaper, path-dependent)", True)
+    drape: DrapeConfig = doc_field("material, contact, solver, settling and guards",
+                                   default_factory=DrapeConfig)
+
+
+@dataclass(frozen=True, kw_only=True)
+class QualityThresholds:
+    """Limits `check_quality` applies to the metrics of a drape or posed frame."""
+
+    max_penetrating: int = doc_field("cloth vertices inside the body (winding number > 0.5)", 0)
+    max_depth: float = doc_field("deepest penetrating vertex (m)", 0.0)
+    max_crossing_edges: int = doc_field("cloth edges passing through the body with both ends outside", 0)
+    max_self_intersection_ratio: float = doc_field("intersecting pairs of non-adjacent cloth triangles per "
+                                                   "triangle (self-contact is off: folds may interpenetrate a little)", 0.03)
+    max_stretch: float = doc_field("largest edge length / rest length (welded armpit corners reach ~1.4-1.6)", 1.75)
+    max_mean_stretch: float = doc_field("mean edge length / rest length", 1.1)
+    max_seam_gap: float = doc_field("largest stitched-pair distance before welding (m)", 0.025)
+    require_settled: bool = doc_field("an unsettled run fails", True)

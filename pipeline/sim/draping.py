@@ -1,0 +1,235 @@
+"""Draping a box mesh on a body: sew (zero gravity, arms raised), weld, lower the arms, settle.
+
+Phases (per batch of garment-body worlds in one Newton model):
+  1. Sewing pose: with a posable body the arms are raised by `sew.shoulder_deg` (the A-pose
+     armpit is too tight for the four panel corners that meet there: pulled straight together
+     they end up inside the arm); the box mesh follows by skinning (weights of the closest skin
+     point). A static body is sewn as it is.
+  2. Sew: stitched vertex pairs are pulled together by zero-length springs whose rest length
+     shrinks linearly from the start gap to 0 over `sew.close_frames` frames, without gravity and
+     with `contact.sew_mu` friction, so panels slide over the body; pins hold e.g. a waistband.
+     It ends when every pair is closer than `sew.weld_tolerance` or after `sew.max_frames`.
+  3. Weld: each group of stitched vertices becomes one vertex at the group's mean (weld map
+     returned); the model is rebuilt on the welded garment (bending now spans the seams).
+  4. Settle: gravity and friction on; the arms come down to the canonical pose over
+     `sew.lower_frames` frames; pins let go after `pins.release_frame` frames; the run stops
+     when the garment has settled (`SettleConfig`) or at the frame / wall-time budget.
+Every frame is checked for NaN positions and explosions (speed or extent): a failing world is
+reported with a reason (DrapeResult.failure) instead of raising.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .config import DrapeConfig, GuardConfig
+from .garment import ClothMesh, from_box_mesh, validate_body, weld
+from .motion import SimBody, interpolate_poses, play_and_settle, skin_points, smooth_weights
+
+Progress = Callable[[str, int, dict], None]
+
+
+@dataclass
+class DrapeItem:
+    """One garment-body pair: a BoxMesh-like object (vertices, faces, rest_uv, panel_id,
+    stitch_pairs, edge_label, panel_names, label_names) placed around `body` at rest."""
+
+    box: Any
+    body: SimBody
+
+
+@dataclass
+class DrapeResult:
+    """garment: the welded garment mesh, vertices = draped positions (M, 3) m on the canonical
+    body, weld_map (N_box,) box vertex -> garment vertex; box_vertices (N_box, 3): the draped
+    position of every box-mesh vertex; metrics: JSON-ready figures (frames, settled, seconds,
+    seam gap); failure: None, or why the simulation stopped (NaN, explosion). Quality is judged
+    separately (`pipeline.sim.quality`)."""
+
+    garment: ClothMesh
+    box_vertices: np.ndarray
+    metrics: dict = field(default_factory=dict)
+    failure: str | None = None
+
+    @property
+    def weld_map(self) -> np.ndarray:
+        return self.garment.weld_map
+
+
+def guard_failure(x: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, g: GuardConfig) -> str | None:
+    """Why positions x (N, 3) / velocities v (N, 3) look broken, or None; lo, hi: body bounds."""
+    if not (np.isfinite(x).all() and np.isfinite(v).all()):
+        return "nan: non-finite cloth positions or velocities"
+    speed = float(np.sqrt((v * v).sum(1)).max())
+    if speed > g.max_speed:
+        return f"explosion: vertex speed {speed:.3g} m/s > {g.max_speed:g}"
+    out = float(np.maximum(lo - x, x - hi).max())
+    if out > g.max_extent:
+        return f"explosion: cloth {out:.3g} m outside the body's bounding box (> {g.max_extent:g})"
+    return None
+
+
+class RunState:
+    """Bookkeeping of a batch run: per-world failures, the wall clock, progress reports."""
+
+    def __init__(self, bodies: Sequence[np.ndarray], guard: GuardConfig, wall_time: float,
+                 progress: Progress | None = None) -> None:
+        self.guard, self.wall_time, self.progress = guard, wall_time, progress
+        self.t0 = time.perf_counter()
+        self.failure: list[str | None] = [None] * len(bodies)
+        self.bounds = [(b.min(0), b.max(0)) for b in bodies]
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def out_of_time(self) -> bool:
+        return self.elapsed() > self.wall_time
+
+    def check(self, sim, phase: str, frame: int) -> list[np.ndarray]:
+        """Positions per world after a frame; records guard failures (the first reason stays)."""
+        xs, vs = sim.positions(), sim.velocities()
+        for w, (x, v) in enumerate(zip(xs, vs)):
+            if self.failure[w] is None:
+                why = guard_failure(x, v, *self.bounds[w], self.guard)
+                if why:
+                    self.failure[w] = f"{why} ({phase} frame {frame})"
+        if self.progress:
+            self.progress(phase, frame, {"failed": sum(f is not None for f in self.failure)})
+        return xs
+
+    def all_failed(self) -> bool:
+        return all(f is not None for f in self.failure)
+
+
+def sewing_pose(shoulder_deg: float) -> np.ndarray:
+    """theta (J, 3): the canonical pose with both upper arms raised by `shoulder_deg` degrees."""
+    from model.body.poses import pose_from_dict
+
+    return pose_from_dict({"left_shoulder": (0.0, -shoulder_deg, 0.0), "right_shoulder": (0.0, shoulder_deg, 0.0)})
+
+
+def _start(item: DrapeItem, cloth: ClothMesh, cfg: DrapeConfig) -> tuple[ClothMesh, np.ndarray, np.ndarray | None]:
+    """(cloth at the sewing pose, body vertices there (V, 3), arm-lowering motion (K, V, 3) or None)."""
+    body = item.body
+    if not body.posable or cfg.sew.shoulder_deg == 0:
+        return cloth, body.rest_vertices, None
+    theta = sewing_pose(cfg.sew.shoulder_deg)
+    path = interpolate_poses(theta, np.zeros_like(theta), cfg.sew.lower_frames)
+    verts, transforms = body.pose(np.concatenate([theta[None], path]))
+    weights = smooth_weights(body.point_weights(cloth.vertices), cloth.faces, cfg.sew.smooth_weights)
+    moved = skin_points(cloth.vertices, weights, transforms[0])
+    c = ClothMesh(moved, cloth.faces, cloth.face_uv, cloth.face_panel, cloth.vertex_label, cloth.panel_names,
+                  cloth.label_names)
+    return c, verts[0], verts[1:]
+
+
+def _pins(cloth: ClothMesh, body_v: np.ndarray, body_f: np.ndarray, cfg: DrapeConfig):
+    """(pinned vertices (P,), their anchors (P, 3)): vertices on the `pins.labels` edges, each
+    anchored on the skin (closest point, offset by the contact distance), so a waistband placed
+    loosely around the body is drawn onto it and held there while the seams close."""
+    from model.body.mesh import closest_points
+
+    ids = [cloth.label_vertices(lab) for lab in cfg.pins.labels]
+    pins = np.unique(np.concatenate(ids)) if ids else np.zeros(0, np.int64)
+    if not len(pins):
+        return pins, np.zeros((0, 3))
+    x = cloth.vertices[pins]
+    face, bary, _ = closest_points(x, body_v, body_f)
+    surface = np.einsum("nc,ncd->nd", bary, body_v[body_f[face]])
+    out = x - surface
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
+    return pins, surface + out * (cfg.cloth.radius + cfg.contact.margin)
+
+
+def _sew(clothes, stitches, bodies_v, faces, cfg: DrapeConfig, run: RunState, device: str):
+    """Phase 2; returns (positions per world (N_w, 3), largest seam gap per world (m), frames)."""
+    from .newton_backend import ClothSim, WorldSpec
+
+    specs = [WorldSpec(c, bv, f, s, *_pins(c, bv, f, cfg)) for c, s, bv, f in zip(clothes, stitches, bodies_v, faces)]
+    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device)
+    sim.set_contact(cfg.contact.ke, cfg.contact.sew_mu)
+    sim.set_pins(cfg.pins.ke)
+    start = [np.linalg.norm(c.vertices[s[:, 0]] - c.vertices[s[:, 1]], axis=1) for c, s in zip(clothes, stitches)]
+    xs, frames = [c.vertices for c in clothes], 0
+    tol = np.array([cfg.sew.weld_tolerance * np.median(c.rest_edges()[1]) for c in clothes])
+    for frame in range(cfg.sew.max_frames):
+        shrink = max(0.0, 1.0 - (frame + 1) / cfg.sew.close_frames)
+        sim.set_stitches(cfg.sew.spring_ke, cfg.sew.spring_kd, [g * shrink for g in start])
+        sim.step_frame()
+        xs, frames = run.check(sim, "sew", frame), frame + 1
+        gaps = np.array([np.linalg.norm(x[s[:, 0]] - x[s[:, 1]], axis=1).max() if len(s) else 0.0
+                         for x, s in zip(xs, stitches)])
+        if (frames >= cfg.sew.close_frames and (gaps < tol).all()) or run.all_failed() \
+                or run.out_of_time():
+            break
+    return xs, gaps, frames
+
+
+def _settle(garments, bodies_v, faces, motions, cfg: DrapeConfig, run: RunState, device: str):
+    """Phase 4 on the welded garments; returns (positions per world, Settling)."""
+    from .newton_backend import ClothSim, WorldSpec
+
+    specs = [WorldSpec(g, bv, f, None, *_pins(g, bv, f, cfg)) for g, bv, f in zip(garments, bodies_v, faces)]
+    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device)
+    sim.set_contact(cfg.contact.ke, cfg.contact.mu)
+    sim.set_pins(cfg.pins.ke)
+    sim.set_gravity(cfg.solver.gravity)
+    sim.air_damping = cfg.solver.air_damping
+
+    def release(frame: int) -> None:
+        if frame == cfg.pins.release_frame:
+            sim.set_pins(0.0)
+
+    return play_and_settle(sim, run, "settle", motions, cfg.settle, cfg.settle.max_frames,
+                           max(cfg.settle.min_frames, cfg.pins.release_frame + 1), release)
+
+
+def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), device: str = "cpu",
+                progress: Progress | None = None) -> list[DrapeResult]:
+    """Drape several garment-body pairs as separate worlds of one Newton model (on a GPU they run
+    in parallel; on the CPU the same code steps them one after another). The wall-time budget
+    applies to the whole call. Raises ValueError for bad inputs (NaN vertices, stitch index out
+    of range, empty meshes); simulation failures are reported in each result."""
+    if not len(items):
+        raise ValueError("drape_batch needs at least one item")
+    for it in items:
+        validate_body(it.body.rest_vertices, it.body.faces)
+    parsed = [from_box_mesh(it.box) for it in items]
+    starts = [_start(it, c, cfg) for it, (c, _) in zip(items, parsed)]
+    clothes, stitches = [s[0] for s in starts], [p[1] for p in parsed]
+    faces = [it.body.faces for it in items]
+    run = RunState([it.body.rest_vertices for it in items], cfg.guard, cfg.settle.wall_time, progress)
+    xs, gaps, sew_frames = _sew(clothes, stitches, [s[1] for s in starts], faces, cfg, run, device)
+    garments = [weld(c, s, x) for c, s, x in zip(clothes, stitches, xs)]
+    motions = [s[2] for s in starts]
+    if all(m is None for m in motions):
+        motions = None
+    else:  # worlds without an arm motion (static bodies) hold still while the others move
+        k = next(len(m) for m in motions if m is not None)
+        motions = [m if m is not None else np.repeat(s[1][None], k, 0) for m, s in zip(motions, starts)]
+    final, settling = _settle(garments, [s[1] for s in starts], faces, motions, cfg, run, device)
+    seconds = run.elapsed()
+    out = []
+    for w, (g, x) in enumerate(zip(garments, final)):
+        garment = ClothMesh(x, g.faces, g.face_uv, g.face_panel, g.vertex_label, g.panel_names, g.label_names,
+                            g.weld_map)
+        at = settling.settled[w]
+        metrics = {"sew_frames": sew_frames, "seam_gap": float(gaps[w]),
+                   "settle_frames": at + 1 if at is not None else settling.frames,
+                   "settled": at is not None and run.failure[w] is None, "moving_fraction": float(settling.moving[w]),
+                   "seconds": seconds / len(items), "batch_seconds": seconds, "worlds": len(items),
+                   "box_vertices": len(parsed[w][0].vertices), "garment_vertices": garment.n_vertices,
+                   "device": device, "failure": run.failure[w]}
+        metrics["frames"] = metrics["sew_frames"] + metrics["settle_frames"]
+        out.append(DrapeResult(garment, x[g.weld_map], metrics, run.failure[w]))
+    return out
+
+
+def drape(box, body: SimBody, cfg: DrapeConfig = DrapeConfig(), device: str = "cpu",
+          progress: Progress | None = None) -> DrapeResult:
+    """Drape one box mesh (pipeline.patterns.BoxMesh) on `body` (SimBody.from_model for the
+    arms-raised sewing pose, or SimBody.static(vertices, shell_faces)). See the module doc."""
+    return drape_batch([DrapeItem(box, body)], cfg, device, progress)[0]

@@ -1,0 +1,157 @@
+"""Moving bodies for the simulator: a body evaluable at poses, pose interpolation, skinning of
+cloth points, and the frame loop that plays a body motion into a running simulation and then
+waits for the cloth to settle (shared by draping and posing).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .config import SettleConfig
+
+Evaluator = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclass
+class SimBody:
+    """The body a garment is draped on and posed with. rest_vertices (V, 3) m (canonical pose),
+    faces (F, 3) of the closed skin (e.g. BodyModel.shell_faces), skin_weights (V, J) and
+    `evaluator`: thetas (K, J, 3) axis-angle -> (vertices (K, V, 3), transforms (K, J, 4, 4)
+    rest -> posed). A static body (no evaluator) can be draped but not posed."""
+
+    rest_vertices: np.ndarray
+    faces: np.ndarray
+    skin_weights: np.ndarray | None = None
+    evaluator: Evaluator | None = None
+
+    @property
+    def posable(self) -> bool:
+        return self.evaluator is not None and self.skin_weights is not None
+
+    @staticmethod
+    def static(vertices: np.ndarray, faces: np.ndarray) -> "SimBody":
+        return SimBody(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
+
+    @staticmethod
+    def from_model(model, beta_s, beta_i=None) -> "SimBody":
+        """The body of `model` (model.body.BodyModel) at shape beta_s (6,) / identity beta_i."""
+        import torch
+
+        beta_s = np.asarray(beta_s, np.float64).reshape(1, -1)
+        beta_i = None if beta_i is None else np.asarray(beta_i, np.float64).reshape(1, -1)
+
+        def evaluate(thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            with torch.no_grad():
+                out = model.forward(beta_s, beta_i, np.asarray(thetas, np.float64))
+            return out.vertices.double().cpu().numpy(), out.transforms.double().cpu().numpy()
+
+        with torch.no_grad():
+            rest = model.rest(beta_s, beta_i).rest_vertices[0].double().cpu().numpy()
+        return SimBody(rest, np.asarray(model.shell_faces, np.int64),
+                       model.skin_weights.detach().double().cpu().numpy(), evaluate)
+
+    def pose(self, thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(vertices (K, V, 3), transforms (K, J, 4, 4)) at poses thetas (K, J, 3)."""
+        if not self.posable:
+            raise ValueError("this body has no pose evaluator (build it with SimBody.from_model)")
+        return self.evaluator(np.asarray(thetas, np.float64))
+
+    def point_weights(self, points: np.ndarray) -> np.ndarray:
+        """(N, J) skinning weights of rest-pose points near the skin (closest-point interpolation)."""
+        from model.body.skin_weights import point_skin_weights
+
+        return point_skin_weights(np.asarray(points, np.float64), self.rest_vertices, self.faces, self.skin_weights)
+
+
+def smooth_weights(weights: np.ndarray, faces: np.ndarray, iterations: int = 10) -> np.ndarray:
+    """Weights (N, J) averaged with their mesh neighbours `iterations` times (faces (F, 3)):
+    closest-point weights jump where a panel passes from the arm to the torso, and skinning with
+    them would tear the cloth there."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    e = np.concatenate([e, e[:, ::-1]])
+    degree = np.bincount(e[:, 0], minlength=len(weights)).astype(np.float64)[:, None]
+    w = np.asarray(weights, np.float64)
+    for _ in range(iterations):
+        acc = np.zeros_like(w)
+        np.add.at(acc, e[:, 0], w[e[:, 1]])
+        w = 0.5 * w + 0.5 * acc / np.maximum(degree, 1.0)
+    return w
+
+
+def skin_points(points: np.ndarray, weights: np.ndarray, transforms: np.ndarray) -> np.ndarray:
+    """Linear blend skinning of points (N, 3) with weights (N, J) and transforms (J, 4, 4)."""
+    blend = (weights @ transforms.reshape(len(transforms), 16)).reshape(-1, 4, 4)  # (N, 4, 4)
+    return np.einsum("nab,nb->na", blend[:, :3, :3], points) + blend[:, :3, 3]
+
+
+def interpolate_poses(theta0: np.ndarray, theta1: np.ndarray, n: int) -> np.ndarray:
+    """(n, J, 3) poses from theta0 (J, 3) towards theta1, the last one equal to theta1: per-joint
+    quaternion slerp at smoothstep times (the body starts and stops gently)."""
+    from model.body.rotations import quat_to_rotvec, rotvec_to_quat, slerp
+
+    s = np.arange(1, n + 1) / n
+    t = s * s * (3.0 - 2.0 * s)
+    q0, q1 = rotvec_to_quat(theta0), rotvec_to_quat(theta1)
+    q = slerp(np.broadcast_to(q0, (n,) + q0.shape), np.broadcast_to(q1, (n,) + q1.shape),
+              np.broadcast_to(t[:, None], (n, q0.shape[0])))
+    return quat_to_rotvec(q)
+
+
+class Settling:
+    """Per-world settling detector: a vertex moves if it travels more than `speed` in a frame;
+    a world settles after `window` consecutive frames (from `min_frames` on) with fewer than
+    `moving_fraction` of its vertices moving. `settled[w]` is the frame it settled at."""
+
+    def __init__(self, n_worlds: int, cfg: SettleConfig, min_frames: int) -> None:
+        self.cfg, self.prev, self.min_frames = cfg, None, min_frames
+        self.quiet = np.zeros(n_worlds, np.int64)
+        self.settled: list[int | None] = [None] * n_worlds
+        self.moving = np.ones(n_worlds)
+        self.frames = 0
+
+    def update(self, frame: int, xs: list[np.ndarray]) -> list[int]:
+        """Feed the positions after `frame`; returns the worlds that settled at this frame."""
+        new, self.frames = [], frame + 1
+        if self.prev is not None:
+            for w, (x, p) in enumerate(zip(xs, self.prev)):
+                moving = float((np.sqrt(((x - p) ** 2).sum(1)) > self.cfg.speed).mean())
+                self.moving[w] = moving
+                quiet = frame >= self.min_frames and moving < self.cfg.moving_fraction
+                self.quiet[w] = self.quiet[w] + 1 if quiet else 0
+                if self.settled[w] is None and self.quiet[w] >= self.cfg.window:
+                    self.settled[w] = frame
+                    new.append(w)
+        self.prev = [x.copy() for x in xs]
+        return new
+
+
+def play_and_settle(sim, run, phase: str, motions: list[np.ndarray] | None, settle: SettleConfig,
+                    max_frames: int, min_frames: int, on_frame: Callable[[int], None] | None = None):
+    """Play per-world body motions (K, V, 3) (one vertex array per frame, all worlds the same K)
+    into `sim`, then keep stepping until every live world settled, `max_frames` frames in all,
+    or the run's wall-time budget. `run.check(sim, phase, frame)` guards each frame.
+    Returns (positions per world at its settling frame or the end, Settling)."""
+    k = 0 if not motions else len(motions[0])
+    settling = Settling(len(sim.sizes), settle, max(min_frames, k))
+    snap: list[np.ndarray | None] = [None] * len(sim.sizes)
+    xs = sim.positions()
+    for frame in range(max(max_frames, k)):
+        if frame < k:
+            for w, m in enumerate(motions):
+                prev = m[frame - 1] if frame else m[0]
+                sim.set_body(w, m[frame], (m[frame] - prev) / sim.sol.frame_dt)
+        elif frame == k and k:
+            for w, m in enumerate(motions):
+                sim.set_body(w, m[-1])  # the body stops: zero surface velocity
+        if on_frame:
+            on_frame(frame)
+        sim.step_frame()
+        xs = run.check(sim, phase, frame)
+        for w in settling.update(frame, xs):
+            snap[w] = xs[w].copy()
+        live = [w for w in range(len(xs)) if settling.settled[w] is None and run.failure[w] is None]
+        if not live or run.out_of_time():
+            break
+    return [s if s is not None else x for s, x in zip(snap, xs)], settling

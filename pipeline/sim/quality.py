@@ -1,0 +1,151 @@
+"""Quality metrics of a draped or posed garment, as data, and the pass/fail check.
+
+Methods (float64 geometry):
+  penetration       a cloth vertex penetrates if its winding number w.r.t. the closed skin is
+                    > 0.5 (igl.fast_winding_number); depth = -signed distance (igl.signed_distance).
+  crossing edges    a cloth edge with both ends outside the body whose segment runs inside the skin
+                    (exact segment-triangle test: one ray per edge, direction = the edge vector,
+                    through igl's AABB tree; hits at parameter t in [0, 1] lie on the segment and
+                    pair up into entry/exit; counted when the inside length exceeds a tolerance,
+                    default 3 mm). It catches body parts poking between cloth vertices.
+  self-intersection pairs of cloth triangles that share no vertex and intersect (each edge of one
+                    against the other triangle, Moller-Trumbore, both ways; coplanar contact is
+                    not counted). Candidates: triangles whose bounding spheres overlap (k-d tree).
+  stretch           edge length / rest length (rest from the pattern's 2-D coordinates).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .config import QualityThresholds
+from .garment import ClothMesh
+
+
+def penetration(body_v: np.ndarray, body_f: np.ndarray, x: np.ndarray) -> tuple[int, float]:
+    """(count, max depth m) of points x (N, 3) inside the closed mesh (body_v, body_f)."""
+    import igl
+
+    bv, bf = np.asarray(body_v, np.float64), np.asarray(body_f, np.int64)
+    x = np.asarray(x, np.float64)
+    inside = igl.fast_winding_number(bv, bf, x) > 0.5
+    if not inside.any():
+        return 0, 0.0
+    d = igl.signed_distance(x[inside], bv, bf, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)[0]
+    return int(inside.sum()), float(np.abs(d).max())
+
+
+def crossing_edges(body_v: np.ndarray, body_f: np.ndarray, x: np.ndarray, edges: np.ndarray,
+                   outside: np.ndarray | None = None, min_inside: float = 0.0) -> int:
+    """Edges (E, 2) of points x (N, 3) with both ends outside (bool (N,), default: by winding
+    number) whose segment runs more than `min_inside` (m) inside the closed surface (body_v,
+    body_f): the inside length is the sum over entry/exit pairs of the sorted surface hits."""
+    import igl
+
+    bv, bf = np.asarray(body_v, np.float64), np.asarray(body_f, np.int64)
+    x = np.asarray(x, np.float64)
+    if outside is None:
+        outside = igl.fast_winding_number(bv, bf, x) <= 0.5
+    e = edges[outside[edges[:, 0]] & outside[edges[:, 1]]]
+    if not len(e):
+        return 0
+    tree = igl.AABB()
+    tree.init(bv, bf)
+    hits = tree.intersect_ray(bv, bf, x[e[:, 0]], x[e[:, 1]] - x[e[:, 0]])
+    length = np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1)
+    count = 0
+    for row, n in zip(hits, length):
+        t = np.sort([h[1] for h in row if 0.0 <= h[1] <= 1.0])
+        if len(t) and (t[1::2] - t[0:len(t) - 1:2][:len(t[1::2])]).sum() * n >= min_inside:
+            count += 1
+    return count
+
+
+def _segment_hits(p0: np.ndarray, p1: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(P,) bool: segment p0-p1 meets triangle abc (all (P, 3)), Moller-Trumbore."""
+    d, e1, e2 = p1 - p0, b - a, c - a
+    h = np.cross(d, e2)
+    det = (e1 * h).sum(1)
+    ok = np.abs(det) > 1e-14
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = p0 - a
+    u = inv * (s * h).sum(1)
+    q = np.cross(s, e1)
+    v = inv * (d * q).sum(1)
+    t = inv * (e2 * q).sum(1)
+    return ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0) & (t <= 1)
+
+
+def self_intersections(x: np.ndarray, faces: np.ndarray, chunk: int = 200_000) -> int:
+    """Number of intersecting pairs of triangles (F, 3) of points x (N, 3) sharing no vertex."""
+    from scipy.spatial import cKDTree
+
+    x, f = np.asarray(x, np.float64), np.asarray(faces, np.int64)
+    tri = x[f]  # (F, 3, 3)
+    centre = tri.mean(1)
+    radius = np.sqrt(((tri - centre[:, None]) ** 2).sum(2)).max(1)
+    pairs = cKDTree(centre).query_pairs(2.0 * float(radius.max()), output_type="ndarray")
+    if not len(pairs):
+        return 0
+    i, j = pairs[:, 0], pairs[:, 1]
+    near = np.sqrt(((centre[i] - centre[j]) ** 2).sum(1)) <= radius[i] + radius[j]
+    shared = (f[i][:, :, None] == f[j][:, None, :]).any((1, 2))
+    i, j = i[near & ~shared], j[near & ~shared]
+    count = 0
+    for lo in range(0, len(i), chunk):
+        ti, tj = tri[i[lo:lo + chunk]], tri[j[lo:lo + chunk]]
+        hit = np.zeros(len(ti), bool)
+        for s, t in ((ti, tj), (tj, ti)):
+            for k in range(3):
+                hit |= _segment_hits(s[:, k], s[:, (k + 1) % 3], t[:, 0], t[:, 1], t[:, 2])
+        count += int(hit.sum())
+    return count
+
+
+def stretch(cloth: ClothMesh, x: np.ndarray | None = None) -> tuple[float, float]:
+    """(max, mean) edge length / rest length of the cloth at positions x (default its vertices)."""
+    x = cloth.vertices if x is None else np.asarray(x, np.float64)
+    e, rest = cloth.rest_edges()
+    ratio = np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1) / np.maximum(rest, 1e-12)
+    return float(ratio.max()), float(ratio.mean())
+
+
+def garment_metrics(cloth: ClothMesh, body_v: np.ndarray, body_f: np.ndarray,
+                    x: np.ndarray | None = None, crossing_min_inside: float = 0.003) -> dict[str, Any]:
+    """All geometric metrics of the garment `cloth` at positions x (default its vertices) on the
+    closed skin (body_v (V, 3), body_f (F, 3)); JSON-ready. An edge counts as crossing the body
+    when more than `crossing_min_inside` (m) of it lies inside (a chord grazing a tightly curved
+    crease by a millimetre is not a visible defect; an arm through the sleeve is)."""
+    import igl
+
+    x = cloth.vertices if x is None else np.asarray(x, np.float64)
+    bv, bf = np.asarray(body_v, np.float64), np.asarray(body_f, np.int64)
+    outside = igl.fast_winding_number(bv, bf, x) <= 0.5
+    count, depth = penetration(bv, bf, x)
+    s_max, s_mean = stretch(cloth, x)
+    pairs = self_intersections(x, cloth.faces)
+    return {"penetrating": count, "max_depth": depth,
+            "crossing_edges": crossing_edges(bv, bf, x, cloth.rest_edges()[0], outside, crossing_min_inside),
+            "self_intersections": pairs, "self_intersection_ratio": pairs / len(cloth.faces),
+            "max_stretch": s_max, "mean_stretch": s_mean}
+
+
+def check_quality(metrics: dict[str, Any], t: QualityThresholds = QualityThresholds()) -> tuple[bool, str]:
+    """(ok, reason): the first failed limit, a simulation failure (metrics['failure']), or
+    (True, "ok"). Missing metrics are not checked."""
+    if metrics.get("failure"):
+        return False, str(metrics["failure"])
+    limits = [("penetrating", t.max_penetrating, "cloth vertices inside the body"),
+              ("max_depth", t.max_depth, "m deepest penetration"),
+              ("crossing_edges", t.max_crossing_edges, "cloth edges through the body"),
+              ("self_intersection_ratio", t.max_self_intersection_ratio, "self-intersecting pairs per triangle"),
+              ("max_stretch", t.max_stretch, "largest stretch ratio"),
+              ("mean_stretch", t.max_mean_stretch, "mean stretch ratio"),
+              ("seam_gap", t.max_seam_gap, "m largest seam gap before welding")]
+    for key, limit, what in limits:
+        if key in metrics and metrics[key] is not None and metrics[key] > limit:
+            return False, f"{metrics[key]:.4g} {what} > {limit:g} ({key})"
+    if t.require_settled and metrics.get("settled") is False:
+        return False, f"not settled within {metrics.get('frames', '?')} frames / the wall-time budget"
+    return True, "ok"

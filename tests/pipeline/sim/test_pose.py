@@ -1,0 +1,52 @@
+"""Posing the draped T-shirt: the body moves to target poses, the cloth follows without sinking
+in; a strip picture is written."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.sim import PoseConfig, SettleConfig, DrapeConfig, garment_metrics, interpolate_poses, pose_garment
+
+
+def test_interpolated_poses_end_on_target():
+    from model.body.poses import named_pose
+
+    t = named_pose("walk")
+    path = interpolate_poses(np.zeros_like(t), t, 5)
+    assert path.shape == (5,) + t.shape
+    np.testing.assert_allclose(path[-1], t, atol=1e-9)
+    assert np.linalg.norm(path[0]) < np.linalg.norm(path[2]) < np.linalg.norm(path[-1])
+
+
+def test_pose_follows_the_body(drapes, small_body, tmp_path):
+    from model.body.poses import named_pose
+
+    from pipeline.sim import write_strip_png
+
+    garment = drapes["tshirt"][0].garment
+    cfg = PoseConfig(frames=20, settle_frames=25, min_settle_frames=5,
+                     drape=DrapeConfig(settle=SettleConfig(speed=1e-3, window=3)))
+    frames = pose_garment(garment, small_body, {"walk": named_pose("walk")}, cfg)
+    assert len(frames) == 1 and frames[0].failure is None
+    f = frames[0]
+    assert f.garment_vertices.shape == garment.vertices.shape and f.body_vertices.shape == small_body.rest_vertices.shape
+    q = garment_metrics(garment, f.body_vertices, small_body.faces, f.garment_vertices)
+    assert q["penetrating"] <= 2 and q["max_depth"] < 0.01, q
+    # the garment moved with the body (the walk swings the arms and twists the torso)
+    assert np.abs(f.garment_vertices - garment.vertices).max() > 0.01
+    png = write_strip_png(tmp_path / "strip.png", [(small_body.rest_vertices, garment.vertices),
+                                                  (f.body_vertices, f.garment_vertices)], small_body.faces,
+                          garment.faces, size=128)
+    assert png.stat().st_size > 1000
+
+
+def test_pose_rejects_bad_targets(drapes, small_body):
+    garment = drapes["tshirt"][0].garment
+    with pytest.raises(ValueError, match="at least one"):
+        pose_garment(garment, small_body, {})
+    with pytest.raises(ValueError, match="finite"):
+        pose_garment(garment, small_body, [np.full((20, 3), np.nan)])
+    from pipeline.sim import SimBody
+
+    with pytest.raises(ValueError, match="posable"):
+        pose_garment(garment, SimBody.static(small_body.rest_vertices, small_body.faces), [np.zeros((20, 3))])
