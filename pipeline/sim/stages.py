@@ -1,0 +1,175 @@
+"""Stages `drape` and `pose`: Newton cloth on each (pattern, body), then at each target pose.
+
+`drape` files per sample (canonical pose, metres):
+  garment.npz     the welded garment (vertices, faces, face_uv, weld_map, ...; ClothMesh)
+  garment.ply     the same mesh
+  drape.png       front | back picture
+A sample that explodes or fails the quality gate (`quality` thresholds) is retried once with
+safer solver settings (more substeps and iterations); if it still fails it is kept, rejected,
+with its metrics and reason, and excluded downstream.
+
+`pose` files per sample (one sample per drape; all its poses run as worlds of one model):
+  pose_<name>.npz  garment_vertices (M, 3), body_vertices (V, 3), theta (J, 3), float32
+  poses.json       per pose: metrics, quality and ok / reason
+  strip.png        one front view per pose
+Poses that fail the gate are marked not ok in poses.json (downstream skips them); a sample whose
+every pose fails is rejected.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+
+from pipeline import ids
+from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+
+from .config import DrapeConfig, PoseConfig, QualityThresholds
+
+
+def _json(path, data) -> None:
+    path.write_text(json.dumps(data, indent=1, sort_keys=True, default=float) + "\n")
+
+
+def _posable_body(body_artifact):
+    from pipeline.bodies.stage import body_model
+
+    from .motion import SimBody
+
+    meta = json.loads(body_artifact.file("body.json").read_text())
+    model = body_model("", "cpu")  # the collider is evaluated on the host; the cloth runs on `device`
+    beta_s = np.array(list(meta["beta_s"][k] for k in model.shape_labels), np.float64)
+    return SimBody.from_model(model, beta_s, np.array(meta["beta_i"], np.float64)), model
+
+
+def safer(cfg: DrapeConfig) -> DrapeConfig:
+    """The retry's settings: twice the substeps and 1.5x the iterations (slower, more stable)."""
+    solver = dataclasses.replace(cfg.solver, substeps=cfg.solver.substeps * 2,
+                                 iterations=int(cfg.solver.iterations * 1.5))
+    return dataclasses.replace(cfg, solver=solver)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DrapeStageConfig:
+    sim: DrapeConfig = doc_field("material, contact, solver, sewing, pins, settling, guards", default_factory=DrapeConfig)
+    quality: QualityThresholds = doc_field("quality gate", default_factory=QualityThresholds)
+    preview: bool = doc_field("write drape.png", True)
+
+
+@register
+class Drape(Stage):
+    name = "drape"
+    code_version = "1"
+    Config = DrapeStageConfig
+    inputs = ("patterns", "bodies")
+    retries = 1
+    isolate = True  # a simulator crash ends one process, not the worker
+    dependencies = ("numpy", "torch", "warp-lang", "newton", "libigl")
+
+    def samples(self, cfg, upstream):
+        return [Sample(id=p, inputs={"patterns": (p,), "bodies": (ids.split(p)[1],)}) for p in upstream["patterns"]]
+
+    def resources(self, cfg, device):
+        return {"GPU": 1} if device.startswith("cuda") else {}
+
+    def run(self, cfg: DrapeStageConfig, inputs, ctx):
+        from pipeline.patterns import BoxMesh
+
+        from . import check_quality, drape, garment_metrics, write_drape_png
+
+        body, model = _posable_body(inputs["bodies"][0])
+        box = BoxMesh.read_npz(inputs["patterns"][0].file("box_mesh.npz"))
+        sim_cfg = cfg.sim if ctx.attempt == 0 else safer(cfg.sim)
+        res = drape(box, body, sim_cfg, device=ctx.device)
+        metrics = {**res.metrics, "attempt": ctx.attempt}
+        if res.failure:
+            if ctx.attempt < 1:
+                raise RuntimeError(f"simulation failed: {res.failure}")  # the retry uses safer settings
+            raise Rejected(f"simulation failed: {res.failure}", metrics)
+        metrics.update(garment_metrics(res.garment, body.rest_vertices, model.shell_faces))
+        res.garment.write_npz(ctx.out_dir / "garment.npz")
+        from pipeline.meshio import write_ply
+
+        write_ply(ctx.out_dir / "garment.ply", res.garment.vertices, res.garment.faces)
+        if cfg.preview:
+            write_drape_png(ctx.out_dir / "drape.png", body.rest_vertices, model.shell_faces,
+                            res.garment.vertices, res.garment.faces)
+        ok, reason = check_quality(metrics, cfg.quality)
+        metrics = json.loads(json.dumps(metrics, default=float))
+        if not ok:
+            if ctx.attempt < 1:
+                raise RuntimeError(f"quality gate: {reason}")
+            raise Rejected(f"quality gate: {reason}", metrics)
+        return metrics
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PoseStageConfig:
+    poses: tuple[str, ...] = doc_field("named target poses (model.body.poses: t_pose, walk, sit, arms_up)", ("walk",))
+    random_poses: int = doc_field("extra random poses within the joint limits, the same for every garment", 0)
+    random_scale: float = doc_field("scale of the random poses' joint ranges (0-1)", 0.5)
+    sim: PoseConfig = doc_field("motion and settling at each pose", default_factory=PoseConfig)
+    quality: QualityThresholds = doc_field("quality gate per pose", default_factory=QualityThresholds)
+
+    def __post_init__(self) -> None:
+        from model.body.poses import POSE_NAMES
+
+        bad = [p for p in self.poses if p not in POSE_NAMES]
+        if bad:
+            raise ValueError(f"poses: unknown pose(s) {bad}; named poses: {list(POSE_NAMES)}")
+        if not self.poses and self.random_poses < 1:
+            raise ValueError("give at least one pose (poses or random_poses)")
+
+
+def _targets(cfg: PoseStageConfig, named_rng) -> dict[str, np.ndarray]:
+    from model.body.poses import named_pose, random_pose
+
+    targets = {p: named_pose(p) for p in cfg.poses}
+    if cfg.random_poses:
+        thetas = random_pose(named_rng("poses"), cfg.random_poses, scale=cfg.random_scale)
+        targets.update({f"random{k:03d}": thetas[k] for k in range(cfg.random_poses)})
+    return targets
+
+
+@register
+class Pose(Stage):
+    name = "pose"
+    code_version = "1"
+    Config = PoseStageConfig
+    inputs = ("drape", "bodies")
+    isolate = True
+    dependencies = ("numpy", "torch", "warp-lang", "newton", "libigl")
+
+    def samples(self, cfg, upstream):
+        return [Sample(id=d, inputs={"drape": (d,), "bodies": (ids.split(d)[1],)}) for d in upstream["drape"]]
+
+    def resources(self, cfg, device):
+        return {"GPU": 1} if device.startswith("cuda") else {}
+
+    def run(self, cfg: PoseStageConfig, inputs, ctx):
+        from . import ClothMesh, check_quality, garment_metrics, pose_garment, write_strip_png
+
+        body, model = _posable_body(inputs["bodies"][0])
+        garment = ClothMesh.read_npz(inputs["drape"][0].file("garment.npz"))
+        frames = pose_garment(garment, body, _targets(cfg, ctx.named_rng), cfg.sim, device=ctx.device)
+        report = {}
+        for f in frames:
+            entry = {"metrics": f.metrics, "ok": False, "reason": f.failure or ""}
+            if not f.failure:
+                entry["quality"] = garment_metrics(garment, f.body_vertices, model.shell_faces, x=f.garment_vertices)
+                entry["ok"], entry["reason"] = check_quality({**f.metrics, **entry["quality"]}, cfg.quality)
+                np.savez(ctx.out_dir / f"pose_{f.name}.npz", garment_vertices=f.garment_vertices.astype(np.float32),
+                         body_vertices=f.body_vertices.astype(np.float32), theta=f.theta.astype(np.float32))
+            report[f.name] = entry
+        report = json.loads(json.dumps(report, default=float))
+        _json(ctx.out_dir / "poses.json", report)
+        good = [f for f in frames if report[f.name]["ok"]]
+        if good:
+            write_strip_png(ctx.out_dir / "strip.png", [(f.body_vertices, f.garment_vertices) for f in good],
+                            model.shell_faces, garment.faces)
+        metrics = {"poses": len(frames), "ok_poses": len(good)}
+        if not good:
+            raise Rejected("no pose passed the quality gate: " +
+                           "; ".join(f"{n}: {e['reason']}" for n, e in report.items()), metrics)
+        return metrics
