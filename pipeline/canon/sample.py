@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._doc import doc_field
+from pipeline.dag.config import doc_field
 
 from .align import SampleAlignment, alignment_to_mean
 from .shape_transfer import ShapeTransfer, ShapeTransferConfig, transfer_to_mean

@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ._doc import doc_field
+from pipeline.dag.config import doc_field
 
 from . import meshops
 

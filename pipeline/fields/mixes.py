@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._doc import doc_field
+from pipeline.dag.config import doc_field
 
 from .trigeom import sample_surface
 

@@ -16,7 +16,7 @@ from typing import Literal
 
 import numpy as np
 
-from ._doc import doc_field
+from pipeline.dag.config import doc_field
 
 from .mixes import SdfMix, UdfMix, mix_points
 from .query import MeshQuery

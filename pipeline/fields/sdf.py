@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from . import trigeom
-from ._doc import doc_field
+from pipeline.dag.config import doc_field
 from .query import SURFACE_EPS, Closest, MeshQuery
 
 

@@ -21,7 +21,7 @@ from typing import Iterable
 
 import numpy as np
 
-from ._doc import doc_field
+from pipeline.dag.config import doc_field
 
 from . import schema
 from .fileformat import encode, write_atomic
