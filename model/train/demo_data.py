@@ -27,8 +27,9 @@ class DemoDataConfig:
     """Identities (random faces, neutral shape); identity 0 is the neutral face."""
     garments: tuple[str, ...] = ("tshirt", "skirt")
     """Garment types (pipeline.patterns designs) on the mean body."""
-    shapes: int = 4
-    """Random body shapes for the shape and pose stages."""
+    shapes: int = 32
+    """Random body shapes for the shape and pose stages (the shape field must generalise over
+    a 6-D space: with 4 shapes an unseen one came out 50 cm off)."""
     poses_per_body: int = 4
     """Random poses per (identity, garment, shape) triple in the pose stage."""
     pose_scale: float = 0.4
@@ -94,10 +95,20 @@ def sdf_record(rng, verts: np.ndarray, shell: np.ndarray, n: int, index: int) ->
             "sdf": s.astype(np.float32), "normals": grad.astype(np.float32)}
 
 
-def udf_record(rng, verts: np.ndarray, faces: np.ndarray, n: int, index: int, clip: float = 0.1) -> dict:
-    """A clothing record: surface, near (sigmas 3 mm, 1 cm, 10 cm) and uniform UDF samples."""
+def udf_record(rng, verts: np.ndarray, faces: np.ndarray, n: int, index: int, clip: float = 0.1,
+               body: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+    """A clothing record: surface, near (sigmas 3 mm, 1 cm, 10 cm) and uniform UDF samples, plus
+    (with ``body``) a quarter of the points 0-6 cm around the body skin: that is where every
+    other garment lies, and without them a shared network lets one garment's surface leak into
+    another's code (measured: a skirt code also drew the t-shirt)."""
+    from model.extract.meshops import sample_surface
+
     lo, hi = np.minimum(verts.min(0) - 0.15, BOX_LO), np.maximum(verts.max(0) + 0.15, BOX_HI)
-    pts = _near_samples(rng, verts, faces, n, (0.003, 0.01, 0.1), 0.1, lo, hi)
+    n_body = n // 4 if body is not None else 0
+    pts = _near_samples(rng, verts, faces, n - n_body, (0.003, 0.01, 0.1), 0.1, lo, hi)
+    if n_body:
+        skin = sample_surface(body[0], body[1], n_body, rng)
+        pts = np.concatenate([pts, skin + rng.normal(0, 0.03, (n_body, 3))])
     d, _, closest = _closest(pts, verts, faces)
     grad = np.where(d[:, None] > 1e-7, _unit(pts - closest), 0.0)
     return {"object": np.int64(index), "points": pts.astype(np.float32),
@@ -205,7 +216,8 @@ def make_demo_data(cfg: DemoDataConfig = DemoDataConfig(), body=None):
     # 2. Garments on the neutral mean body.
     joints0 = _np(rest.rest_joints[0])
     garments = [garment_mesh(kind, canon[0], np.asarray(body.faces), joints0) for kind in cfg.garments]
-    recs["clothing"] = [udf_record(rng, gv, gf, cfg.udf_points, g) for g, (gv, gf) in enumerate(garments)]
+    recs["clothing"] = [udf_record(rng, gv, gf, cfg.udf_points, g, body=(canon[0], shell))
+                        for g, (gv, gf) in enumerate(garments)]
     meshes.update({f"garment/{kind}": m for kind, m in zip(cfg.garments, garments)})
     # 3. Shape pairs of body vertices and transferred garment points.
     shapes = spaces.sample_shapes(rng, cfg.shapes)

@@ -34,7 +34,10 @@ def small_model_config() -> ModelConfig:
         identity=IdentityConfig(code_dim=16, hidden=128, layers=3, mapping_hidden=64),
         clothing=ClothingConfig(code_dim=16, hidden=128, blocks=3, encoding=EncodingConfig(frequencies=8)),
         shape=ShapeConfig(mlp=mlp(128, 4, 4)), skinning=SkinningConfig(mlp=mlp(128, 4, 6)),
-        pose=PoseConfig(mlp=mlp(64, 3, 2)))
+        pose=PoseConfig(mlp=mlp(64, 3, 2)),
+        # codes start at 0.1 and learn at 1e-2 (below): with DeepSDF's 0.01 / 1e-3 a few hundred
+        # steps leave the codes nearly equal, and the skirt's code drew the t-shirt as well
+        code_init_std=0.1)
 
 
 def small_train_config(scale: float = 1.0) -> TrainConfig:
@@ -44,10 +47,10 @@ def small_train_config(scale: float = 1.0) -> TrainConfig:
     common = dict(batch_objects=2, warmup_steps=10, final_lr_factor=0.1)
     return TrainConfig(
         model=small_model_config(),
-        identity=IdentityStage(steps=n(400), points=4096, lr=1e-4, code_lr=1e-3, time_share=0.35, **common),
+        identity=IdentityStage(steps=n(400), points=4096, lr=1e-4, code_lr=1e-2, time_share=0.35, **common),
         # grad_weight 0: the gradient term's double backward triples a CPU step; the default
         # (GPU) config keeps it
-        clothing=ClothingStage(steps=n(600), points=4096, lr=1e-3, code_lr=1e-3, grad_weight=0.0,
+        clothing=ClothingStage(steps=n(600), points=4096, lr=1e-3, code_lr=1e-2, grad_weight=0.0,
                                time_share=0.35, **common),
         shape=ShapeStage(steps=n(200), points=2048, lr=1e-2, time_share=0.1, **common),
         skinning=SkinningStage(steps=n(300), points=4096, lr=3e-3, time_share=0.12, **common),

@@ -105,13 +105,14 @@ def _garment_check(model, demo, k: int, resolution: int):
 
 @pytest.mark.slow
 def test_udf_extraction_of_a_trained_garment(demo, tmp_path):
-    """~2 min: 900 clothing steps, then MeshUDF at 128. The extracted garment is open (has
+    """~1.5 min: 900 clothing steps, then MeshUDF at 128. The extracted garment is open (has
     boundary loops: hem, cuffs, collar and the box mesh's open seams), covers its training
-    garment (training samples within 1.5 cm on average) and adds little far from it."""
+    garment (training samples within 1.5 cm on average; last measured 1.52 cm, a known near-miss)
+    and lies within 2 cm of it (symmetric mean chamfer)."""
     res = run_stage(demo, tmp_path, "clothing", 900)
     loops, c = _garment_check(res.model, demo, 0, 128)
     print("trained garment:", loops, c)
-    assert loops >= 1 and c["b_to_a"] < 0.015 and c["chamfer"] < 0.035, c
+    assert loops >= 1 and c["b_to_a"] < 0.015 and c["chamfer"] < 0.02, c
 
 
 def test_udf_extraction_of_a_briefly_trained_garment(demo, tmp_path):
@@ -121,3 +122,13 @@ def test_udf_extraction_of_a_briefly_trained_garment(demo, tmp_path):
     loops, c = _garment_check(res.model, demo, 1, 96)
     print("briefly trained garment:", loops, c)
     assert loops >= 1 and c["b_to_a"] < 0.03, c
+
+
+@pytest.mark.gpu
+def test_stages_run_on_cuda_with_bf16(demo, tmp_path):
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA")
+    cfg = small_train_config(scale=0.1)
+    res = train(dataclasses.replace(cfg, checkpoint_every=10 ** 9), demo[0], tmp_path, device="cuda", progress=False)
+    for stage, rows in res.history.items():
+        assert np.isfinite(np.asarray(rows)[:, 1]).all(), stage
