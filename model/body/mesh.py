@@ -77,35 +77,44 @@ def vertex_faces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
     return out
 
 
-def _closest_on_triangles(p, a, b, c):
-    """Barycentrics (..., 3) of the closest point to p on triangles (a, b, c) (all (..., 3)),
-    by Voronoi regions (Ericson, Real-Time Collision Detection 5.1.5)."""
+_TINY_DENOMINATOR = 1e-300
+
+
+def closest_barycentrics(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor,
+                         c: torch.Tensor) -> torch.Tensor:
+    """Barycentrics (..., 3) of the closest point to p on triangle (a, b, c), all (..., 3).
+
+    Voronoi-region classification (vertex, edge, interior; Ericson, Real-Time Collision
+    Detection 5.1.5). Vertex and edge regions get exact zeros, which `feature_normals` uses to
+    tell which feature (vertex, edge, face) the closest point lies on. Any torch device and dtype.
+    """
     import torch
 
-    eps = 1e-30
-    ab, ac, ap, bp, cp = b - a, c - a, p - a, p - b, p - c
+    ab, ac = b - a, c - a
+    ap, bp, cp = p - a, p - b, p - c
     d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
     d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
     d5, d6 = (ab * cp).sum(-1), (ac * cp).sum(-1)
     va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
     one, zero = torch.ones_like(d1), torch.zeros_like(d1)
-    # 1. Interior (the default), then each boundary region overrides in reverse priority order.
-    denom = (va + vb + vc).clamp_min(eps)
+    # 1. Interior by default; then each boundary region overrides, lowest priority first, so
+    #    that a point on a region border ends in the vertex/edge region (exact zeros).
+    denom = (va + vb + vc).clamp_min(_TINY_DENOMINATOR)
     v, w = vb / denom, vc / denom
     bary = torch.stack([1 - v - w, v, w], -1)
 
     def put(mask, u0, u1, u2):
         return torch.where(mask[..., None], torch.stack([u0, u1, u2], -1), bary)
 
-    t = (d4 - d3) / ((d4 - d3) + (d5 - d6)).clamp_min(eps)
-    bary = put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), zero, 1 - t, t)  # edge BC
-    t = d2 / (d2 - d6).clamp_min(eps)
-    bary = put((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1 - t, zero, t)  # edge AC
-    bary = put((d6 >= 0) & (d5 <= d6), zero, zero, one)  # vertex C
-    t = d1 / (d1 - d3).clamp_min(eps)
-    bary = put((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1 - t, t, zero)  # edge AB
-    bary = put((d3 >= 0) & (d4 <= d3), zero, one, zero)  # vertex B
-    return put((d1 <= 0) & (d2 <= 0), one, zero, zero)  # vertex A
+    t = ((d4 - d3) / ((d4 - d3) + (d5 - d6)).clamp_min(_TINY_DENOMINATOR)).clamp(0, 1)
+    bary = put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), zero, 1 - t, t)  # edge bc
+    t = (d2 / (d2 - d6).clamp_min(_TINY_DENOMINATOR)).clamp(0, 1)
+    bary = put((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1 - t, zero, t)  # edge ac
+    bary = put((d6 >= 0) & (d5 <= d6), zero, zero, one)  # vertex c
+    t = (d1 / (d1 - d3).clamp_min(_TINY_DENOMINATOR)).clamp(0, 1)
+    bary = put((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1 - t, t, zero)  # edge ab
+    bary = put((d3 >= 0) & (d4 <= d3), zero, one, zero)  # vertex b
+    return put((d1 <= 0) & (d2 <= 0), one, zero, zero)  # vertex a
 
 
 def closest_points(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, k: int = 8,
@@ -137,7 +146,7 @@ def closest_points(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
         corners = vts[tri[cand]]  # (n, C, 3, 3)
         # 2. Exact closest point on every candidate triangle, keep the nearest.
         qq = q[:, None, :].expand(-1, cand.shape[1], -1)
-        bary = _closest_on_triangles(qq, corners[..., 0, :], corners[..., 1, :], corners[..., 2, :])
+        bary = closest_barycentrics(qq, corners[..., 0, :], corners[..., 1, :], corners[..., 2, :])
         foot = (bary[..., None] * corners).sum(-2)
         dist = torch.where(valid, (foot - qq).norm(dim=-1), torch.full_like(bary[..., 0], np.inf))
         best = dist.argmin(1)

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from model.body.mesh import closest_barycentrics  # noqa: F401  (one implementation, shared with the body model)
+
 _TINY = 1e-300
 
 
@@ -19,41 +21,6 @@ def as_tensor(x, device=None, dtype=torch.float64) -> torch.Tensor:
     if isinstance(x, torch.Tensor):
         return x.to(device=device or x.device, dtype=dtype)
     return torch.as_tensor(np.asarray(x), dtype=dtype, device=device)
-
-
-def closest_barycentrics(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor,
-                         c: torch.Tensor) -> torch.Tensor:
-    """Barycentrics (..., 3) of the closest point to p on triangle (a, b, c), all (..., 3).
-
-    Voronoi-region classification (vertex, edge, interior; Ericson, Real-Time Collision
-    Detection 5.1.5). Vertex and edge regions get exact zeros, which `feature_normals` uses to
-    tell which feature (vertex, edge, face) the closest point lies on.
-    """
-    ab, ac = b - a, c - a
-    ap, bp, cp = p - a, p - b, p - c
-    d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
-    d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
-    d5, d6 = (ab * cp).sum(-1), (ac * cp).sum(-1)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    one, zero = torch.ones_like(d1), torch.zeros_like(d1)
-    # 1. Interior by default; then each boundary region overrides, lowest priority first, so
-    #    that a point on a region border ends in the vertex/edge region (exact zeros).
-    denom = (va + vb + vc).clamp_min(_TINY)
-    v, w = vb / denom, vc / denom
-    bary = torch.stack([1 - v - w, v, w], -1)
-
-    def put(mask, u0, u1, u2):
-        return torch.where(mask[..., None], torch.stack([u0, u1, u2], -1), bary)
-
-    t = ((d4 - d3) / ((d4 - d3) + (d5 - d6)).clamp_min(_TINY)).clamp(0, 1)
-    bary = put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), zero, 1 - t, t)  # edge bc
-    t = (d2 / (d2 - d6).clamp_min(_TINY)).clamp(0, 1)
-    bary = put((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1 - t, zero, t)  # edge ac
-    bary = put((d6 >= 0) & (d5 <= d6), zero, zero, one)  # vertex c
-    t = (d1 / (d1 - d3).clamp_min(_TINY)).clamp(0, 1)
-    bary = put((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1 - t, t, zero)  # edge ab
-    bary = put((d3 >= 0) & (d4 <= d3), zero, one, zero)  # vertex b
-    return put((d1 <= 0) & (d2 <= 0), one, zero, zero)  # vertex a
 
 
 def interpolate(values: torch.Tensor, faces: torch.Tensor, face: torch.Tensor,
