@@ -84,16 +84,39 @@ def data_status(
 
 @data.command("verify")
 def data_verify(
-    dataset: Annotated[Path, typer.Argument(help="a shard dataset folder (with index.json)")],
+    dataset: Annotated[Path, typer.Argument(help="a shard dataset folder (with index.json), or a workflow TOML "
+                                                 "whose `shards` stages' datasets are checked")],
+    root: Annotated[Optional[Path], typer.Option(help="with a workflow: store folder; overrides [run] root")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
 ) -> None:
     """Check a shard dataset: checksums, schema, NaN and range checks; names each bad shard. Exit 1 if bad."""
     from .shards import verify_dataset
 
-    report = verify_dataset(dataset)
-    typer.echo(json.dumps(report.to_dict(), indent=1) if as_json else report.summary())
-    if not report.ok:
+    folders = _datasets_of(dataset, root) if dataset.suffix == ".toml" else [dataset]
+    reports = [verify_dataset(f) for f in folders]
+    if as_json:
+        typer.echo(json.dumps([r.to_dict() for r in reports] if len(reports) > 1 else reports[0].to_dict(), indent=1))
+    else:
+        for r in reports:
+            typer.echo(r.summary())
+    if not all(r.ok for r in reports):
         raise typer.Exit(1)
+
+
+def _datasets_of(workflow: Path, root: Optional[Path]) -> list[Path]:
+    """The dataset folders of a workflow's finished `shards` stages (an error if there are none)."""
+    from .dag.report import stage_outputs
+    from .shards.stage import Shards, dataset_path
+
+    wf = _load(workflow, root)
+    names = [n for n, spec in wf.stages.items() if spec.kind is Shards]
+    if not names:
+        _fail(f"{workflow}: no stage of kind 'shards'; give a dataset folder instead")
+    folders = [dataset_path(a) for n in names for a in stage_outputs(wf, n)]
+    if not folders:
+        _fail(f"{workflow}: stage(s) {', '.join(names)} have no finished dataset under {wf.root}; "
+              f"run `nabc data run {workflow}` first")
+    return folders
 
 
 @data.command("stages")

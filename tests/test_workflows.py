@@ -10,7 +10,7 @@ WORKFLOWS = Path(__file__).resolve().parents[1] / "workflows"
 
 def test_demo_plans_every_stage():
     wf = load_workflow(WORKFLOWS / "demo.toml")
-    assert wf.order == ("bodies", "patterns", "drape", "pose")
+    assert wf.order == ("bodies", "patterns", "drape", "pose", "canon", "fields", "shards", "train")
 
 
 def test_dressup_dry_run_lists_task_counts(tmp_path):
@@ -20,5 +20,6 @@ def test_dressup_dry_run_lists_task_counts(tmp_path):
     wf = dataclasses.replace(wf, run=dataclasses.replace(wf.run, root=str(tmp_path / "store"), device="cpu"))
     report = run_workflow(wf, RunOptions(progress=False, dry_run=True))
     counts = {s: r["to_run"] for s, r in report["stages"].items()}
-    assert counts == {"bodies": 60, "patterns": 600, "drape": 600, "pose": 600}
+    assert counts == {"bodies": 60, "patterns": 600, "drape": 600, "pose": 600, "canon": 600, "fields": 660,
+                      "shards": 1}
     assert not (tmp_path / "store").exists()

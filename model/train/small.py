@@ -88,7 +88,8 @@ def _evaluate(model, data, meshes: dict, out: Path, resolution: int) -> dict[str
 
 def train_small(data=None, out_dir: str | Path = "runs/small", budget_s: float = 150.0,
                 device: str = "cpu", resolution: int = 128, resume: bool = True,
-                progress: bool = False, threads: int | None = 1) -> dict[str, Any]:
+                progress: bool = False, threads: int | None = 1, scale: float = 1.0,
+                meshes: dict | None = None) -> dict[str, Any]:
     """Train the small model within ``budget_s`` seconds (training only; extraction adds ~10 s
     per mesh at resolution 128), extract and picture it.
 
@@ -97,6 +98,9 @@ def train_small(data=None, out_dir: str | Path = "runs/small", budget_s: float =
     preview_<garment>.png (identity 0 wearing it) and summary.json (times, losses, chamfer
     distances to the training meshes when the data came from ``make_demo_data``).
 
+    scale: multiplies every stage's step count (small_train_config). meshes: reference meshes
+    for the chamfer figures, {"identity/<k>": (V, F), "garment/<name>": (V, F)} (the demo data
+    brings its own).
     threads: torch CPU threads (None = torch's default). One by default: these networks are so
     small that on a shared machine (other jobs on the cores) OpenMP threads mostly wait for each
     other; measured here, one thread ran a shape step ~10x faster than two.
@@ -110,13 +114,13 @@ def train_small(data=None, out_dir: str | Path = "runs/small", budget_s: float =
 
     out = Path(out_dir)
     t0 = time.monotonic()
-    meshes: dict = {}
+    meshes = dict(meshes or {})
     if data is None:
         from model.train.demo_data import DemoDataConfig, make_demo_data
 
         data, meshes = make_demo_data(DemoDataConfig(sdf_points=40000, udf_points=40000))
     t_data = time.monotonic() - t0
-    result = train(small_train_config(), data, out, device=device, budget_s=budget_s, resume=resume,
+    result = train(small_train_config(scale), data, out, device=device, budget_s=budget_s, resume=resume,
                    progress=progress)
     t_train = time.monotonic() - t0 - t_data
     metrics = _evaluate(result.model, data, meshes, out, resolution)

@@ -73,7 +73,8 @@ class CanonSample:
 
 
 def canonicalise_sample(body: Body, garment: Garment, posed_garments: np.ndarray, transforms: np.ndarray,
-                        mean_body: Body, cfg: CanonConfig = CanonConfig(), *, backend: str = "auto") -> CanonSample:
+                        mean_body: Body, cfg: CanonConfig = CanonConfig(), *, allowed: np.ndarray | None = None,
+                        backend: str = "auto") -> CanonSample:
     """Canonicalise one sample.
 
     Args:
@@ -81,10 +82,11 @@ def canonicalise_sample(body: Body, garment: Garment, posed_garments: np.ndarray
         posed_garments: (P, N, 3) the garment posed (simulated or skinned), one per pose.
         transforms: (P, J, 4, 4) the poses' skinning transforms (BodyOutput.transforms).
         mean_body: the mean body at rest (same topology as body).
+        allowed: optional (N, J) bool joints each garment vertex may follow (weights.part_mask).
     """
     # 1. Weights, transferred at rest; 2. unpose every pose.
     w = transfer_weights(garment.vertices, garment.faces, body.vertices, body.faces, body.weights, cfg.weights,
-                         seams=garment.seams, backend=backend)
+                         seams=garment.seams, allowed=allowed, backend=backend)
     posed = np.asarray(posed_garments, np.float64).reshape(-1, len(garment.vertices), 3)
     canon = [canonicalise(p, garment.faces, w.weights, t, reference=garment.vertices)
              for p, t in zip(posed, np.asarray(transforms, np.float64).reshape(-1, *np.shape(transforms)[-3:]))]

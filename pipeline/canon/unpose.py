@@ -63,7 +63,8 @@ class CanonMetrics:
     edge_ratio_ref_max: float = float("nan")
 
     def to_dict(self) -> dict[str, float]:
-        return {k: (round(v, 9) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
+        # 6 significant digits: round-trip errors are ~1e-16 m and must not print as 0.
+        return {k: (float(f"{v:.6g}") if isinstance(v, float) else v) for k, v in self.__dict__.items()}
 
 
 def _edge_lengths(vertices: np.ndarray, edge_list: np.ndarray) -> np.ndarray:

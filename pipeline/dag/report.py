@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from .plan import Plan, PlannedSample, is_complete, make_plan
-from .store import Store, write_json_atomic
+from .store import Artifact, Store, write_json_atomic
 from .workflow import Workflow
 
 COLUMNS = ("total", "cached", "ok", "rejected", "failed", "skipped")
@@ -87,6 +87,16 @@ def store_status(wf: Workflow) -> dict[str, Any]:
                 row["pending"] += 1
         stages[stage] = row
     return {"workflow": str(wf.path), "root": str(store.root), "stages": stages, "problems": failures}
+
+
+def stage_outputs(wf: Workflow, stage: str) -> list[Artifact]:
+    """The complete, current, ok artifacts of one stage of a workflow (its finished outputs)."""
+    if stage not in wf.stages:
+        raise KeyError(f"{wf.path}: no stage {stage!r}; stages: {', '.join(wf.order)}")
+    plan = make_plan(wf)  # keys need the whole upstream plan
+    store = Store(wf.root)
+    arts = [is_complete(store, p, failed_inputs_stale=False) for p in plan.samples[stage]]
+    return [a for a in arts if a is not None and a.ok]
 
 
 def status_text(status: dict[str, Any]) -> str:

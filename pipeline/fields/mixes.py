@@ -20,6 +20,7 @@ from pipeline.dag.config import doc_field
 from .trigeom import sample_surface
 
 UNIFORM = 255  # group label of uniform points
+BODY_NEAR = 253  # group label of clothing-UDF points near the body skin (UdfMix.body_near_count)
 
 
 def _check_mix(surface: int, near_counts, near_sigmas, uniform: int, padding: float) -> None:
@@ -61,6 +62,10 @@ class UdfMix:
     uniform_count: int = doc_field("points uniform in the padded bounding box", 25_000)
     bbox_padding: float = doc_field("padding (m) of the bounding box around the mesh", 0.1)
     clip: float = doc_field("unsigned distances are clipped at this value (m)", 0.1)
+    body_near_count: int = doc_field(
+        "points near the body skin (where other garments lie: without them a shared network lets one "
+        "garment's surface leak into another's code); used when the body is given", 0)
+    body_near_sigma: float = doc_field("standard deviation (m) of the body-near points' offsets", 0.03)
 
     def __post_init__(self) -> None:
         _check_mix(self.surface_count, self.near_counts, self.near_sigmas, self.uniform_count, self.bbox_padding)
@@ -69,7 +74,7 @@ class UdfMix:
 
     @property
     def total(self) -> int:
-        return self.surface_count + sum(self.near_counts) + self.uniform_count
+        return self.surface_count + sum(self.near_counts) + self.uniform_count + self.body_near_count
 
 
 @dataclass
@@ -85,9 +90,12 @@ class QueryPoints:
 
 
 def mix_points(vertices: np.ndarray, faces: np.ndarray, mix: SdfMix | UdfMix, rng: np.random.Generator,
-               face_weights: np.ndarray | None = None) -> QueryPoints:
+               face_weights: np.ndarray | None = None, box: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> QueryPoints:
     """Query points of `mix` around the mesh (vertices (V, 3) m, faces (F, 3)); surface and near
-    points are area-weighted (times the optional per-face `face_weights` (F,))."""
+    points are area-weighted (times the optional per-face `face_weights` (F,)). Uniform points
+    fill the mesh's padded bounding box, grown to hold `box` (lo (3,), hi (3,)) if given: a
+    field is only known where it was sampled, so the box should cover where it is extracted."""
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
     counts = (mix.surface_count, *mix.near_counts)
@@ -100,6 +108,8 @@ def mix_points(vertices: np.ndarray, faces: np.ndarray, mix: SdfMix | UdfMix, rn
     near = base + rng.standard_normal(base.shape) * sigma[:, None]
     # 2. Uniform points in the padded bounding box.
     lo, hi = v.min(0) - mix.bbox_padding, v.max(0) + mix.bbox_padding
+    if box is not None:
+        lo, hi = np.minimum(lo, np.asarray(box[0], np.float64)), np.maximum(hi, np.asarray(box[1], np.float64))
     uniform = rng.uniform(lo, hi, size=(int(mix.uniform_count), 3))
     return QueryPoints(points=np.concatenate([near, uniform]),
                        group=np.concatenate([group, np.full(len(uniform), UNIFORM, np.uint8)]),

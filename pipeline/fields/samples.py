@@ -18,7 +18,7 @@ import numpy as np
 
 from pipeline.dag.config import doc_field
 
-from .mixes import SdfMix, UdfMix, mix_points
+from .mixes import BODY_NEAR, QueryPoints, SdfMix, UdfMix, mix_points
 from .query import MeshQuery
 from .sdf import SignConfig, SignedDistanceField
 from .trigeom import sample_surface
@@ -56,11 +56,24 @@ def identity_sdf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random
 
 
 def clothing_udf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generator, mix: UdfMix = UdfMix(),
-                         **query_kw) -> dict[str, np.ndarray]:
+                         *, body: tuple[np.ndarray, np.ndarray] | None = None, **query_kw) -> dict[str, np.ndarray]:
     """UDF samples of a garment mesh: points (N, 3), udf (N,) in [0, clip] (m), gradient (N, 3)
     unit (for surface points, udf 0, the gradient is undefined: the sampled triangle's normal is
-    stored, see udf.py), group (N,) uint8."""
-    qp = mix_points(vertices, faces, mix, rng)
+    stored, see udf.py), group (N,) uint8. With `body` (vertices (V, 3), faces) the garment is
+    worn on: mix.body_near_count points around its skin (group BODY_NEAR) and uniform points
+    over the body's padded box too."""
+    box = None
+    if body is not None:
+        bv = np.asarray(body[0], np.float64)
+        box = (bv.min(0) - mix.bbox_padding, bv.max(0) + mix.bbox_padding)
+    qp = mix_points(vertices, faces, mix, rng, box=box)
+    if body is not None and mix.body_near_count:
+        face, bary = sample_surface(body[0], body[1], mix.body_near_count, rng)
+        near = _surface_points(body[0], body[1], face, bary) + rng.standard_normal((len(face), 3)) * mix.body_near_sigma
+        qp = QueryPoints(points=np.concatenate([qp.points, near]),
+                         group=np.concatenate([qp.group, np.full(len(near), BODY_NEAR, np.uint8)]),
+                         face=np.concatenate([qp.face, np.full(len(near), -1, np.int64)]),
+                         bary=np.concatenate([qp.bary, np.zeros((len(near), 3))]))
     udf = np.zeros(len(qp.points))
     grad = np.zeros((len(qp.points), 3))
     on = qp.group == 0
@@ -90,19 +103,23 @@ def shape_pairs(mean_body: np.ndarray, shaped_body: np.ndarray, body_faces: np.n
     from pipeline.canon.shape_transfer import local_frames
 
     n_s, n_n = cfg.body_surface_count, cfg.body_near_count
-    face, bary = sample_surface(mean_body, body_faces, n_s + n_n, rng)
-    foot_m, frame_m = local_frames(mean_body, body_faces, face, bary)
-    foot_s, frame_s = local_frames(shaped_body, body_faces, face, bary)
-    local = np.zeros((n_s + n_n, 3))
-    local[n_s:] = rng.standard_normal((n_n, 3)) * cfg.near_sigma
-    mean = [foot_m + np.einsum("nkd,nk->nd", frame_m, local)]
-    shaped = [foot_s + np.einsum("nkd,nk->nd", frame_s, local)]
-    part = [np.repeat(np.array([0, 1], np.uint8), [n_s, n_n])]
+    mean, shaped, part = [], [], []
+    if n_s + n_n:  # zero counts: a garment-only record (the body's own record has the body)
+        face, bary = sample_surface(mean_body, body_faces, n_s + n_n, rng)
+        foot_m, frame_m = local_frames(mean_body, body_faces, face, bary)
+        foot_s, frame_s = local_frames(shaped_body, body_faces, face, bary)
+        local = np.zeros((n_s + n_n, 3))
+        local[n_s:] = rng.standard_normal((n_n, 3)) * cfg.near_sigma
+        mean.append(foot_m + np.einsum("nkd,nk->nd", frame_m, local))
+        shaped.append(foot_s + np.einsum("nkd,nk->nd", frame_s, local))
+        part.append(np.repeat(np.array([0, 1], np.uint8), [n_s, n_n]))
     if garment_mean is not None and cfg.garment_surface_count:
         gface, gbary = sample_surface(garment_mean, garment_faces, cfg.garment_surface_count, rng)
         mean.append(_surface_points(garment_mean, garment_faces, gface, gbary))
         shaped.append(_surface_points(garment_shaped, garment_faces, gface, gbary))
         part.append(np.full(cfg.garment_surface_count, 2, np.uint8))
+    if not mean:
+        raise ValueError("shape_pairs: no points asked for (body counts 0 and no garment)")
     return {"mean": np.concatenate(mean).astype(F32), "shaped": np.concatenate(shaped).astype(F32),
             "part": np.concatenate(part)}
 
@@ -125,19 +142,24 @@ def skinning_samples(vertices: np.ndarray, faces: np.ndarray, weights: np.ndarra
     (N, 3), weights (N, J) rows summing to 1 (those of the closest body surface point; on the
     garment, its transferred weights), group (N,) uint8 (0 body surface, 1 + k near sigma k,
     254 garment)."""
-    mix = SdfMix(surface_count=cfg.surface_count, near_counts=cfg.near_counts, near_sigmas=cfg.near_sigmas,
-                 uniform_count=0)
-    qp = mix_points(vertices, faces, mix, rng)
-    c = MeshQuery(vertices, faces, **query_kw).closest(qp.points)
-    corners = np.asarray(faces, np.int64)[_np(c.face)]
-    w = np.einsum("nc,ncj->nj", _np(c.bary), np.asarray(weights, np.float64)[corners])
-    points, out_w, group = [qp.points], [w], [qp.group]
+    points, out_w, group = [], [], []
+    if cfg.surface_count + sum(cfg.near_counts):  # zero counts: a garment-only record
+        mix = SdfMix(surface_count=cfg.surface_count, near_counts=cfg.near_counts, near_sigmas=cfg.near_sigmas,
+                     uniform_count=0)
+        qp = mix_points(vertices, faces, mix, rng)
+        c = MeshQuery(vertices, faces, **query_kw).closest(qp.points)
+        corners = np.asarray(faces, np.int64)[_np(c.face)]
+        points.append(qp.points)
+        out_w.append(np.einsum("nc,ncj->nj", _np(c.bary), np.asarray(weights, np.float64)[corners]))
+        group.append(qp.group)
     if garment_vertices is not None and cfg.garment_count:
         gface, gbary = sample_surface(garment_vertices, garment_faces, cfg.garment_count, rng)
         gc = np.asarray(garment_faces, np.int64)[gface]
         points.append(_surface_points(garment_vertices, garment_faces, gface, gbary))
         out_w.append(np.einsum("nc,ncj->nj", gbary, np.asarray(garment_weights, np.float64)[gc]))
         group.append(np.full(cfg.garment_count, 254, np.uint8))
+    if not points:
+        raise ValueError("skinning_samples: no points asked for (body counts 0 and no garment)")
     w = np.concatenate(out_w)
     w /= w.sum(1, keepdims=True)
     return {"points": np.concatenate(points).astype(F32), "weights": w.astype(F32), "group": np.concatenate(group)}
@@ -158,20 +180,25 @@ class PoseSampleConfig:
 def pose_samples(canonical_body: np.ndarray, posed_body: np.ndarray, body_faces: np.ndarray,
                  rng: np.random.Generator, cfg: PoseSampleConfig = PoseSampleConfig(), *,
                  garment_canonical: np.ndarray | None = None, garment_posed: np.ndarray | None = None,
-                 garment_faces: np.ndarray | None = None, **query_kw) -> dict[str, np.ndarray]:
+                 garment_faces: np.ndarray | None = None, mean_body: np.ndarray | None = None,
+                 garment_mean: np.ndarray | None = None, **query_kw) -> dict[str, np.ndarray]:
     """Pose correspondences: canonical (N, 3) x^c on the canonical body-with-shape and garment,
-    posed (N, 3) x^p the same material points posed, part (N,) uint8 (0 body, 1 garment); and
-    query (M, 3) posed-space points with query_udf (M,) (clipped) and query_gradient (M, 3) of
-    the posed surface, query_group (M,) uint8."""
+    posed (N, 3) x^p the same material points posed, mean (N, 3) the same points at the mean
+    shape (on mean_body (V, 3) / garment_mean (M, 3), same topologies; canonical if not given),
+    part (N,) uint8 (0 body, 1 garment); and query (M, 3) posed-space points with query_udf
+    (M,) (clipped) and query_gradient (M, 3) of the posed surface, query_group (M,) uint8."""
     face, bary = sample_surface(canonical_body, body_faces, cfg.body_surface_count, rng)
     canon = [_surface_points(canonical_body, body_faces, face, bary)]
     posed = [_surface_points(posed_body, body_faces, face, bary)]
+    mean = [_surface_points(canonical_body if mean_body is None else mean_body, body_faces, face, bary)]
     part = [np.zeros(len(face), np.uint8)]
     surf_v, surf_f = np.asarray(posed_body, np.float64), np.asarray(body_faces, np.int64)
     if garment_canonical is not None:
         gface, gbary = sample_surface(garment_canonical, garment_faces, cfg.garment_surface_count, rng)
         canon.append(_surface_points(garment_canonical, garment_faces, gface, gbary))
         posed.append(_surface_points(garment_posed, garment_faces, gface, gbary))
+        mean.append(_surface_points(garment_canonical if garment_mean is None else garment_mean, garment_faces,
+                                    gface, gbary))
         part.append(np.ones(len(gface), np.uint8))
         gv, gf = np.asarray(garment_posed, np.float64), np.asarray(garment_faces, np.int64)
         if cfg.query_surface == "garment":
@@ -180,5 +207,5 @@ def pose_samples(canonical_body: np.ndarray, posed_body: np.ndarray, body_faces:
             surf_v, surf_f = np.concatenate([surf_v, gv]), np.concatenate([surf_f, gf + len(surf_v)])
     udf = clothing_udf_samples(surf_v, surf_f, rng, cfg.query_mix, **query_kw)
     return {"canonical": np.concatenate(canon).astype(F32), "posed": np.concatenate(posed).astype(F32),
-            "part": np.concatenate(part), "query": udf["points"], "query_udf": udf["udf"],
+            "mean": np.concatenate(mean).astype(F32), "part": np.concatenate(part), "query": udf["points"], "query_udf": udf["udf"],
             "query_gradient": udf["gradient"], "query_group": udf["group"]}

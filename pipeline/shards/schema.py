@@ -1,4 +1,4 @@
-"""The shard schema (version 1): record kinds, their fields, dtypes, shapes and value rules.
+"""The shard schema (version 2: pose records carry the mean-shape points and rest joints): record kinds, their fields, dtypes, shapes and value rules.
 
 A record is one sample of one kind (e.g. the SDF samples of one identity body). Its fields belong
 to a group: "points" and "queries" fields have a leading axis of the record's point (query) count
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 FORMAT = "nabc-shards"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 LABELS = ("identity", "shape", "garment", "pose")
 GROUPS = ("points", "queries", "record")
 N_JOINTS = 20  # model.body.spaces.POSE_JOINTS
@@ -72,7 +72,7 @@ KINDS: dict[str, RecordKind] = {k.name: k for k in (
         _f("points", "float32", (3,), P, "finite", "query points (m), mean-shape garment frame"),
         _f("udf", "float32", (), P, "udf", "unsigned distance (m), clipped at params.clip"),
         _f("gradient", "float32", (3,), P, "unit", "unit vector from the closest point (triangle normal on it)"),
-        _f("group", "uint8", (), P, "group", "0 surface, 1+k near sigma k, 255 uniform"),
+        _f("group", "uint8", (), P, "group", "0 surface, 1+k near sigma k, 253 near the body, 255 uniform"),
     ), "UDF samples of one garment on the mean shape", ("clip",)),
     RecordKind("shape_pairs", (
         _f("mean", "float32", (3,), P, "finite", "points on/near the mean body and garment (m)"),
@@ -88,6 +88,7 @@ KINDS: dict[str, RecordKind] = {k.name: k for k in (
     RecordKind("pose", (
         _f("canonical", "float32", (3,), P, "finite", "x^c on the canonical body-with-shape / garment (m)"),
         _f("posed", "float32", (3,), P, "finite", "x^p the same points posed (m)"),
+        _f("mean", "float32", (3,), P, "finite", "the same material points at the mean shape, rest pose (m)"),
         _f("part", "uint8", (), P, "part:2", "0 body, 1 garment"),
         _f("query", "float32", (3,), Q, "finite", "posed-space UDF query points (m)"),
         _f("query_udf", "float32", (), Q, "udf", "UDF of the posed surface, clipped at params.clip"),
@@ -95,6 +96,7 @@ KINDS: dict[str, RecordKind] = {k.name: k for k in (
         _f("query_group", "uint8", (), Q, "group", "0 surface, 1+k near sigma k, 255 uniform"),
         _f("theta", "float32", (N_JOINTS, 3), R, "finite", "the pose (axis-angle per pose joint, rad)"),
         _f("beta_s", "float32", (N_SHAPE,), R, "finite", "the body's phenotypes"),
+        _f("rest_joints", "float32", (N_JOINTS, 3), R, "finite", "the body's rest joints (m), in the frame of canonical"),
     ), "pose correspondences and posed UDF queries of one (body, garment, pose)", ("clip",)),
 )}
 

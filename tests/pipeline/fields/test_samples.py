@@ -107,6 +107,8 @@ def test_pose_record_at_rest_is_identity(mean_body, skirt):
                        garment_canonical=skirt.vertices, garment_posed=skirt.vertices, garment_faces=skirt.faces)
     rec["theta"] = np.zeros((20, 3), np.float32)
     rec["beta_s"] = np.full(6, 0.5, np.float32)
+    rec["rest_joints"] = np.zeros((20, 3), np.float32)
     _check_schema("pose", rec)
+    np.testing.assert_array_equal(rec["mean"], rec["canonical"])  # no mean shape given: the canonical one
     np.testing.assert_allclose(rec["canonical"], rec["posed"], atol=1e-6)
     assert len(rec["query"]) == 1200 and np.bincount(rec["part"]).tolist() == [400, 300]

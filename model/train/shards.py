@@ -1,0 +1,129 @@
+"""The training data of a shard dataset (pipeline.shards, as the `shards` stage writes it), as a
+``TrainingData`` source for the trainer (see model.train.data for the contract).
+
+    data = ShardData("runs/demo/shards/<key>/dataset")
+    train(cfg, data, "runs/model")
+
+Record kinds map to training stages: identity_sdf -> identity, clothing_udf -> clothing,
+shape_pairs -> shape, skinning -> skinning, pose -> pose. Objects:
+- identities: the dataset's identity vocabulary (an identity's code index = its label code);
+- garments: one per fields sample that has a clothing-UDF record (`<design>__<body>`, the part of
+  a record's sample id before "/"): a made-to-measure garment transferred to the mean shape
+  still fits like its own body's, so each is its own object; the design id stays in the
+  `garment` label for analysis.
+Pose samples use the mean-shape points as x^c (the model shapes, then poses them); the posed
+UDF queries of pose records are not used (the contract's UDF-consistency term wants canonical
+queries, which these shards do not hold). UDF gradients on the garment surface (udf 0) are
+zeroed, as the contract asks: there the sign of a UDF gradient is undefined.
+Streaming: every stage reads its shards through ``ShardDataset`` (shuffled across shards,
+checked when opened), epoch after epoch, so a dataset larger than memory trains too.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable, Iterator, Mapping
+
+import torch
+from torch.utils.data import IterableDataset
+
+from pipeline.shards.index import read_index
+from pipeline.shards.reader import ShardDataset
+
+from .data import POINT_GROUPS, DataError
+
+#: Training stage -> the shard record kind it reads.
+STAGE_KINDS = {"identity": "identity_sdf", "clothing": "clothing_udf", "shape": "shape_pairs",
+               "skinning": "skinning", "pose": "pose"}
+
+
+def garment_object(sample_id: str) -> str:
+    """The garment object of a record: its fields sample (`<design>__<body>/<record>` -> before "/")."""
+    return sample_id.split("/", 1)[0]
+
+
+class _Endless(IterableDataset):
+    """Epoch after epoch of a ShardDataset, each item converted by `convert`."""
+
+    def __init__(self, dataset: ShardDataset, convert: Callable[[dict], dict]) -> None:
+        super().__init__()
+        self.dataset, self.convert = dataset, convert
+
+    def __iter__(self) -> Iterator[dict]:
+        epoch = 0
+        while True:
+            self.dataset.set_epoch(epoch)
+            got = False
+            for item in self.dataset:
+                got = True
+                yield self.convert(item)
+            if not got:
+                raise DataError(f"{self.dataset.root}: no {self.dataset.kind.name} records for this rank/worker")
+            epoch += 1
+
+
+class ShardData:
+    """A ``TrainingData`` over the shard dataset at root.
+
+    Args:
+        root: the dataset folder (with index.json).
+        seed: base seed of the readers' shuffles (the stage's seed is added per stage).
+        verify_sha: check each shard's sha256 when it is opened.
+        rank / world_size: this process's share of the shards in a distributed run.
+    """
+
+    def __init__(self, root: Path | str, *, seed: int = 0, verify_sha: bool = True, rank: int = 0,
+                 world_size: int = 1) -> None:
+        self.root = Path(root)
+        self.index = read_index(self.root)  # raises DatasetIndexError naming the file and problem
+        self.seed, self.verify_sha, self.rank, self.world_size = seed, verify_sha, rank, world_size
+        self.identities = list(self.index.vocabulary["identity"])
+        udf = self.index.kinds.get("clothing_udf")
+        self.garments = sorted({garment_object(s) for sh in udf.shards for s in sh.samples}) if udf else []
+        self._garment_index = {g: k for k, g in enumerate(self.garments)}
+
+    def stage(self, name: str, points: Mapping[str, int] | None = None) -> IterableDataset | None:
+        if name not in STAGE_KINDS:
+            raise DataError(f"unknown stage {name!r}; stages: {', '.join(STAGE_KINDS)}")
+        kind = STAGE_KINDS[name]
+        if kind not in self.index.kinds:
+            return None
+        first = next(iter(POINT_GROUPS[name]))
+        n = int((points or {}).get(first, 4096))
+        ds = ShardDataset(self.root, kind, seed=self.seed + list(STAGE_KINDS).index(name), points_per_record=n,
+                          queries_per_record=1, verify_sha=self.verify_sha, rank=self.rank,
+                          world_size=self.world_size)
+        return _Endless(ds, getattr(self, f"_{name}"))
+
+    # One converter per stage: shard item (tensors + label codes + sample_id) -> contract sample.
+    def _code(self, item: Mapping[str, Any], label: str) -> torch.Tensor:
+        code = int(item[label])
+        if code < 0:
+            raise DataError(f"{self.root}: record {item['sample_id']} has no {label} label")
+        return torch.tensor(code, dtype=torch.int64)
+
+    def _garment(self, item: Mapping[str, Any]) -> torch.Tensor:
+        name = garment_object(item["sample_id"])
+        if name not in self._garment_index:
+            raise DataError(f"{self.root}: record {item['sample_id']} belongs to garment {name!r}, which has no "
+                            "clothing_udf record (its code would never be trained)")
+        return torch.tensor(self._garment_index[name], dtype=torch.int64)
+
+    def _identity(self, item):
+        return {"object": self._code(item, "identity"), "points": item["points"], "sdf": item["sdf"],
+                "normals": item["gradient"]}
+
+    def _clothing(self, item):
+        on_surface = (item["udf"] == 0)[:, None]
+        return {"object": self._garment(item), "identity": self._code(item, "identity"), "points": item["points"],
+                "udf": item["udf"], "grad": torch.where(on_surface, 0.0, item["gradient"])}
+
+    def _shape(self, item):
+        return {"points_mean": item["mean"], "points_shaped": item["shaped"], "beta_s": item["beta_s"]}
+
+    def _skinning(self, item):
+        return {"points": item["points"], "weights": item["weights"]}
+
+    def _pose(self, item):
+        return {"identity": self._code(item, "identity"), "garment": self._garment(item), "beta_s": item["beta_s"],
+                "theta": item["theta"], "rest_joints": item["rest_joints"], "x_c": item["mean"],
+                "x_p": item["posed"], "garment_mask": item["part"] == 1}

@@ -1,0 +1,162 @@
+"""Stage `canon`: each posed drape back to the canonical pose, aligned to the mean body and
+transferred to the mean shape (`canonicalise_sample`).
+
+Files per sample (one per `pose` sample = one garment on one body; metres, the aligned frame
+v' = r^T (v - t) of DESIGN.md section 3 unless said otherwise):
+  canon.npz        faces (F, 3) int32 of the garment; weights (N, J) its skinning weights;
+                   garment (N, 3) the rest drape; mean_garment (N, 3) the same on the mean shape;
+                   body (V, 3) the rest body; rest_joints (J, 3); poses (P,) names;
+                   posed (P, N, 3) / posed_body (P, V, 3) the simulated poses; theta (P, J, 3)
+                   the poses' axis-angles in the aligned frame (r^T theta_j: the same motion);
+                   canonical (P, N, 3) each posed garment unposed by reverse LBS;
+                   binding_face (N,), binding_bary (N, 3), binding_offset (N, 3): the garment's
+                   binding to its body's surface (the shape correspondence). float32 unless said.
+  mean_shape.ply   the garment on the mean body
+  canon.json       per pose the round trip, flipped triangles and edge distortion; weights,
+                   alignment and shape-transfer figures
+  mean_shape.png   front | back of the garment on the mean body
+A sample whose canonicalisation fails the gate (`CanonConfig`) is rejected with its figures.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+
+from pipeline import ids
+from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+
+from .sample import Body, CanonConfig, Garment, canonicalise_sample
+
+F32 = np.float32
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CanonStageConfig:
+    canon: CanonConfig = doc_field("weight transfer, shape transfer and the quality gate",
+                                   default_factory=CanonConfig)
+    backend: str = doc_field("closest-point backend: auto, warp or igl", "auto")
+    part_mask: bool = doc_field("limb panels (sleeves, legs) may follow their limb's joints only", True)
+    preview: bool = doc_field("write mean_shape.png", True)
+
+
+def sample_body(body_artifact, model) -> tuple[Body, np.ndarray, np.ndarray, dict]:
+    """(Body at rest, beta_s (6,), beta_i (K,), body.json) of a `bodies` artifact; the rest
+    mesh is re-evaluated from the body model (float64), not read back from float32 files."""
+    import torch
+
+    meta = json.loads(body_artifact.file("body.json").read_text())
+    beta_s = np.array([meta["beta_s"][k] for k in model.shape_labels], np.float64)
+    beta_i = np.array(meta["beta_i"], np.float64)
+    with torch.no_grad():
+        rest = model.rest(beta_s[None], beta_i[None])
+    body = Body(vertices=rest.rest_vertices[0].double().cpu().numpy(), faces=np.asarray(model.shell_faces, np.int64),
+                weights=model.skin_weights.double().cpu().numpy(), joints=rest.rest_joints[0].double().cpu().numpy())
+    return body, beta_s, beta_i, meta
+
+
+def mean_body(model) -> Body:
+    """The mean body at rest (mean shape, neutral identity)."""
+    import torch
+
+    with torch.no_grad():
+        out = model.mean_body()
+    return Body(vertices=out.rest_vertices[0].double().cpu().numpy(), faces=np.asarray(model.shell_faces, np.int64),
+                weights=model.skin_weights.double().cpu().numpy(), joints=out.rest_joints[0].double().cpu().numpy())
+
+
+def vertex_part_mask(patterns_artifact, cloth, joint_names) -> np.ndarray:
+    """(N, J) bool joints each vertex of a draped garment may follow, from its pattern's panel
+    placement frames (a sleeve follows its arm's chain only; see weights.part_mask)."""
+    from pipeline.patterns.model import Pattern
+
+    from .weights import part_mask
+
+    pattern = Pattern.from_json(patterns_artifact.file("pattern.json").read_text())
+    frame_of = {p.name: p.placement.frame for p in pattern.panels}
+    frames = [frame_of.get(name, "body") for name in cloth.panel_names]
+    # A vertex may follow what any panel it belongs to may: seam vertices shared by a sleeve and
+    # the torso get the union (the draped mesh is welded, so seams are shared vertices).
+    faces = np.asarray(cloth.faces, np.int64)
+    per_face = part_mask(frames, np.asarray(cloth.face_panel, np.int64), joint_names)
+    mask = np.zeros((len(cloth.vertices), len(joint_names)), bool)
+    for k in range(3):
+        np.logical_or.at(mask, faces[:, k], per_face)
+    return mask
+
+
+def ok_poses(pose_artifact) -> list[str]:
+    """Names of the poses of a `pose` artifact that passed its quality gate, in file order."""
+    report = json.loads(pose_artifact.file("poses.json").read_text())
+    return [name for name, entry in report.items() if entry.get("ok")]
+
+
+@register
+class Canon(Stage):
+    name = "canon"
+    code_version = "1"
+    Config = CanonStageConfig
+    inputs = ("pose", "drape", "patterns", "bodies")
+    dependencies = ("numpy", "scipy", "torch", "libigl", "warp-lang")
+
+    def samples(self, cfg, upstream):
+        return [Sample(id=p, inputs={"pose": (p,), "drape": (p,), "patterns": (p,), "bodies": (ids.split(p)[1],)})
+                for p in upstream["pose"]]
+
+    def run(self, cfg: CanonStageConfig, inputs, ctx):
+        import torch
+
+        from pipeline.bodies.stage import body_model
+        from pipeline.meshio import write_ply
+        from pipeline.sim import ClothMesh
+
+        torch.set_num_threads(max(1, int(ctx.resources.get("threads", 1))))
+        model = body_model("", "cpu")
+        body, beta_s, beta_i, _ = sample_body(inputs["bodies"][0], model)
+        mean = mean_body(model)
+        cloth = ClothMesh.read_npz(inputs["drape"][0].file("garment.npz"))
+        pose_art = inputs["pose"][0]
+        names = ok_poses(pose_art)
+        frames = [np.load(pose_art.file(f"pose_{n}.npz")) for n in names]
+        theta = np.stack([f["theta"] for f in frames]).astype(np.float64)
+        posed = np.stack([f["garment_vertices"] for f in frames]).astype(np.float64)
+        posed_body = np.stack([f["body_vertices"] for f in frames]).astype(np.float64)
+        with torch.no_grad():
+            out = model.forward(beta_s[None], beta_i[None], theta)
+        transforms = out.transforms.double().cpu().numpy()
+        # The stored posed body must be the body model at theta: else the transforms below
+        # would unpose the garment against a different body.
+        body_err = float(np.abs(out.vertices.double().cpu().numpy() - posed_body).max())
+        if body_err > 1e-3:
+            raise Rejected(f"stored posed bodies differ from the body model at theta by {body_err:.2e} m",
+                           {"posed_body_error_m": body_err})
+        garment = Garment(vertices=np.asarray(cloth.vertices, np.float64), faces=np.asarray(cloth.faces, np.int64))
+        allowed = vertex_part_mask(inputs["patterns"][0], cloth, model.joint_names) if cfg.part_mask else None
+        res = canonicalise_sample(body, garment, posed, transforms, mean, cfg.canon, allowed=allowed,
+                                  backend=cfg.backend)
+        summary = json.loads(json.dumps({**res.summary(), "poses": {n: m.to_dict() for n, m in zip(names, res.metrics)},
+                                         "posed_body_error_m": body_err}, default=float))
+        if res.failures:
+            raise Rejected("; ".join(res.failures), summary)
+        al = res.alignment
+        theta_aligned = theta @ al.r  # per joint r^T theta_j (row vectors): the motion in the aligned frame
+        b = res.mean_shape.binding
+        np.savez(ctx.out_dir / "canon.npz", faces=garment.faces.astype(np.int32), weights=res.weights.weights.astype(F32),
+                 garment=res.aligned["garment"].astype(F32), mean_garment=res.mean_shape.vertices.astype(F32),
+                 body=res.aligned["body"].astype(F32), rest_joints=al.points(body.joints).astype(F32),
+                 poses=np.array(names), posed=al.points(posed).astype(F32), posed_body=al.points(posed_body).astype(F32),
+                 theta=theta_aligned.astype(F32), canonical=res.aligned["canonical"].astype(F32),
+                 binding_face=b.face.astype(np.int32), binding_bary=b.bary.astype(F32),
+                 binding_offset=b.offset.astype(F32))
+        write_ply(ctx.out_dir / "mean_shape.ply", res.mean_shape.vertices, garment.faces)
+        (ctx.out_dir / "canon.json").write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
+        if cfg.preview:
+            from pipeline.sim import write_drape_png
+
+            write_drape_png(ctx.out_dir / "mean_shape.png", mean.vertices, mean.faces, res.mean_shape.vertices,
+                            garment.faces)
+        worst = summary["worst_pose"]
+        return {"poses": len(names), "round_trip_max_m": worst.get("round_trip_max", 0.0),
+                "flipped": worst.get("flipped_vs_rest", 0), "alignment_rms_m": summary["alignment_rms_m"],
+                **{f"mean_shape_{k}": v for k, v in summary["mean_shape"].items()}}

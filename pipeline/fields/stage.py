@@ -1,0 +1,149 @@
+"""Stage `fields`: the training samples of every body and every canonicalised garment, as shard
+records (one .npz per record kind, laid out as `pipeline.shards.schema`).
+
+Two sample kinds, so that each object contributes its points once:
+  body `<body id>` (one per `bodies` sample):
+    identity_sdf.npz  SDF samples of the mean-shape identity body
+    skinning.npz      points near the aligned rest body with its weights
+    shape_pairs.npz   mean body <-> aligned body correspondences (+ beta_s)
+  garment `<design>__<body>` (one per `canon` sample):
+    clothing_udf.npz  UDF samples (+ gradients) of the garment on the mean shape, uniform points
+                      over the mean body's box and (udf.body_near_count) points near its skin
+    skinning.npz      points on the garment with its transferred weights
+    shape_pairs.npz   mean-shape garment <-> garment on its body (+ beta_s)
+    pose_<name>.npz   per pose: x^c / x^p / mean-shape points of body and garment, posed UDF
+                      queries (+ theta, beta_s, rest_joints)
+  labels.json         per file its record kind, labels (identity, shape, garment, pose ids), rows
+                      and the UDF clip of clipped kinds
+Everything is in the aligned frame of DESIGN.md section 3 (the identity body is at the mean
+shape, already aligned). Each record draws from the sample's own rng stream.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+
+from pipeline import ids
+from pipeline.dag import Sample, Stage, doc_field, register
+
+from .mixes import SdfMix, UdfMix
+from .samples import (PoseSampleConfig, ShapePairConfig, SkinningSampleConfig, clothing_udf_samples,
+                      identity_sdf_samples, pose_samples, shape_pairs, skinning_samples)
+from .sdf import SignConfig
+
+F32 = np.float32
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class FieldsStageConfig:
+    sdf: SdfMix = doc_field("identity SDF sample mix", default_factory=SdfMix)
+    sign: SignConfig = doc_field("how SDF signs are decided", default_factory=SignConfig)
+    udf: UdfMix = doc_field("clothing UDF sample mix", default_factory=UdfMix)
+    shape: ShapePairConfig = doc_field("shape pair counts (body counts for body samples, garment count for "
+                                       "garment samples)", default_factory=ShapePairConfig)
+    skinning: SkinningSampleConfig = doc_field("skinning sample counts (body counts for body samples, garment "
+                                               "count for garment samples)", default_factory=SkinningSampleConfig)
+    pose: PoseSampleConfig = doc_field("pose correspondence and posed-UDF query counts",
+                                       default_factory=PoseSampleConfig)
+    backend: str = doc_field("closest-point backend: auto, warp or igl", "auto")
+
+
+def labels_of(body_meta: dict, garment: str | None = None, pose: str | None = None) -> dict[str, str | None]:
+    """Shard labels of a body (its body.json) and optionally a garment design id and a pose."""
+    return {"identity": f"id{int(body_meta['identity_id']):03d}", "shape": f"shape{int(body_meta['shape_id']):03d}",
+            "garment": garment, "pose": pose}
+
+
+def _save(ctx, name: str, kind: str, arrays: dict, labels: dict, table: dict, **params) -> None:
+    """Write one record as <name>.npz and list it in `table` (labels.json) with the parameters
+    its shard rules need (clip)."""
+    np.savez(ctx.out_dir / f"{name}.npz", **arrays)
+    rows = len(next(iter(arrays.values())))
+    table[name] = {"kind": kind, "labels": labels, "rows": rows, **params}
+
+
+@register
+class Fields(Stage):
+    name = "fields"
+    code_version = "1"
+    Config = FieldsStageConfig
+    inputs = ("canon", "bodies")
+    dependencies = ("numpy", "torch", "warp-lang", "libigl")
+
+    def samples(self, cfg, upstream):
+        bodies = [Sample(id=b, inputs={"bodies": (b,)}, params={"object": "body"}) for b in upstream["bodies"]]
+        garments = [Sample(id=c, inputs={"canon": (c,), "bodies": (ids.split(c)[1],)}, params={"object": "garment"})
+                    for c in upstream["canon"]]
+        return bodies + garments
+
+    def resources(self, cfg, device):
+        return {"GPU": 1} if device.startswith("cuda") else {}
+
+    def run(self, cfg: FieldsStageConfig, inputs, ctx):
+        import torch
+
+        from pipeline.bodies.stage import body_model
+        from pipeline.canon.stage import mean_body, sample_body
+
+        threads = max(1, int(ctx.resources.get("threads", 1)))
+        torch.set_num_threads(threads)
+        model = body_model("", "cpu")
+        body, beta_s, beta_i, meta = sample_body(inputs["bodies"][0], model)
+        mean = mean_body(model)
+        query = {"device": ctx.device, "backend": cfg.backend, "threads": threads}
+        table: dict[str, dict] = {}
+        if ctx.sample.params["object"] == "body":
+            self._body(cfg, ctx, model, body, beta_s, beta_i, meta, mean, query, table)
+        else:
+            self._garment(cfg, ctx, inputs["canon"][0], beta_s, meta, mean, query, table)
+        (ctx.out_dir / "labels.json").write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
+        return {"records": len(table), "rows": int(sum(e["rows"] for e in table.values()))}
+
+    @staticmethod
+    def _body(cfg, ctx, model, body, beta_s, beta_i, meta, mean, query, table) -> None:
+        import torch
+
+        from pipeline.canon import alignment_to_mean
+
+        labels = labels_of(meta)
+        with torch.no_grad():  # the identity at the mean shape (the identity network's object)
+            ident = model.rest(np.full((1, len(beta_s)), 0.5), beta_i[None]).rest_vertices[0].double().cpu().numpy()
+        sdf = identity_sdf_samples(ident, body.faces, ctx.named_rng("identity_sdf"), cfg.sdf, sign=cfg.sign, **query)
+        _save(ctx, "identity_sdf", "identity_sdf", sdf, labels, table)
+        aligned = alignment_to_mean(body.joints, mean.joints).points(body.vertices)
+        skin = skinning_samples(aligned, body.faces, body.weights, ctx.named_rng("skinning"),
+                                dataclasses.replace(cfg.skinning, garment_count=0), **query)
+        _save(ctx, "skinning", "skinning", skin, labels, table)
+        pairs = shape_pairs(mean.vertices, aligned, body.faces, ctx.named_rng("shape_pairs"), cfg.shape)
+        _save(ctx, "shape_pairs", "shape_pairs", {**pairs, "beta_s": beta_s.astype(F32)}, labels, table)
+
+    @staticmethod
+    def _garment(cfg, ctx, canon_artifact, beta_s, meta, mean, query, table) -> None:
+        design = ids.split(ctx.sample.id)[0]
+        labels = labels_of(meta, garment=design)
+        with np.load(canon_artifact.file("canon.npz")) as z:
+            c = {k: z[k] for k in z.files}
+        gf = c["faces"].astype(np.int64)
+        bf = mean.faces
+        udf = clothing_udf_samples(c["mean_garment"], gf, ctx.named_rng("clothing_udf"), cfg.udf,
+                                   body=(mean.vertices, bf), **query)
+        _save(ctx, "clothing_udf", "clothing_udf", udf, labels, table, clip=cfg.udf.clip)
+        pair_cfg = dataclasses.replace(cfg.shape, body_surface_count=0, body_near_count=0)
+        pairs = shape_pairs(mean.vertices, c["body"], bf, ctx.named_rng("shape_pairs"), pair_cfg,
+                            garment_mean=c["mean_garment"], garment_shaped=c["garment"], garment_faces=gf)
+        _save(ctx, "shape_pairs", "shape_pairs", {**pairs, "beta_s": beta_s.astype(F32)}, labels, table)
+        # Body counts 0: only garment points, with their transferred weights (the body's own
+        # record has the body).
+        skin_cfg = dataclasses.replace(cfg.skinning, surface_count=0, near_counts=(), near_sigmas=())
+        skin = skinning_samples(c["body"], bf, mean.weights, ctx.named_rng("skinning"), skin_cfg,
+                                garment_vertices=c["garment"], garment_faces=gf, garment_weights=c["weights"], **query)
+        _save(ctx, "skinning", "skinning", skin, labels, table)
+        for p, name in enumerate(c["poses"].tolist()):
+            rec = pose_samples(c["body"], c["posed_body"][p], bf, ctx.named_rng(f"pose_{name}"), cfg.pose,
+                               garment_canonical=c["garment"], garment_posed=c["posed"][p], garment_faces=gf,
+                               mean_body=mean.vertices, garment_mean=c["mean_garment"], **query)
+            rec.update(theta=c["theta"][p].astype(F32), beta_s=beta_s.astype(F32),
+                       rest_joints=c["rest_joints"].astype(F32))
+            _save(ctx, f"pose_{name}", "pose", rec, {**labels, "pose": name}, table, clip=cfg.pose.query_mix.clip)

@@ -1,0 +1,90 @@
+"""Stage `shards`: every `fields` record of the run packed into one verified shard dataset.
+
+Files (one sample, `dataset`):
+  dataset/          the shard dataset (index.json, <kind>/<n>.safetensors); see pipeline.shards
+  verify.json       the verification report of the written dataset
+The dataset is written from the fields samples that exist (rejected upstream samples are
+listed as missing inputs and left out); identities seen on several bodies (grid runs) keep
+their first identity-SDF record only, so one identity is one object of the identity space.
+Rerunning after more fields samples complete rebuilds the dataset (an aggregate is current only
+while its inputs are unchanged).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+
+from .writer import DatasetWriter, Record, ShardConfig
+
+#: Record kinds whose rules need the clip distance, and where the fields stage keeps it.
+CLIPPED = ("clothing_udf", "pose")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ShardsStageConfig:
+    shard: ShardConfig = doc_field("shard sizes", default_factory=ShardConfig)
+    one_record_per_identity: bool = doc_field("keep one identity-SDF record per identity label", True)
+
+
+def dataset_path(artifact) -> Path:
+    """The dataset folder of a `shards` artifact."""
+    return artifact.path / "dataset"
+
+
+@register
+class Shards(Stage):
+    name = "shards"
+    code_version = "1"
+    Config = ShardsStageConfig
+    inputs = ("fields",)
+    allow_missing_inputs = True
+    dependencies = ("numpy", "safetensors")
+
+    def samples(self, cfg, upstream):
+        return [Sample(id="dataset", inputs={"fields": tuple(sorted(upstream["fields"]))})]
+
+    def run(self, cfg: ShardsStageConfig, inputs, ctx):
+        from .verify import verify_dataset
+
+        arts = sorted((a for a in inputs["fields"] if a.ok), key=lambda a: a.sample_id)
+        if not arts:
+            raise Rejected("no fields samples to pack (every upstream sample failed)")
+        clip = self._clip(arts)
+        seen_identities: set[str] = set()
+        with DatasetWriter(ctx.out_dir / "dataset", cfg.shard, params={k: {"clip": clip} for k in CLIPPED}) as w:
+            for art in arts:
+                table = json.loads(art.file("labels.json").read_text())
+                for name in sorted(table):
+                    entry = table[name]
+                    if entry["kind"] == "identity_sdf" and cfg.one_record_per_identity:
+                        if entry["labels"]["identity"] in seen_identities:
+                            continue
+                        seen_identities.add(entry["labels"]["identity"])
+                    with np.load(art.file(f"{name}.npz")) as z:
+                        arrays = {k: z[k] for k in z.files}
+                    w.add(entry["kind"], Record(arrays=arrays, sample_id=f"{art.sample_id}/{name}",
+                                                labels=entry["labels"]))
+        report = verify_dataset(ctx.out_dir / "dataset")
+        report.root = "dataset"  # relative: the folder is moved into the store after this
+        (ctx.out_dir / "verify.json").write_text(json.dumps(report.to_dict(), indent=1) + "\n")
+        if not report.ok:
+            raise RuntimeError(f"the written dataset fails verification: {report.summary()}")
+        kinds = w.index.kinds
+        return {"fields_samples": len(arts), "shards": sum(len(k.shards) for k in kinds.values()),
+                "bytes": sum(s.bytes for k in kinds.values() for s in k.shards),
+                **{f"records_{name}": sum(s.records for s in k.shards) for name, k in kinds.items()}}
+
+    @staticmethod
+    def _clip(arts) -> float:
+        """The clip distance of every clipped record (one per dataset: its rule is per kind)."""
+        clips = {float(e["clip"]) for a in arts for e in json.loads(a.file("labels.json").read_text()).values()
+                 if "clip" in e}
+        if len(clips) > 1:
+            raise ValueError(f"fields samples use different UDF clip distances {sorted(clips)}; "
+                             "set one fields.udf.clip = fields.pose.query_mix.clip")
+        return clips.pop() if clips else 0.1

@@ -1,0 +1,87 @@
+"""Stage `train`: a small four-space model trained from the run's shard dataset, then its
+bodies and garments extracted and pictured (`model.train.small.train_small`).
+
+Files (one sample, `model`; see model.train.checkpoint and model.train.small):
+  model/model.safetensors, model/model.json   the trained model (loads with `nabc model ...`)
+  model/curves.png, model/history.json        training curves
+  model/meshes/body_<identity>.ply            each identity's body, mean shape, canonical pose
+  model/meshes/garment_<garment>.ply          each garment on the mean shape
+  model/preview_<garment>.png                 identity 0 wearing each garment
+  model/summary.json                          times, final losses, chamfer distances of the
+                                              extracted meshes to the training meshes
+The reference meshes for the chamfer figures come from the `bodies` (mean-shape identity) and
+`canon` (garment on the mean shape) samples the dataset was made of.
+A killed run retrains from the start (a few minutes at the demo's size): the store keeps
+finished samples only. `nabc model train` resumes from checkpoints for longer runs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TrainStageConfig:
+    budget_s: float = doc_field("training seconds in all (split over the five stages by their time shares)", 180.0)
+    scale: float = doc_field("multiplies every stage's step count of the small config", 1.0)
+    resolution: int = doc_field("marching-cubes grid of the extracted meshes", 128)
+    threads: int = doc_field("torch CPU threads (the small networks run best on one)", 1)
+
+
+def reference_meshes(data, bodies, canons) -> dict:
+    """Training meshes by the train_small keys: identity/<k> (mean-shape identity body, shell
+    faces) and garment/<name> (the canonical garment on the mean shape)."""
+    from pipeline.bodies.stage import body_model
+    from pipeline.fields.stage import labels_of
+    from pipeline.meshio import read_ply
+
+    shell = body_model("", "cpu").shell_faces
+    meshes = {}
+    for art in bodies:
+        label = labels_of(json.loads(art.file("body.json").read_text()))["identity"]
+        if label in data.identities and f"identity/{data.identities.index(label)}" not in meshes:
+            meshes[f"identity/{data.identities.index(label)}"] = (read_ply(art.file("mean_shape_identity.ply"))[0], shell)
+    for art in canons:
+        if art.sample_id in data.garments:
+            v, f, _ = read_ply(art.file("mean_shape.ply"))
+            meshes[f"garment/{art.sample_id}"] = (v, f)
+    return meshes
+
+
+@register
+class Train(Stage):
+    name = "train"
+    code_version = "1"
+    Config = TrainStageConfig
+    inputs = ("shards", "canon", "bodies")
+    allow_missing_inputs = True  # rejected canon samples are simply not in the dataset
+    dependencies = ("numpy", "torch", "safetensors")
+
+    def samples(self, cfg, upstream):
+        return [Sample(id="model", inputs={"shards": tuple(upstream["shards"]), "canon": tuple(upstream["canon"]),
+                                           "bodies": tuple(upstream["bodies"])})]
+
+    def resources(self, cfg, device):
+        return {"GPU": 1} if device.startswith("cuda") else {}
+
+    def run(self, cfg: TrainStageConfig, inputs, ctx):
+        from model.train.shards import ShardData
+        from model.train.small import train_small
+        from pipeline.shards.stage import dataset_path
+
+        shards = [a for a in inputs["shards"] if a.ok]
+        if len(shards) != 1:
+            raise Rejected(f"train needs one finished shard dataset, got {len(shards)}")
+        data = ShardData(dataset_path(shards[0]), seed=ctx.seed)
+        meshes = reference_meshes(data, [a for a in inputs["bodies"] if a.ok], [a for a in inputs["canon"] if a.ok])
+        summary = train_small(data, ctx.out_dir / "model", budget_s=cfg.budget_s, device=ctx.device,
+                              resolution=cfg.resolution, resume=False, progress=False, threads=cfg.threads,
+                              scale=cfg.scale, meshes=meshes)
+        out = {"train_seconds": summary["train_seconds"], "extract_seconds": summary["extract_seconds"]}
+        for name, m in summary["meshes"].items():
+            for k in ("chamfer", "boundary_loops"):
+                if k in m:
+                    out[f"{name}_{k}"] = m[k]
+        return out
