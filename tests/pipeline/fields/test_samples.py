@@ -112,3 +112,18 @@ def test_pose_record_at_rest_is_identity(mean_body, skirt):
     np.testing.assert_array_equal(rec["mean"], rec["canonical"])  # no mean shape given: the canonical one
     np.testing.assert_allclose(rec["canonical"], rec["posed"], atol=1e-6)
     assert len(rec["query"]) == 1200 and np.bincount(rec["part"]).tolist() == [400, 300]
+
+
+def test_clothing_udf_record_around_its_body(mean_body, skirt):
+    """With the body: body-near points (group BODY_NEAR) and uniform points over the whole body
+    box, not only the garment's (an extraction box covers the body)."""
+    from pipeline.fields.mixes import BODY_NEAR
+
+    mix = UdfMix(surface_count=500, near_counts=(500, 500, 100), uniform_count=2000, body_near_count=700)
+    rec = clothing_udf_samples(skirt.vertices, skirt.faces, np.random.default_rng(3), mix,
+                               body=(mean_body.vertices, mean_body.faces))
+    _check_schema("clothing_udf", rec)
+    assert len(rec["points"]) == mix.total and (rec["group"] == BODY_NEAR).sum() == 700
+    uniform = rec["points"][rec["group"] == UNIFORM]
+    assert uniform[:, 2].max() > skirt.vertices[:, 2].max() + 0.3  # reaches the head, above the skirt
+    assert uniform[:, 2].min() < skirt.vertices[:, 2].min() - 0.3  # and the feet

@@ -1,0 +1,82 @@
+"""ShardData: a shard dataset as the trainer's TrainingData (model.train.data contract)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from model.train.data import DataError, check_sample
+from model.train.shards import ShardData
+from pipeline.shards import Record, ShardConfig, write_dataset
+from tests.pipeline.shards.test_shards import PARAMS, pose_record, skin_record
+
+
+def _identity_record(i: int, rng) -> Record:
+    g = rng.normal(size=(40, 3))
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    arrays = {"points": rng.normal(size=(40, 3)).astype(np.float32), "sdf": rng.normal(size=40).astype(np.float32),
+              "gradient": g.astype(np.float32), "group": np.zeros(40, np.uint8)}
+    return Record(arrays=arrays, sample_id=f"b{i}/identity_sdf", labels={"identity": f"id{i}"})
+
+
+def _udf_record(name: str, identity: str, rng) -> Record:
+    g = rng.normal(size=(50, 3))
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    udf = rng.uniform(0, 0.1, 50).astype(np.float32)
+    udf[:10] = 0  # surface points
+    arrays = {"points": rng.normal(size=(50, 3)).astype(np.float32), "udf": udf, "gradient": g.astype(np.float32),
+              "group": (udf > 0).astype(np.uint8)}
+    return Record(arrays=arrays, sample_id=f"{name}/clothing_udf", labels={"garment": name.split("__")[0],
+                                                                          "identity": identity})
+
+
+@pytest.fixture(scope="module")
+def shard_root(tmp_path_factory):
+    rng = np.random.default_rng(0)
+    root = tmp_path_factory.mktemp("ds") / "dataset"
+    items = [("identity_sdf", _identity_record(i, rng)) for i in range(2)]
+    items += [("clothing_udf", _udf_record(n, f"id{k}", rng)) for k, n in enumerate(["x000__b0", "x000__b1"])]
+    for i in range(2):
+        skin = skin_record(i, rng)
+        skin.labels = {"identity": f"id{i}"}
+        items.append(("skinning", skin))
+    pose = pose_record(0, rng)
+    pose.sample_id, pose.labels = "x000__b1/pose_walk", {"identity": "id1", "garment": "x000", "pose": "walk"}
+    items.append(("pose", pose))
+    write_dataset(root, items, ShardConfig(max_records=1), PARAMS)
+    return root
+
+
+def test_objects_are_identities_and_garment_samples(shard_root):
+    data = ShardData(shard_root)
+    assert data.identities == ["id0", "id1"]  # the identity vocabulary: code index = label code
+    assert data.garments == ["x000__b0", "x000__b1"]  # one object per made-to-measure garment
+    assert data.stage("shape") is None  # no shape_pairs records
+
+
+@pytest.mark.parametrize("stage", ["identity", "clothing", "skinning", "pose"])
+def test_samples_follow_the_contract(shard_root, stage):
+    it = iter(ShardData(shard_root).stage(stage, {"points": 16, "x_c": 16}))
+    for _ in range(5):  # several epochs of these one-record-per-shard kinds
+        check_sample(stage, next(it))
+
+
+def test_fields_are_mapped(shard_root):
+    data = ShardData(shard_root)
+    pose = next(iter(data.stage("pose", {"x_c": 25})))
+    assert int(pose["garment"]) == 1 and int(pose["identity"]) == 1
+    assert pose["garment_mask"].dtype == torch.bool
+    clothing = [next(iter(data.stage("clothing", {"points": 50}))) for _ in range(1)][0]
+    on = clothing["udf"] == 0
+    assert on.any() and (clothing["grad"][on] == 0).all()  # the contract: no gradient on the surface
+    assert torch.allclose(clothing["grad"][~on].norm(dim=-1), torch.ones(int((~on).sum())), atol=1e-3)
+
+
+def test_a_pose_of_a_garment_without_udf_is_refused(tmp_path):
+    rng = np.random.default_rng(1)
+    pose = pose_record(0, rng)
+    pose.sample_id, pose.labels = "x009__b0/pose_walk", {"identity": "id0", "garment": "x009", "pose": "walk"}
+    write_dataset(tmp_path / "d", [("pose", pose), ("clothing_udf", _udf_record("x000__b0", "id0", rng))],
+                  ShardConfig(), PARAMS)
+    with pytest.raises(DataError, match="x009__b0"):
+        next(iter(ShardData(tmp_path / "d").stage("pose", {"x_c": 8})))
