@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set up this project's virtualenv (idempotent), then run the demo or the tests.
 #
-#   bash dev.sh demo [ARGS]   set up, then run the main job: nabc data run workflows/demo.toml [ARGS]
+#   bash dev.sh demo [ARGS]   set up, run the main job (nabc data run workflows/demo.toml [ARGS]),
+#                             verify its shards and print where the trained model is
 #   bash dev.sh test [ARGS]   set up, then run the test suite: python -m pytest [ARGS]
 #   bash dev.sh setup         set up only
 #
@@ -29,8 +30,11 @@ export WARP_CACHE_PATH=${WARP_CACHE_PATH:-$PWD/.cache/warp}
 cmd=${1:-}
 shift || true
 case "$cmd" in
-  demo)  exec "$venv/bin/nabc" data run workflows/demo.toml "$@" ;;
+  demo)  "$venv/bin/nabc" data run workflows/demo.toml "$@"
+         "$venv/bin/nabc" data verify workflows/demo.toml
+         echo "trained model, meshes and pictures:"
+         "$venv/bin/nabc" data outputs workflows/demo.toml train ;;
   test)  exec "$venv/bin/python" -m pytest "$@" ;;
   setup) echo "set up: $venv (activate with: source $venv/bin/activate)" ;;
-  *)     sed -n '2,11p' "$0"; exit 2 ;;
+  *)     sed -n '2,12p' "$0"; exit 2 ;;
 esac

@@ -119,6 +119,26 @@ def _datasets_of(workflow: Path, root: Optional[Path]) -> list[Path]:
     return folders
 
 
+@data.command("outputs")
+def data_outputs(
+    workflow: WorkflowArg,
+    stage: Annotated[str, typer.Argument(help="a stage of the workflow, e.g. train")],
+    root: Annotated[Optional[Path], typer.Option(help="store folder; overrides [run] root")] = None,
+) -> None:
+    """Print the folders of a stage's finished samples (current for the workflow as it is now)."""
+    from .dag.report import stage_outputs
+
+    wf = _load(workflow, root)
+    try:
+        arts = stage_outputs(wf, stage)
+    except KeyError as exc:
+        _fail(str(exc.args[0]))
+    if not arts:
+        _fail(f"stage {stage} has no finished samples under {wf.root}; run `nabc data run {workflow}` first", 1)
+    for a in arts:
+        typer.echo(f"{a.sample_id}\t{a.path}")
+
+
 @data.command("stages")
 def data_stages(
     modules: Annotated[Optional[list[str]], typer.Option(help="extra plugin module (repeatable)")] = None,

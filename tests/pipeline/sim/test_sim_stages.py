@@ -89,6 +89,8 @@ def test_canon_fields_shards_and_train_follow(run):
 
     model = load_model(_one(root, "train") / "model")
     assert len(model.identity_codes) == 1 and len(model.garment_codes) == 1
+    res = CliRunner().invoke(app, ["data", "outputs", str(wf), "train"])
+    assert res.exit_code == 0 and str(_one(root, "train")) in res.output
     # A rerun finds every sample done.
     again = run_workflow(load_workflow(wf), RunOptions(progress=False, workers=1))
     assert all(r["cached"] == r["total"] for r in again["stages"].values()), again["stages"]
