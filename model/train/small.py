@@ -47,14 +47,17 @@ def small_train_config(scale: float = 1.0) -> TrainConfig:
     common = dict(batch_objects=2, warmup_steps=10, final_lr_factor=0.1)
     return TrainConfig(
         model=small_model_config(),
-        identity=IdentityStage(steps=n(400), points=4096, lr=1e-4, code_lr=1e-2, time_share=0.35, **common),
+        # time shares: under a budget the clothing UDF is the slowest to sharpen (measured on
+        # the demo shards: 250 steps extract a ragged garment, the identity SDF is within 1 cm
+        # after 200), so it gets half the time
+        identity=IdentityStage(steps=n(400), points=4096, lr=1e-4, code_lr=1e-2, time_share=0.25, **common),
         # grad_weight 0: the gradient term's double backward triples a CPU step; the default
         # (GPU) config keeps it
         clothing=ClothingStage(steps=n(600), points=4096, lr=1e-3, code_lr=1e-2, grad_weight=0.0,
-                               time_share=0.35, **common),
-        shape=ShapeStage(steps=n(200), points=2048, lr=1e-2, time_share=0.1, **common),
-        skinning=SkinningStage(steps=n(300), points=4096, lr=3e-3, time_share=0.12, **common),
-        pose=PoseStage(steps=n(60), points=1024, extra_points=512, lr=3e-3, time_share=0.08, **common),
+                               time_share=0.5, **common),
+        shape=ShapeStage(steps=n(200), points=2048, lr=1e-2, time_share=0.08, **common),
+        skinning=SkinningStage(steps=n(300), points=4096, lr=3e-3, time_share=0.1, **common),
+        pose=PoseStage(steps=n(60), points=1024, extra_points=512, lr=3e-3, time_share=0.07, **common),
         checkpoint_every=200, log_every=5)
 
 
