@@ -90,11 +90,27 @@ def median_seconds(fn, repeats: int, device) -> float:
 
 
 def step_flops(fn) -> float:
-    from torch.utils.flop_counter import FlopCounterMode
+    """FLOPs of one call of fn, by torch.utils.flop_counter's per-op formulas. A bare dispatch
+    mode rather than FlopCounterMode: the latter's module tracker (multi-grad hooks) makes the
+    double backward's torch.autograd.grad raise "A leaf node was passed to
+    _will_engine_execute_node" (torch 2.11/2.13)."""
+    from torch.utils._python_dispatch import TorchDispatchMode
+    from torch.utils.flop_counter import flop_registry
 
-    with FlopCounterMode(display=False) as counter:
+    class Count(TorchDispatchMode):
+        total = 0
+
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            kwargs = kwargs or {}
+            out = func(*args, **kwargs)
+            count = flop_registry.get(func._overloadpacket)
+            if count is not None:
+                Count.total += count(*args, **kwargs, out_val=out)
+            return out
+
+    with Count():
         fn()
-    return float(counter.get_total_flops())
+    return float(Count.total)
 
 
 def matmul_peak(device, repeats: int) -> float | None:

@@ -100,6 +100,9 @@ class MeshQuery:
     def __init__(self, vertices, faces, *, device: str | torch.device = "cpu", backend: str = "auto",
                  threads: int = 0) -> None:
         self.device = torch.device(device)
+        if self.device.type == "cuda" and self.device.index is None:
+            # warp needs an index: plain "cuda" means torch's current device
+            self.device = torch.device("cuda", torch.cuda.current_device())
         self.threads = int(threads) or default_threads()
         self.backend = resolve_backend(backend, self.device)
         self.vertices = trigeom.as_tensor(vertices, self.device).contiguous()
