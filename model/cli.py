@@ -51,16 +51,22 @@ def _resolve(model, text: Optional[str], seed: int):
 
 @app.command()
 def train(
-    data: Annotated[Path, typer.Argument(help="data folder (<root>/names.json + <root>/<stage>/*.npz), or 'demo' to build demo data")],
+    data: Annotated[Path, typer.Argument(help="a shard dataset (a folder with index.json, e.g. the `shards` stage's "
+                                              "dataset/), an npz folder (<root>/names.json + <root>/<stage>/*.npz), "
+                                              "or 'demo' to build demo data")],
     out: OutArg,
     config: Annotated[Optional[Path], typer.Option(help="TrainConfig JSON (default: the small CPU config)")] = None,
     stage: Annotated[Optional[list[str]], typer.Option(help="run only these stages (repeatable)")] = None,
     resume: Annotated[bool, typer.Option(help="continue from out's latest checkpoint")] = True,
-    device: Device = "cpu",
+    device: Annotated[str, typer.Option(help="cpu or cuda (under torchrun each process takes GPU LOCAL_RANK)")] = "cpu",
     budget: Annotated[Optional[float], typer.Option(help="total training seconds (split by stage time_share)")] = None,
     progress: Annotated[bool, typer.Option(help="progress bars")] = True,
 ) -> None:
-    """Train (or resume) a model in stages; writes checkpoints, model files and curves.png into OUT."""
+    """Train (or resume) a model in stages; writes checkpoints, model files and curves.png into OUT.
+
+    On several GPUs: `torchrun --standalone --nproc_per_node N --no-python nabc model train ...
+    --device cuda` (data-parallel: each process draws its own batches, gradients are averaged,
+    rank 0 writes)."""
     import json
 
     from model.nets.configio import from_dict
@@ -76,15 +82,24 @@ def train(
             from model.train.demo_data import make_demo_data
 
             source = make_demo_data()[0]
+        elif (data / "index.json").is_file():
+            import os
+
+            from model.train.shards import ShardData
+
+            # Under torchrun each rank streams its own share of the shards.
+            source = ShardData(data, seed=cfg.seed, rank=int(os.environ.get("RANK", 0)),
+                               world_size=int(os.environ.get("WORLD_SIZE", 1)))
         else:
             source = load_npz_folder(str(data))
         result = run(cfg, source, out, stages=tuple(stage) if stage else None, resume=resume,
                      device=device, budget_s=budget, progress=progress)
     except (ValueError, DataError, CheckpointError, OSError) as exc:
         _fail(str(exc))
-    for name, s in result.stages.items():
-        typer.echo(f"{name}: {json.dumps(s)}")
-    typer.echo(f"model and curves in {out}")
+    if result.rank == 0:  # one report per run, not one per process
+        for name, s in result.stages.items():
+            typer.echo(f"{name}: {json.dumps(s)}")
+        typer.echo(f"model and curves in {out}")
 
 
 @app.command("make-demo-data")

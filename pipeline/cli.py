@@ -44,7 +44,9 @@ def _load(path: Path, root: Optional[Path]):
 def data_run(
     workflow: WorkflowArg,
     scheduler: Annotated[Optional[str], typer.Option(help="address of an existing dask scheduler, e.g. tcp://host:8786")] = None,
-    workers: Annotated[Optional[int], typer.Option(help="LocalCluster worker processes (default: CPU count)")] = None,
+    workers: Annotated[Optional[int], typer.Option(help="LocalCluster CPU worker processes (default: CPU count)")] = None,
+    gpus: Annotated[Optional[int], typer.Option(help="LocalCluster GPU workers, one per GPU, each pinned to it "
+                                                     "([run] device cuda; default: every visible GPU)")] = None,
     only: Annotated[Optional[list[str]], typer.Option(help="run this stage and what it needs (repeatable)")] = None,
     force: Annotated[Optional[list[str]], typer.Option(help="recompute this stage even where complete (repeatable)")] = None,
     root: Annotated[Optional[Path], typer.Option(help="store folder; overrides [run] root")] = None,
@@ -58,7 +60,7 @@ def data_run(
     from .dag.report import summary_text
 
     wf = _load(workflow, root)
-    opts = RunOptions(scheduler=scheduler, workers=workers, only=tuple(only or ()), force=tuple(force or ()),
+    opts = RunOptions(scheduler=scheduler, workers=workers, gpus=gpus, only=tuple(only or ()), force=tuple(force or ()),
                       progress=progress, dry_run=dry_run)
     try:
         report = run_workflow(wf, opts)

@@ -7,6 +7,12 @@ A data source is any object with (see ``TrainingData``):
     stage(name, points) -> Iterable[dict] | None   an endless iterable (e.g. a torch
                       IterableDataset) of samples of that stage, or None when it has no data;
                       points = {point group: requested count} (a hint, see POINT_GROUPS)
+                      optional keyword stream: int (data-parallel training gives rank k
+                      stream k): an independent random stream; stream 0 is the default one.
+    rank, world_size: int      optional: a source that splits its data across the ranks itself
+                      (e.g. by shard) says whose share it serves; matching the run's, its
+                      stream is used as it is. Any other source is interleaved (rank k takes
+                      every world-th sample).
 
 One sample = one object (one identity, one garment, one shaped body, one posed body), with N
 points drawn from it. The trainer stacks B samples of a stage into a batch, so within a stage
@@ -105,7 +111,8 @@ class TrainingData(Protocol):
               ) -> Iterable[Mapping[str, Any]] | None:
         """Endless samples of a stage, or None. ``points`` asks for that many points per point
         group ({group: n}, groups of ``POINT_GROUPS``); a source may give more (the trainer cuts
-        groups down) but not fewer than the stage needs to batch."""
+        groups down) but not fewer than the stage needs to batch. A source may also accept
+        ``stream: int`` (see the module docstring)."""
 
 
 def check_sample(stage: str, sample: Mapping[str, Any]) -> None:
@@ -149,11 +156,12 @@ class RecordSampler(IterableDataset):
             of the object (any count per record).
         points: {group: points per sample}, e.g. {"points": 4096}; groups not listed keep
             min(len, 1024) points.
-        seed: seed of the sampler's own numpy Generator (no global random state).
+        seed: seed of the sampler's own numpy Generator (no global random state); an int or a
+            sequence of ints (numpy SeedSequence entropy, e.g. (seed, stream)).
     """
 
     def __init__(self, stage: str, records: Sequence[Mapping[str, np.ndarray]],
-                 points: Mapping[str, int], seed: int) -> None:
+                 points: Mapping[str, int], seed: int | Sequence[int]) -> None:
         super().__init__()
         if not records:
             raise DataError(f"{stage}: no records")
@@ -190,11 +198,12 @@ class MemoryData:
                 check_sample(stage, r)
         self.seed = 0
 
-    def stage(self, name: str, points: Mapping[str, int] | None = None
+    def stage(self, name: str, points: Mapping[str, int] | None = None, stream: int = 0
               ) -> Iterable[Mapping[str, Any]] | None:
+        """A RecordSampler of the stage's records; stream k > 0 draws from seed (seed, k)."""
         if name not in self.records:
             return None
-        return RecordSampler(name, self.records[name], points or {}, self.seed)
+        return RecordSampler(name, self.records[name], points or {}, self.seed if stream == 0 else (self.seed, stream))
 
 
 def save_npz_folder(data: MemoryData, root: str) -> None:

@@ -7,10 +7,16 @@ training objects) with Adam, warm-up + cosine decay, gradient clipping; CUDA run
 autocast and TF32. Progress: a tqdm bar per stage; the loss history goes to the checkpoints and
 to ``curves.png``. Re-running on the same out_dir resumes from the latest checkpoint (the stage
 and step it reached, optimiser moments included).
+
+Under torchrun (one process per GPU, see ``model.train.distributed``) every rank draws its own
+samples, gradients are averaged over the ranks each step, and rank 0 alone writes checkpoints,
+the model, history and curves and shows the bars; the effective batch is world x batch_objects.
 """
 from __future__ import annotations
 
 import contextlib
+import inspect
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -23,6 +29,7 @@ import torch
 from model.nets.configio import from_dict, to_dict, write_json
 from model.nets.model import FourSpaceModel
 from model.train import checkpoint as ckpt
+from model.train import distributed as ddp
 from model.train.config import StageConfig, TrainConfig
 from model.train.data import POINT_GROUPS, TrainingData, check_sample, collate
 from model.train.losses import TERMS, weighted_total
@@ -36,6 +43,7 @@ class TrainResult:
     out_dir: Path
     stages: dict[str, dict[str, Any]]
     history: dict[str, list[list[float]]]
+    rank: int = 0  # this process's rank (0 in a single process); only rank 0 wrote files
 
 
 def stage_parameters(model: FourSpaceModel, stage: str) -> tuple[list, list]:
@@ -115,26 +123,53 @@ def _autocast(device: torch.device, amp: bool):
     return contextlib.nullcontext()
 
 
-def _source(data: TrainingData, stage: str, cfg: StageConfig):
+def _takes(fn, name: str) -> bool:
+    params = inspect.signature(fn).parameters.values()
+    return any(p.name == name or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+
+
+def _source(data: TrainingData, stage: str, cfg: StageConfig, ranks: ddp.Ranks = ddp.SINGLE):
+    """The stage's sample stream for this rank: rank k asks the source for its stream k; a
+    source already split by rank (its `rank` and `world_size` are this run's, e.g. ShardData)
+    is used as it is; any other takes every world-th sample starting at k."""
     groups = list(POINT_GROUPS[stage])
     want = {g: (cfg.points if k == 0 else cfg.extra_points) for k, g in enumerate(groups)}
+    if ranks.world > 1 and _takes(data.stage, "stream"):
+        return data.stage(stage, points=want, stream=ranks.rank)
     try:
-        return data.stage(stage, points=want)
+        source = data.stage(stage, points=want)
     except TypeError:  # a source without the points hint
-        return data.stage(stage)
+        source = data.stage(stage)
+    split = (getattr(data, "rank", None), getattr(data, "world_size", None)) == (ranks.rank, ranks.world)
+    if source is None or ranks.world == 1 or split:
+        return source
+    return _Interleaved(source, ranks.rank, ranks.world)
+
+
+class _Interleaved:
+    """Samples rank, rank + world, rank + 2 world, ... of an endless source (disjoint per rank)."""
+
+    def __init__(self, source, rank: int, world: int) -> None:
+        self.source, self.rank, self.world = source, rank, world
+
+    def __iter__(self):
+        return itertools.islice(iter(self.source), self.rank, None, self.world)
 
 
 class _Run:
     """State of one training run (model, device, history, checkpoint bookkeeping)."""
 
     def __init__(self, cfg: TrainConfig, model: FourSpaceModel, out_dir: Path, device: torch.device,
-                 state: dict[str, Any] | None, progress: bool) -> None:
-        self.cfg, self.model, self.out_dir, self.device, self.progress = cfg, model, out_dir, device, progress
+                 state: dict[str, Any] | None, progress: bool, ranks: ddp.Ranks = ddp.SINGLE) -> None:
+        self.cfg, self.model, self.out_dir, self.device, self.ranks = cfg, model, out_dir, device, ranks
+        self.progress = progress and ranks.main
         self.state = state or {"stage": "", "step": 0, "completed": [], "history": {}, "summary": {}}
 
     def checkpoint(self, opt, stage: str, step: int) -> None:
+        """Record the position on every rank; rank 0 writes (the replicas are identical)."""
         self.state.update(stage=stage, step=step)
-        ckpt.save_checkpoint(self.out_dir, self.model, opt, self.state, keep=self.cfg.keep_checkpoints)
+        if self.ranks.main:
+            ckpt.save_checkpoint(self.out_dir, self.model, opt, self.state, keep=self.cfg.keep_checkpoints)
 
     def run_stage(self, stage: str, source, opt_state: dict | None, deadline: float | None) -> None:
         cfg = self.cfg.stage(stage)
@@ -153,7 +188,8 @@ class _Run:
             opt.load_state_dict(opt_state)
             start = int(self.state["step"])
         history = self.state["history"].setdefault(stage, [])
-        data = batches(source, stage, cfg, self.device, self.cfg.seed * 1000 + start)
+        data = batches(source, stage, cfg, self.device, ddp.stream_seed(self.cfg.seed * 1000 + start, self.ranks.rank))
+        average_gradients = ddp.GradientAverager(nets + codes, self.ranks)
         # 2. The loop.
         bar = _progress(range(start, cfg.steps), stage, self.progress)
         step, began, terms = start - 1, time.monotonic(), {}
@@ -167,16 +203,24 @@ class _Run:
                 total = weighted_total(stage, terms, cfg)
             opt.zero_grad(set_to_none=True)
             total.backward()
+            average_gradients()  # before clipping: every rank clips the same mean gradient
             if cfg.grad_clip > 0:
                 torch.nn.utils.clip_grad_norm_(nets + codes, cfg.grad_clip)
             opt.step()
+            late = deadline is not None and time.monotonic() > deadline
             if step % self.cfg.log_every == 0 or step == cfg.steps - 1:
-                row = [step, float(total.detach())] + [float(terms[k].detach()) for k in sorted(terms)]
-                history.append(row)
-                bar.set_postfix(loss=f"{row[1]:.4g}")
+                # the mean loss over the ranks' batches; the ranks agree on stopping here too
+                # (a rank that stopped alone would leave the others waiting in the all-reduce)
+                values = [float(total.detach())] + [float(terms[k].detach()) for k in sorted(terms)]
+                *values, late_any = ddp.mean_over_ranks(values + [float(late)], self.ranks)
+                history.append([step] + values)
+                bar.set_postfix(loss=f"{values[0]:.4g}")
+                late = late_any > 0
+            elif self.ranks.active:
+                late = False  # distributed runs check the budget at log steps only
             if (step + 1) % self.cfg.checkpoint_every == 0 and step + 1 < cfg.steps:
                 self.checkpoint(opt, stage, step + 1)
-            if deadline is not None and time.monotonic() > deadline:
+            if late:
                 break
         bar.close()
         # 3. Stage summary and its closing checkpoint.
@@ -191,9 +235,11 @@ class _Run:
             p.requires_grad_(True)
 
 
-def _prepare_out_dir(cfg: TrainConfig, out_dir: Path, resume: bool) -> dict | None:
-    """Write or check train_config.json; the latest checkpoint folder when resuming."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+def _prepare_out_dir(cfg: TrainConfig, out_dir: Path, resume: bool, write: bool = True) -> dict | None:
+    """Check train_config.json and write it (if `write`); the latest checkpoint folder when
+    resuming. Every rank checks (each must refuse a mismatch); rank 0 writes, atomically."""
+    if write:
+        out_dir.mkdir(parents=True, exist_ok=True)
     cfg_file = out_dir / "train_config.json"
     latest = ckpt.latest_checkpoint(out_dir) if resume else None
     if latest is not None and cfg_file.exists():
@@ -201,13 +247,14 @@ def _prepare_out_dir(cfg: TrainConfig, out_dir: Path, resume: bool) -> dict | No
         if to_dict(old.model) != to_dict(cfg.model):
             raise ckpt.CheckpointError(f"{cfg_file}: the model config differs from the one to resume with; "
                                        "use a new out_dir or --no-resume")
-    write_json(cfg_file, to_dict(cfg))
+    if write:
+        write_json(cfg_file, to_dict(cfg))
     return latest
 
 
 def train(cfg: TrainConfig, data: TrainingData, out_dir: str | Path, *, stages: tuple[str, ...] | None = None,
           resume: bool = True, device: str | torch.device = "cpu", budget_s: float | None = None,
-          progress: bool = True) -> TrainResult:
+          progress: bool = True, distributed: bool | None = None) -> TrainResult:
     """Train (or resume) the four-space model in stages.
 
     Args:
@@ -215,14 +262,18 @@ def train(cfg: TrainConfig, data: TrainingData, out_dir: str | Path, *, stages: 
         out_dir: checkpoints, the final model and curves.png go here.
         stages: a subset of cfg.stages to run now (default all); completed stages are skipped.
         resume: continue from out_dir's latest checkpoint when there is one.
-        device: "cpu" or "cuda[:k]"; budget_s: total seconds, split by each stage's time_share.
+        device: "cpu" or "cuda[:k]" (under torchrun "cuda": each rank takes GPU LOCAL_RANK);
+        budget_s: total seconds, split by each stage's time_share.
+        distributed: None = data-parallel when launched by torchrun (or a process group
+            exists), False = never, True = require it (see model.train.distributed).
     Returns TrainResult; the model is also in out_dir/model.safetensors + model.json.
     """
-    out_dir, device = Path(out_dir), torch.device(device)
+    ranks, device = ddp.join(device, distributed)
+    out_dir = Path(out_dir)
     if device.type == "cuda" and cfg.amp:
         torch.backends.cuda.matmul.allow_tf32 = True
         torch.backends.cudnn.allow_tf32 = True
-    latest = _prepare_out_dir(cfg, out_dir, resume)
+    latest = _prepare_out_dir(cfg, out_dir, resume, write=ranks.main)
     torch.manual_seed(cfg.seed)
     model, state, opt_state = FourSpaceModel(cfg.model, data.identities, data.garments), None, None
     if latest is not None:
@@ -230,12 +281,13 @@ def train(cfg: TrainConfig, data: TrainingData, out_dir: str | Path, *, stages: 
         if model.identity_codes.names != list(data.identities) or model.garment_codes.names != list(data.garments):
             raise ckpt.CheckpointError(f"{latest}: its identities/garments differ from the data's")
     model.to(device)
-    run = _Run(cfg, model, out_dir, device, state, progress)
+    ddp.broadcast_model(model, ranks)  # identical replicas, whatever each rank loaded or drew
+    run = _Run(cfg, model, out_dir, device, state, progress, ranks)
     todo = [s for s in (stages or cfg.stages) if s not in run.state["completed"]]
     shares = {s: cfg.stage(s).time_share for s in todo}
     started = time.monotonic()
     for k, stage in enumerate(todo):
-        source = _source(data, stage, cfg.stage(stage))
+        source = _source(data, stage, cfg.stage(stage), ranks)
         if source is None:
             run.state["summary"][stage] = {"skipped": "no data for this stage"}
             continue
@@ -246,16 +298,24 @@ def train(cfg: TrainConfig, data: TrainingData, out_dir: str | Path, *, stages: 
         run.run_stage(stage, source, opt_state, deadline)
         opt_state = None
     model.eval()
+    if ranks.main:
+        _write_results(model, out_dir, run.state)
+    ddp.barrier(ranks)  # every rank returns once the files exist
+    return TrainResult(model=model, out_dir=out_dir, stages=run.state["summary"], history=run.state["history"],
+                       rank=ranks.rank)
+
+
+def _write_results(model: FourSpaceModel, out_dir: Path, state: dict) -> None:
+    """The final model, history.json and curves.png."""
     ckpt.save_model(model, out_dir)
-    write_json(out_dir / "history.json", {"columns": _columns(run.state), "history": run.state["history"],
-                                          "summary": run.state["summary"]})
+    write_json(out_dir / "history.json", {"columns": _columns(state), "history": state["history"],
+                                          "summary": state["summary"]})
     try:
         from model.train.plot import training_curves_png
 
-        training_curves_png(run.state["history"], _columns(run.state), out_dir / "curves.png")
+        training_curves_png(state["history"], _columns(state), out_dir / "curves.png")
     except ImportError:  # no pillow (GPU machine): history.json still has every curve
         pass
-    return TrainResult(model=model, out_dir=out_dir, stages=run.state["summary"], history=run.state["history"])
 
 
 def _columns(state: dict) -> dict[str, list[str]]:

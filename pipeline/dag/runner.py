@@ -2,19 +2,21 @@
 
 Complete work is found from the store before any cluster starts, so resuming a finished run costs
 only the planning. Tasks carry their stages' resource annotations (GPU, blender, MEMORY in GiB), and
-a run that needs a resource no worker offers stops at once with the worker flag to add.
+a run that needs a resource no worker offers stops at once with the worker flag to add. With
+`[run] device = "cuda"` the LocalCluster has one worker per GPU, pinned to it (see `cluster`); a
+task whose stage asks for a GPU runs with device "cuda", every other task with "cpu".
 """
 from __future__ import annotations
 
 import contextlib
 import dataclasses
 import fcntl
-import logging
 import os
 import time
 from pathlib import Path
 from typing import Any, Iterator
 
+from .cluster import ClusterError, gpu_device_ids, local_cluster
 from .execute import TaskResult, TaskSpec, run_task
 from .plan import PlannedSample, is_complete, make_plan
 from .report import build_report, write_report
@@ -31,8 +33,10 @@ class RunError(RuntimeError):
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class RunOptions:
     scheduler: str | None = None  # address of an existing dask scheduler; None: start a LocalCluster
-    workers: int | None = None  # LocalCluster worker processes (default: CPU count)
+    workers: int | None = None  # LocalCluster CPU worker processes (default: CPU count; 0: GPU workers only)
+    gpus: int | None = None  # LocalCluster GPU workers, one per GPU (device cuda only; default: every visible GPU)
     threads_per_worker: int = 1
+    tasks_per_gpu: int = 1  # GPU tasks that share one GPU worker's GPU at once
     only: tuple[str, ...] = ()  # run these stages and what they need, nothing downstream
     force: tuple[str, ...] = ()  # recompute these stages even where complete
     progress: bool = True
@@ -70,25 +74,29 @@ def _check_names(wf: Workflow, names: tuple[str, ...], flag: str) -> None:
 
 @contextlib.contextmanager
 def dask_client(opts: RunOptions, device: str) -> Iterator[Any]:
-    from distributed import Client, LocalCluster
+    """A Client of `opts.scheduler`, or of a LocalCluster made for `device` (closed on exit).
+
+    The LocalCluster has `opts.workers` CPU workers (default: the CPU count) and, for a CUDA run,
+    `opts.gpus` GPU workers (default: one per GPU torch sees), each pinned to its own GPU.
+    """
+    from distributed import Client
 
     if opts.scheduler:
+        if opts.gpus is not None:
+            raise RunError(f"--gpus {opts.gpus} shapes the LocalCluster only; on the cluster at {opts.scheduler} "
+                           "start one worker per GPU: CUDA_VISIBLE_DEVICES=k dask worker ADDR --resources \"GPU=1\"")
         client = Client(opts.scheduler, timeout="20s")
         try:
             yield client
         finally:
             client.close()
         return
-    n = opts.workers or os.cpu_count() or 1
-    mem_gib = (os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")) / 2**30
-    resources = {"blender": 1, "MEMORY": round(mem_gib / n, 2)}
-    if device.startswith("cuda"):
-        resources["GPU"] = 1
-    threads = str(opts.threads_per_worker)
-    cluster = LocalCluster(n_workers=n, threads_per_worker=opts.threads_per_worker, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR, resources=resources,
-                           memory_limit=f"{mem_gib / n:.2f}GiB",
-                           env={"OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads, "OPENBLAS_NUM_THREADS": threads})
+    cpu_workers = opts.workers if opts.workers is not None else (os.cpu_count() or 1)
+    try:
+        gpu_ids = gpu_device_ids(opts.gpus) if device.startswith("cuda") else []
+        cluster = local_cluster(cpu_workers, gpu_ids, opts.threads_per_worker, opts.tasks_per_gpu)
+    except ClusterError as exc:
+        raise RunError(str(exc)) from None
     client = Client(cluster)
     try:
         yield client
@@ -179,6 +187,9 @@ def run_workflow(wf: Workflow, opts: RunOptions = RunOptions(), client: Any = No
     plan = make_plan(wf, stages)
     store = Store(wf.root)
     device = resolve_device(wf.run.device)
+    if opts.gpus and not device.startswith("cuda") and client is None and not opts.scheduler:
+        raise RunError(f"--gpus {opts.gpus} needs [run] device = \"cuda\" (or \"auto\" on a machine with CUDA) "
+                       f"in {wf.path}: on device {device!r} no stage asks for a GPU")
     cached, todo = [], []
     for stage, planned in plan.samples.items():
         forced = stage in opts.force
@@ -203,7 +214,8 @@ def run_workflow(wf: Workflow, opts: RunOptions = RunOptions(), client: Any = No
                     needs[p.stage] = res
                 specs.append((p, TaskSpec(root=str(store.root), stage=p.stage, kind=st.kind, config=st.config,
                                           sample=p.sample, key=p.key, upstream=p.upstream, seed=wf.run.seed,
-                                          device=device, retries=st.retries, force=p.stage in opts.force,
+                                          device=device if res.get("GPU") else "cpu",
+                                          retries=st.retries, force=p.stage in opts.force,
                                           modules=wf.run.modules), res))
             with contextlib.nullcontext(client) if client is not None else dask_client(opts, device) as c:
                 _check_resources(c, needs)

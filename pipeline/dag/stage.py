@@ -58,9 +58,10 @@ class Context:
 
     rng: the generator of (root seed, stage, sample). out_dir: where outputs go (a temp dir, moved
     into the store on success). scratch: a temp dir, made on first use and deleted afterwards (on the
-    store's filesystem, so a file can be `os.replace`d from it into out_dir). device: 'cpu' or
-    'cuda[:N]'. resources: what the worker granted (threads, GPU, ...). attempt: 0 for the first
-    try, 1.. for retries, so a stage can retry with safer parameters.
+    store's filesystem, so a file can be `os.replace`d from it into out_dir). device: 'cuda' for a
+    sample whose `resources` ask for a GPU in a CUDA run (its worker sees one GPU, pinned by
+    CUDA_VISIBLE_DEVICES), else 'cpu'. resources: what the worker granted (threads, GPU, ...).
+    attempt: 0 for the first try, 1.. for retries, so a stage can retry with safer parameters.
     """
 
     stage: str

@@ -80,3 +80,16 @@ def test_a_pose_of_a_garment_without_udf_is_refused(tmp_path):
                   ShardConfig(), PARAMS)
     with pytest.raises(DataError, match="x009__b0"):
         next(iter(ShardData(tmp_path / "d").stage("pose", {"x_c": 8})))
+
+
+def test_nabc_model_train_reads_a_shard_dataset(shard_root, tmp_path):
+    from typer.testing import CliRunner
+
+    from model.cli import app
+    from model.train.checkpoint import load_model
+
+    res = CliRunner().invoke(app, ["train", str(shard_root), str(tmp_path / "m"), "--budget", "4", "--no-progress",
+                                   "--stage", "identity", "--stage", "skinning"])
+    assert res.exit_code == 0, res.output
+    model = load_model(tmp_path / "m")
+    assert model.identity_codes.names == ["id0", "id1"] and model.garment_codes.names == ["x000__b0", "x000__b1"]

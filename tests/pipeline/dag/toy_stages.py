@@ -127,3 +127,51 @@ class GpuSquare(Square):
 
     def resources(self, cfg, device):
         return {"GPU": 1}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ProbeConfig:
+    sleep_s: float = doc_field("seconds each sample sleeps (so that every worker gets some)", 0.0)
+
+
+def _probe(cfg: ProbeConfig, ctx) -> dict:
+    """Where this sample ran: process, the GPU its worker is pinned to, the device it was given.
+    (A stage never reads the environment; this one exists to test the pinning.)"""
+    time.sleep(cfg.sleep_s)
+    return {"pid": os.getpid(), "visible": os.environ.get("CUDA_VISIBLE_DEVICES"), "device": ctx.device,
+            "gpu": ctx.resources.get("GPU", 0.0)}
+
+
+@register
+class GpuProbe(Stage):
+    """Asks for a GPU and records where it ran (multi-GPU routing test)."""
+
+    name = "gpu_probe"
+    code_version = "1"
+    Config = ProbeConfig
+    inputs = ("numbers",)
+
+    def samples(self, cfg, upstream):
+        return [Sample(id=i, inputs={"numbers": (i,)}) for i in upstream["numbers"]]
+
+    def resources(self, cfg, device):
+        return {"GPU": 1}
+
+    def run(self, cfg, inputs, ctx):
+        return _probe(cfg, ctx)
+
+
+@register
+class IsolatedGpuProbe(GpuProbe):
+    name = "isolated_gpu_probe"
+    isolate = True
+
+
+@register
+class BlenderProbe(GpuProbe):
+    """Asks for the 'blender' resource (CPU workers only) and records where it ran."""
+
+    name = "blender_probe"
+
+    def resources(self, cfg, device):
+        return {"blender": 1}
