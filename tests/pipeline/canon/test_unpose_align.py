@@ -89,3 +89,25 @@ def test_canonicalise_sample_end_to_end(posed_tshirt):
                                  Body(vertices=mean.vertices, faces=mean.faces, weights=mean.weights,
                                       joints=mean.joints), CanonConfig(max_round_trip=-1.0))
     assert len(strict.failures) == 1 and strict.failures[0].startswith("pose 0: round trip")
+
+
+def test_aligned_theta_poses_the_aligned_body():
+    """What the pose records rely on: posing the aligned rest body with its aligned rest joints
+    and theta @ r (each axis-angle rotated into the aligned frame, as the canon stage stores it)
+    gives the aligned posed body exactly (model.nets.kinematics, the model's own LBS)."""
+    import torch
+
+    from model.body.poses import named_pose
+    from model.nets.kinematics import joint_transforms, skin
+    from tests.pipeline.canon.helpers import body_model
+
+    heavy, mean = body(tuple(HEAVY)), body()
+    al = alignment_to_mean(heavy.joints, mean.joints)
+    assert np.degrees(np.arccos((np.trace(al.r) - 1) / 2)) > 0.01  # a real rotation, not the identity
+    theta = named_pose("walk")
+    with torch.no_grad():
+        posed = body_model().forward(heavy.beta, None, theta[None]).vertices[0].numpy()
+    t = torch.as_tensor
+    transforms = joint_transforms(t(theta @ al.r)[None], t(al.points(heavy.joints))[None])
+    ours = skin(t(al.points(heavy.vertices))[None], t(heavy.weights)[None], transforms)[0].numpy()
+    np.testing.assert_allclose(ours, al.points(posed), atol=1e-9)
