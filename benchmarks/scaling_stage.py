@@ -56,12 +56,10 @@ class ScalingDrape(Stage):
     code_version = "1"
     Config = ScalingDrapeConfig
     dependencies = ("numpy", "torch", "warp-lang", "newton", "anny")
+    uses_gpu = True
 
     def samples(self, cfg, upstream):
         return [Sample(id=f"d{i:04d}") for i in range(cfg.count)]
-
-    def resources(self, cfg, device):
-        return {"GPU": 1} if device.startswith("cuda") else {}
 
     def run(self, cfg, inputs, ctx):
         from pipeline.sim import DrapeItem, drape_batch

@@ -106,13 +106,16 @@ class Stage:
     allow_missing_inputs: ClassVar[bool] = False
     #: importable distributions whose versions go into each manifest
     dependencies: ClassVar[tuple[str, ...]] = ("numpy",)
+    #: on a CUDA run each sample takes one GPU worker (the default `resources`)
+    uses_gpu: ClassVar[bool] = False
 
     def samples(self, cfg: Any, upstream: dict[str, list[str]]) -> list[Sample]:
         raise NotImplementedError
 
     def resources(self, cfg: Any, device: str) -> dict[str, float]:
-        """Dask worker resources a sample needs, e.g. {'GPU': 1} or {'blender': 1, 'MEMORY': 8}."""
-        return {}
+        """Dask worker resources a sample needs, e.g. {'GPU': 1} or {'blender': 1, 'MEMORY': 8}.
+        The default: one GPU on a CUDA run if the stage `uses_gpu`, else none."""
+        return {"GPU": 1} if self.uses_gpu and device.startswith("cuda") else {}
 
     def run(self, cfg: Any, inputs: dict[str, list["Artifact"]], ctx: Context) -> dict[str, Any]:
         raise NotImplementedError

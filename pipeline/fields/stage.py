@@ -71,15 +71,13 @@ class Fields(Stage):
     Config = FieldsStageConfig
     inputs = ("canon", "bodies")
     dependencies = ("numpy", "torch", "warp-lang", "libigl")
+    uses_gpu = True
 
     def samples(self, cfg, upstream):
         bodies = [Sample(id=b, inputs={"bodies": (b,)}, params={"object": "body"}) for b in upstream["bodies"]]
         garments = [Sample(id=c, inputs={"canon": (c,), "bodies": (ids.split(c)[1],)}, params={"object": "garment"})
                     for c in upstream["canon"]]
         return bodies + garments
-
-    def resources(self, cfg, device):
-        return {"GPU": 1} if device.startswith("cuda") else {}
 
     def run(self, cfg: FieldsStageConfig, inputs, ctx):
         import torch

@@ -54,11 +54,11 @@ class Shards(Stage):
         arts = sorted((a for a in inputs["fields"] if a.ok), key=lambda a: a.sample_id)
         if not arts:
             raise Rejected("no fields samples to pack (every upstream sample failed)")
-        clip = self._clip(arts)
+        tables = [json.loads(a.file("labels.json").read_text()) for a in arts]
+        clip = self._clip(tables)
         seen_identities: set[str] = set()
         with DatasetWriter(ctx.out_dir / "dataset", cfg.shard, params={k: {"clip": clip} for k in CLIPPED}) as w:
-            for art in arts:
-                table = json.loads(art.file("labels.json").read_text())
+            for art, table in zip(arts, tables):
                 for name in sorted(table):
                     entry = table[name]
                     if entry["kind"] == "identity_sdf" and cfg.one_record_per_identity:
@@ -80,10 +80,10 @@ class Shards(Stage):
                 **{f"records_{name}": sum(s.records for s in k.shards) for name, k in kinds.items()}}
 
     @staticmethod
-    def _clip(arts) -> float:
-        """The clip distance of every clipped record (one per dataset: its rule is per kind)."""
-        clips = {float(e["clip"]) for a in arts for e in json.loads(a.file("labels.json").read_text()).values()
-                 if "clip" in e}
+    def _clip(tables: list[dict]) -> float:
+        """The clip distance of every clipped record (one per dataset: its rule is per kind), from
+        the fields samples' labels.json tables."""
+        clips = {float(e["clip"]) for table in tables for e in table.values() if "clip" in e}
         if len(clips) > 1:
             raise ValueError(f"fields samples use different UDF clip distances {sorted(clips)}; "
                              "set one fields.udf.clip = fields.pose.query_mix.clip")

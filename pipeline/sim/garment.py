@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from model.body.mesh import graph_components
+
 
 @dataclass
 class ClothMesh:
@@ -143,20 +145,7 @@ def weld_groups(n: int, stitches: np.ndarray) -> np.ndarray:
     """(n,) int64 weld map: vertex -> welded index, merging every stitched pair (transitively:
     a seam corner can be in several seams). Indices follow the first vertex of each group, so
     an unstitched mesh maps to itself."""
-    parent = np.arange(n)
-    s = np.asarray(stitches, np.int64).reshape(-1, 2)
-    # Union-find by repeated min-label propagation over the pairs (vectorised; seams are short
-    # chains, so a few rounds converge).
-    while True:
-        lo = np.minimum(parent[s[:, 0]], parent[s[:, 1]])
-        before = parent.copy()
-        np.minimum.at(parent, s[:, 0], lo)
-        np.minimum.at(parent, s[:, 1], lo)
-        parent = parent[parent]
-        if np.array_equal(parent, before):
-            break
-    _, weld = np.unique(parent, return_inverse=True)
-    return weld.astype(np.int64)
+    return graph_components(stitches, n).astype(np.int64)
 
 
 def weld(cloth: ClothMesh, stitches: np.ndarray, positions: np.ndarray | None = None) -> ClothMesh:

@@ -66,12 +66,10 @@ class Drape(Stage):
     retries = 1
     isolate = True  # a simulator crash ends one process, not the worker
     dependencies = ("numpy", "torch", "warp-lang", "newton", "libigl")
+    uses_gpu = True
 
     def samples(self, cfg, upstream):
         return [Sample(id=p, inputs={"patterns": (p,), "bodies": (ids.split(p)[1],)}) for p in upstream["patterns"]]
-
-    def resources(self, cfg, device):
-        return {"GPU": 1} if device.startswith("cuda") else {}
 
     def run(self, cfg: DrapeStageConfig, inputs, ctx):
         from pipeline.patterns import BoxMesh
@@ -140,12 +138,10 @@ class Pose(Stage):
     inputs = ("drape", "bodies")
     isolate = True
     dependencies = ("numpy", "torch", "warp-lang", "newton", "libigl")
+    uses_gpu = True
 
     def samples(self, cfg, upstream):
         return [Sample(id=d, inputs={"drape": (d,), "bodies": (ids.split(d)[1],)}) for d in upstream["drape"]]
-
-    def resources(self, cfg, device):
-        return {"GPU": 1} if device.startswith("cuda") else {}
 
     def run(self, cfg: PoseStageConfig, inputs, ctx):
         from . import ClothMesh, check_quality, garment_metrics, pose_garment, write_strip_png

@@ -58,13 +58,11 @@ class Train(Stage):
     inputs = ("shards", "canon", "bodies")
     allow_missing_inputs = True  # rejected canon samples are simply not in the dataset
     dependencies = ("numpy", "torch", "safetensors")
+    uses_gpu = True
 
     def samples(self, cfg, upstream):
         return [Sample(id="model", inputs={"shards": tuple(upstream["shards"]), "canon": tuple(upstream["canon"]),
                                            "bodies": tuple(upstream["bodies"])})]
-
-    def resources(self, cfg, device):
-        return {"GPU": 1} if device.startswith("cuda") else {}
 
     def run(self, cfg: TrainStageConfig, inputs, ctx):
         from model.train.shards import ShardData

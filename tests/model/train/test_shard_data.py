@@ -66,7 +66,7 @@ def test_fields_are_mapped(shard_root):
     pose = next(iter(data.stage("pose", {"x_c": 25})))
     assert int(pose["garment"]) == 1 and int(pose["identity"]) == 1
     assert pose["garment_mask"].dtype == torch.bool
-    clothing = [next(iter(data.stage("clothing", {"points": 50}))) for _ in range(1)][0]
+    clothing = next(iter(data.stage("clothing", {"points": 50})))
     on = clothing["udf"] == 0
     assert on.any() and (clothing["grad"][on] == 0).all()  # the contract: no gradient on the surface
     assert torch.allclose(clothing["grad"][~on].norm(dim=-1), torch.ones(int((~on).sum())), atol=1e-3)
