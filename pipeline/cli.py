@@ -53,11 +53,15 @@ def data_run(
     dry_run: Annotated[bool, typer.Option("--dry-run", help="plan only: task counts per stage, nothing runs")] = False,
     progress: Annotated[bool, typer.Option(help="progress bars per stage")] = True,
     as_json: Annotated[bool, typer.Option("--json", help="print the JSON report instead of the table")] = False,
-    strict: Annotated[bool, typer.Option(help="exit 1 if any sample failed")] = False,
+    strict: Annotated[bool, typer.Option(help="exit 1 if any sample failed, even where its stage has enough usable ones")] = False,
 ) -> None:
-    """Run or resume WORKFLOW: complete work is skipped, failures are recorded and the run goes on."""
+    """Run or resume WORKFLOW: complete work is skipped, failures are recorded and the run goes on.
+
+    Exit 1 when a stage that ran ends with nothing usable (or fewer than its min_usable share) or a
+    sample timed out (retryable: run again); the reasons are printed last.
+    """
     from .dag import RunError, RunOptions, run_workflow
-    from .dag.report import summary_text
+    from .dag.report import errors_text, summary_text
 
     wf = _load(workflow, root)
     opts = RunOptions(scheduler=scheduler, workers=workers, gpus=gpus, only=tuple(only or ()), force=tuple(force or ()),
@@ -67,7 +71,10 @@ def data_run(
     except RunError as exc:
         _fail(str(exc))
     typer.echo(json.dumps(report, indent=1) if as_json else summary_text(report))
-    if strict and any(row["failed"] for row in report["stages"].values()):
+    if report["errors"]:  # a degraded run is a failed run: say why, on stderr, and exit non-zero
+        typer.secho(errors_text(report), fg=typer.colors.RED, err=True)
+        raise typer.Exit(1)
+    if strict and any(row["failed"] or row["timed_out"] for row in report["stages"].values()):
         raise typer.Exit(1)
 
 
@@ -77,7 +84,7 @@ def data_status(
     root: Annotated[Optional[Path], typer.Option(help="store folder; overrides [run] root")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
 ) -> None:
-    """Show, per stage, how many samples are complete, rejected, failed (with reasons) or pending."""
+    """Show, per stage, how many samples are complete, rejected, failed, timed out (with reasons) or pending."""
     from .dag.report import status_text, store_status
 
     status = store_status(_load(workflow, root))

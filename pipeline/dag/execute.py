@@ -3,6 +3,13 @@
 `run_task` never raises for a stage's own error: the error becomes a failure record and a result,
 so one bad sample never stops a run. It is idempotent: a task that dask reschedules after a worker
 died finds its committed artifact and returns at once.
+
+The wall-clock safety net (`timeout_s`, per attempt, not in the key): an isolated attempt's
+process group is killed when it expires; an in-process attempt sees `ctx.deadline` and stops when
+it calls `ctx.check_time()`. Either way, and when a stage raises `TimedOut` itself, the sample gets
+a failure record marked retryable and timed out, no artifact, and no further attempt in this run:
+a retry would see `ctx.attempt > 0` and take the stage's safer (different) settings, so machine
+load would choose the result. The next run tries it afresh from attempt 0.
 """
 from __future__ import annotations
 
@@ -11,9 +18,11 @@ import json
 import logging
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import traceback
 from importlib import metadata
@@ -23,7 +32,7 @@ from typing import Any
 from .config import build_config, config_to_data
 from .keys import rng_for
 from .plan import UpstreamRef, is_current
-from .stage import Context, Rejected, Sample, Stage
+from .stage import Context, Rejected, Sample, Stage, TimedOut
 from .store import Artifact, Store
 
 _VERSIONS: dict[str, str] = {}
@@ -57,10 +66,17 @@ class TaskSpec:
     retries: int
     force: bool
     modules: tuple[str, ...] = ()
+    timeout_s: float | None = None  # wall-clock safety net of one attempt (not in the key)
 
 
 @dataclasses.dataclass(frozen=True)
 class TaskResult:
+    """What became of one sample in this run.
+
+    timed_out: a failed result whose attempt hit the wall-clock safety net (retryable).
+    cached_ok: for status cached, whether the stored artifact is ok (False: a rejected one).
+    """
+
     stage: str
     sample_id: str
     key: str
@@ -68,6 +84,18 @@ class TaskResult:
     seconds: float = 0.0
     reason: str = ""
     metrics: dict[str, Any] = dataclasses.field(default_factory=dict)
+    timed_out: bool = False
+    cached_ok: bool = True
+
+    @property
+    def usable(self) -> bool:
+        """Whether downstream stages get this sample (ok now, or an ok artifact from before)."""
+        return self.status == "ok" or (self.status == "cached" and self.cached_ok)
+
+
+def timeout_reason(seconds: float, timeout_s: float | None) -> str:
+    limit = f"timeout_s = {timeout_s:g}" if timeout_s is not None else "raised by the stage"
+    return f"timed out after {seconds:.1f} s (wall-clock safety net, {limit}): retryable, rerun to retry"
 
 
 def _granted_resources() -> dict[str, float]:
@@ -93,17 +121,20 @@ def _gather_inputs(store: Store, spec: TaskSpec) -> tuple[dict[str, list[Artifac
 
 
 def _attempt_in_process(spec: TaskSpec, inputs: dict[str, list[Artifact]], out_dir: Path,
-                        attempt: int, log: logging.Logger) -> dict[str, Any]:
-    """Run the stage once here; returns {'status': ok|rejected|error, ...}."""
+                        attempt: int, log: logging.Logger, deadline: float | None = None) -> dict[str, Any]:
+    """Run the stage once here; returns {'status': ok|rejected|timeout|error, ...}.
+    deadline: `time.monotonic()` at which the safety net expires (the stage polls it)."""
     ctx = Context(stage=spec.stage, sample=spec.sample, rng=rng_for(spec.seed, spec.stage, spec.sample.id),
                   out_dir=out_dir, log=log, device=spec.device, resources=_granted_resources(), attempt=attempt,
-                  seed=spec.seed)
+                  seed=spec.seed, deadline=deadline)
     try:
         metrics = spec.kind().run(spec.config, inputs, ctx) or {}
         json.dumps(metrics, allow_nan=False)  # metrics must be JSON data: fail here, not at commit
         return {"status": "ok", "metrics": metrics}
     except Rejected as rej:
         return {"status": "rejected", "reason": rej.reason, "metrics": rej.metrics}
+    except TimedOut as exc:
+        return {"status": "timeout", "reason": str(exc), "traceback": traceback.format_exc()}
     except Exception as exc:  # a stage's bug or bad input: record it, the run goes on
         return {"status": "error", "reason": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
     finally:
@@ -112,34 +143,85 @@ def _attempt_in_process(spec: TaskSpec, inputs: dict[str, list[Artifact]], out_d
             shutil.rmtree(scratch, ignore_errors=True)
 
 
-def _attempt_isolated(spec: TaskSpec, out_dir: Path, attempt: int, log_file: Path) -> dict[str, Any]:
-    """Run the stage once in a fresh Python process; a crash there is a failure here, not a dead worker."""
+def _attempt_isolated(spec: TaskSpec, out_dir: Path, attempt: int, log_file: Path,
+                      deadline: float | None = None) -> dict[str, Any]:
+    """Run the stage once in a fresh Python process; a crash there is a failure here, not a dead worker.
+
+    The child leads a process group of its own, so that when `deadline` passes the whole group is
+    killed (a simulator's helper processes too), and it kills that group itself if this worker
+    dies (see `_die_with_parent`).
+    """
     with tempfile.TemporaryDirectory(prefix=f"nabc-iso-{spec.stage}-") as tmp:
         job = Path(tmp) / "job.json"
         result = Path(tmp) / "result.json"
         job.write_text(json.dumps({
-            "root": spec.root, "stage": spec.stage, "kind": spec.kind.name, "modules": list(spec.modules),
+            "root": spec.root, "stage": spec.stage, "kind": spec.kind.name, "kind_module": spec.kind.__module__,
+            "modules": list(spec.modules),
             "config": config_to_data(spec.config), "sample": dataclasses.asdict(spec.sample),
             "key": spec.key, "upstream": [dataclasses.asdict(r) for r in spec.upstream], "seed": spec.seed,
             "device": spec.device, "out_dir": str(out_dir), "attempt": attempt,
-            "log_file": str(log_file), "result": str(result)}))
+            "log_file": str(log_file), "result": str(result), "parent": os.getpid(),
+            "time_left": None if deadline is None else deadline - time.monotonic()}))
         # the child sees the modules this worker sees (plugins included), whatever launched the worker
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-        proc = subprocess.run([sys.executable, "-m", "pipeline.dag.isolated", str(job)],
-                              capture_output=True, text=True, env=env)
+        proc = subprocess.Popen([sys.executable, "-m", "pipeline.dag.isolated", str(job)], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+        try:
+            _, stderr = proc.communicate(timeout=None if deadline is None else max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            _kill_group(proc)
+            return {"status": "timeout", "reason": "killed at the deadline"}
+        except BaseException:  # this worker is being stopped: take the child's group with it
+            _kill_group(proc)
+            raise
         if result.is_file():
             return json.loads(result.read_text())
         how = f"signal {-proc.returncode}" if proc.returncode < 0 else f"exit code {proc.returncode}"
-        return {"status": "error", "reason": f"isolated process died ({how})",
-                "traceback": proc.stderr[-4000:]}
+        return {"status": "error", "reason": f"isolated process died ({how})", "traceback": stderr[-4000:]}
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    """SIGKILL the child's process group and reap the child."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    try:
+        proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:  # a grandchild left the group and holds the pipes: stop reading
+        proc.wait()
+
+
+def _die_with_parent(parent: int) -> None:
+    """In an isolated child: kill this process group once the worker that started it is gone.
+
+    Why: the child has a session of its own (so a timeout can kill its group), hence no signal sent
+    to the run's group reaches it; without this, killing a run would leave its simulators running.
+    """
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os.killpg(os.getpgrp(), signal.SIGKILL)
+
+    threading.Thread(target=watch, daemon=True, name="nabc-parent-watch").start()
 
 
 def isolated_main(job_path: str) -> None:
     """Entry of `python -m pipeline.dag.isolated JOB`: rebuild the task, run one attempt, write result."""
+    import importlib
+
+    from .stage import registered
     from .workflow import import_stage_modules
 
     job = json.loads(Path(job_path).read_text())
-    kind = import_stage_modules(tuple(job["modules"]))[job["kind"]]
+    _die_with_parent(job["parent"])
+    deadline = None if job["time_left"] is None else time.monotonic() + job["time_left"]
+    # only the stage's own module: every product stage would import torch and more (seconds per sample)
+    try:
+        importlib.import_module(job["kind_module"])
+    except ImportError:
+        pass
+    kind = registered().get(job["kind"]) or import_stage_modules(tuple(job["modules"]))[job["kind"]]
     spec = TaskSpec(root=job["root"], stage=job["stage"], kind=kind,
                     config=build_config(kind.Config, job["config"], f"isolated {job['stage']}"),
                     sample=Sample(job["sample"]["id"], {k: tuple(v) for k, v in job["sample"]["inputs"].items()},
@@ -148,7 +230,7 @@ def isolated_main(job_path: str) -> None:
                     seed=job["seed"], device=job["device"], retries=0, force=False)
     inputs, _ = _gather_inputs(Store(spec.root), spec)
     log = _open_log(spec, Path(job["log_file"]))
-    outcome = _attempt_in_process(spec, inputs, Path(job["out_dir"]), job["attempt"], log)
+    outcome = _attempt_in_process(spec, inputs, Path(job["out_dir"]), job["attempt"], log, deadline)
     Path(job["result"]).write_text(json.dumps(outcome, allow_nan=False))
 
 
@@ -176,7 +258,8 @@ def run_task(spec: TaskSpec, *_upstream_results: TaskResult) -> TaskResult:
     store = Store(spec.root)
     done = store.load(spec.stage, spec.key)
     if done is not None and not spec.force and is_current(store, done, failed_inputs_stale=False):
-        return TaskResult(spec.stage, spec.sample.id, spec.key, "cached")
+        return TaskResult(spec.stage, spec.sample.id, spec.key, "cached", reason=done.manifest.get("reason", ""),
+                          cached_ok=done.ok)
     # an artifact found now is forced or stale: ours replaces it; one that appears while we run
     # comes from a duplicate of this task (same key, same output) and is kept
     replace = done is not None
@@ -186,37 +269,61 @@ def run_task(spec: TaskSpec, *_upstream_results: TaskResult) -> TaskResult:
         return TaskResult(spec.stage, spec.sample.id, spec.key, "skipped", reason=f"upstream unavailable: {names}")
     log_file = store.log_path(spec.stage, spec.key)
     log = _open_log(spec, log_file)
-    started, outcome, attempts = time.time(), {}, []
     try:
-        for attempt in range(spec.retries + 1):
-            out_dir = store.new_temp_dir(spec.stage, spec.key)
-            t0 = time.perf_counter()
-            if spec.kind.isolate:
-                outcome = _attempt_isolated(spec, out_dir, attempt, log_file)
-            else:
-                outcome = _attempt_in_process(spec, inputs, out_dir, attempt, log)
-            seconds = time.perf_counter() - t0
-            if outcome["status"] in ("ok", "rejected"):
-                manifest = {
-                    "stage": spec.stage, "kind": spec.kind.name, "code_version": spec.kind.code_version,
-                    "key": spec.key, "sample_id": spec.sample.id, "params": spec.sample.params,
-                    "config": config_to_data(spec.config), "seed": spec.seed, "device": spec.device,
-                    "status": outcome["status"], "reason": outcome.get("reason", ""),
-                    "metrics": outcome["metrics"], "attempts": attempt + 1,
-                    "upstream": [dataclasses.asdict(r) for r in spec.upstream],
-                    "missing_inputs": [dataclasses.asdict(r) for r in missing],
-                    "versions": dependency_versions(spec.kind.dependencies),
-                    "timings": {"started": started, "seconds": round(seconds, 6)},
-                }
-                store.commit(spec.stage, spec.key, out_dir, manifest, replace=replace)
-                return TaskResult(spec.stage, spec.sample.id, spec.key, outcome["status"], seconds,
-                                  outcome.get("reason", ""), outcome["metrics"])
-            shutil.rmtree(out_dir, ignore_errors=True)
-            attempts.append({"attempt": attempt, "reason": outcome["reason"], "seconds": round(seconds, 6)})
-            log.error("attempt %d failed: %s\n%s", attempt, outcome["reason"], outcome.get("traceback", ""))
-        store.record_failure(spec.stage, spec.key, {
-            "stage": spec.stage, "sample_id": spec.sample.id, "key": spec.key, "reason": outcome["reason"],
-            "traceback": outcome.get("traceback", ""), "attempts": attempts, "time": time.time()})
-        return TaskResult(spec.stage, spec.sample.id, spec.key, "failed", time.time() - started, outcome["reason"])
+        return _attempts(spec, store, inputs, missing, replace, log, log_file)
     finally:
         _close_log(log)
+
+
+def _attempts(spec: TaskSpec, store: Store, inputs: dict[str, list[Artifact]], missing: list[UpstreamRef],
+              replace: bool, log: logging.Logger, log_file: Path) -> TaskResult:
+    """Try the sample up to 1 + retries times; commit the first ok/rejected outcome, else record a failure.
+    A timed-out attempt ends the tries (see the module docstring)."""
+    started, outcome, attempts = time.time(), {}, []
+    for attempt in range(spec.retries + 1):
+        out_dir = store.new_temp_dir(spec.stage, spec.key)
+        t0 = time.perf_counter()
+        deadline = None if spec.timeout_s is None else time.monotonic() + spec.timeout_s
+        if spec.kind.isolate:
+            outcome = _attempt_isolated(spec, out_dir, attempt, log_file, deadline)
+        else:
+            outcome = _attempt_in_process(spec, inputs, out_dir, attempt, log, deadline)
+        seconds = time.perf_counter() - t0
+        if outcome["status"] in ("ok", "rejected"):
+            manifest = _manifest(spec, outcome, attempt + 1, missing, started, seconds)
+            store.commit(spec.stage, spec.key, out_dir, manifest, replace=replace)
+            return TaskResult(spec.stage, spec.sample.id, spec.key, outcome["status"], seconds,
+                              outcome.get("reason", ""), outcome["metrics"])
+        # nothing of a failed or killed attempt is kept (an isolated child could not tidy up)
+        shutil.rmtree(out_dir, ignore_errors=True)
+        shutil.rmtree(out_dir.with_name(out_dir.name + ".scratch"), ignore_errors=True)
+        if outcome["status"] == "timeout":
+            outcome = dict(outcome, reason=timeout_reason(seconds, spec.timeout_s))
+        attempts.append({"attempt": attempt, "reason": outcome["reason"], "seconds": round(seconds, 6)})
+        log.error("attempt %d failed: %s\n%s", attempt, outcome["reason"], outcome.get("traceback", ""))
+        if outcome["status"] == "timeout":
+            break
+    timed_out = outcome["status"] == "timeout"
+    store.record_failure(spec.stage, spec.key, {
+        "stage": spec.stage, "sample_id": spec.sample.id, "key": spec.key, "reason": outcome["reason"],
+        "traceback": outcome.get("traceback", ""), "attempts": attempts, "time": time.time(),
+        # retryable: the failure says nothing about the sample (the machine was slow); a rerun should pass
+        "timed_out": timed_out, "retryable": timed_out})
+    return TaskResult(spec.stage, spec.sample.id, spec.key, "failed", time.time() - started, outcome["reason"],
+                      timed_out=timed_out)
+
+
+def _manifest(spec: TaskSpec, outcome: dict[str, Any], attempts: int, missing: list[UpstreamRef],
+              started: float, seconds: float) -> dict[str, Any]:
+    """The manifest of a committed sample (the store adds the file list and checksums)."""
+    return {
+        "stage": spec.stage, "kind": spec.kind.name, "code_version": spec.kind.code_version,
+        "key": spec.key, "sample_id": spec.sample.id, "params": spec.sample.params,
+        "config": config_to_data(spec.config), "seed": spec.seed, "device": spec.device,
+        "status": outcome["status"], "reason": outcome.get("reason", ""),
+        "metrics": outcome["metrics"], "attempts": attempts,
+        "upstream": [dataclasses.asdict(r) for r in spec.upstream],
+        "missing_inputs": [dataclasses.asdict(r) for r in missing],
+        "versions": dependency_versions(spec.kind.dependencies),
+        "timings": {"started": started, "seconds": round(seconds, 6)},
+    }

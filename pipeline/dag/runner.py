@@ -177,6 +177,10 @@ def _completed(stream: Any) -> Iterator[tuple[Any, Any]]:
 def run_workflow(wf: Workflow, opts: RunOptions = RunOptions(), client: Any = None) -> dict[str, Any]:
     """Run (or resume) `wf`; returns the run report (also written under `<root>/_runs/`).
 
+    Sample failures do not raise: they are in the report. `report["errors"]` lists what makes the
+    run a failed one (a stage that ran with nothing usable, timed-out samples; see
+    `report.run_errors`) and `report["ok"]` is False then; `nabc data run` exits non-zero on it.
+
     `client`: an already connected dask Client to use (benchmarks, notebooks); else one is made
     from `opts` (a LocalCluster, or `opts.scheduler`).
     """
@@ -194,8 +198,10 @@ def run_workflow(wf: Workflow, opts: RunOptions = RunOptions(), client: Any = No
     for stage, planned in plan.samples.items():
         forced = stage in opts.force
         for p in planned:
-            if not forced and is_complete(store, p) is not None:
-                cached.append(TaskResult(stage, p.sample.id, p.key, "cached"))
+            art = None if forced else is_complete(store, p)
+            if art is not None:  # a rejected artifact is cached too, and stays unusable downstream
+                cached.append(TaskResult(stage, p.sample.id, p.key, "cached", reason=art.manifest.get("reason", ""),
+                                         cached_ok=art.ok))
             else:
                 todo.append(p)
     if opts.dry_run:
@@ -216,7 +222,7 @@ def run_workflow(wf: Workflow, opts: RunOptions = RunOptions(), client: Any = No
                                           sample=p.sample, key=p.key, upstream=p.upstream, seed=wf.run.seed,
                                           device=device if res.get("GPU") else "cpu",
                                           retries=st.retries, force=p.stage in opts.force,
-                                          modules=wf.run.modules), res))
+                                          modules=wf.run.modules, timeout_s=st.timeout_s), res))
             with contextlib.nullcontext(client) if client is not None else dask_client(opts, device) as c:
                 _check_resources(c, needs)
                 results = _submit_and_wait(c, specs, store, opts.progress)

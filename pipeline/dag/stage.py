@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import time
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -41,6 +42,19 @@ class Sample:
     id: str
     inputs: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
     params: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+
+#: keys of a workflow's [stages.X] table that belong to the engine, not to the stage's config
+RESERVED_KEYS = ("kind", "inputs", "retries", "timeout_s", "min_usable")
+
+
+class TimedOut(Exception):
+    """The wall-clock safety net expired (`ctx.check_time()` raises it; a stage may raise it too).
+
+    Why not a rejection: a sample's result must be a function of its key, and how long an attempt
+    took depends on the machine's load. So the engine records a retryable failure, commits nothing
+    and does not count the attempt as a quality retry: the next run tries the sample afresh.
+    """
 
 
 class Rejected(Exception):
@@ -62,6 +76,9 @@ class Context:
     sample whose `resources` ask for a GPU in a CUDA run (its worker sees one GPU, pinned by
     CUDA_VISIBLE_DEVICES), else 'cpu'. resources: what the worker granted (threads, GPU, ...).
     attempt: 0 for the first try, 1.. for retries, so a stage can retry with safer parameters.
+    deadline: `time.monotonic()` at which this attempt's wall-clock safety net (`timeout_s`)
+    expires, or None. A stage's budgets count frames or iterations, never seconds; a long loop
+    calls `check_time()` now and then so the engine can stop it (isolated stages are also killed).
     """
 
     stage: str
@@ -73,6 +90,16 @@ class Context:
     resources: dict[str, float]
     attempt: int
     seed: int = 0
+    deadline: float | None = None
+
+    def time_left(self) -> float | None:
+        """Seconds until the safety net expires (None: no limit). For logging, never for results."""
+        return None if self.deadline is None else self.deadline - time.monotonic()
+
+    def check_time(self) -> None:
+        """Raise `TimedOut` once the deadline has passed (cheap: call it once per frame)."""
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            raise TimedOut("wall-clock safety net expired")
 
     def named_rng(self, stream: str) -> np.random.Generator:
         """A generator shared by every sample of this stage that asks for `stream`.
@@ -100,6 +127,9 @@ class Stage:
     inputs: ClassVar[tuple[str, ...]] = ()
     #: extra tries of a raising sample within a run (a retry sees ctx.attempt > 0)
     retries: ClassVar[int] = 0
+    #: wall-clock safety net of one attempt, seconds (None: none); not part of the key. Its expiry
+    #: is a retryable failure, never a result: budgets that shape results count frames/iterations
+    timeout_s: ClassVar[float | None] = None
     #: run each sample in a fresh subprocess (Blender, simulators: leaks and crashes stay there)
     isolate: ClassVar[bool] = False
     #: an aggregating stage runs with the inputs that exist when some upstream samples failed
@@ -132,7 +162,7 @@ def register(cls: type[Stage]) -> type[Stage]:
     params = getattr(cls.Config, "__dataclass_params__", None)
     if params is None or not params.frozen:
         raise TypeError(f"{cls.__qualname__}.Config must be a frozen dataclass")
-    clash = {f.name for f in dataclasses.fields(cls.Config)} & {"kind", "inputs", "retries"}
+    clash = {f.name for f in dataclasses.fields(cls.Config)} & set(RESERVED_KEYS)
     if clash:
         raise TypeError(f"{cls.__qualname__}.Config uses reserved workflow key(s) {sorted(clash)}")
     other = _REGISTRY.get(cls.name)

@@ -11,8 +11,11 @@
     [stages.patterns]
     inputs = { bodies = "bodies" }   # optional: wire an input slot to another instance
 
-Reserved keys in a stage table: `kind`, `inputs`, `retries`. Everything else is the stage's config.
-Every error names the file, the key and the expected form.
+Reserved keys in a stage table (the engine's, never part of a content key): `kind`, `inputs`,
+`retries` (extra tries of a raising sample), `timeout_s` (wall-clock safety net of one attempt,
+seconds: its expiry is a retryable failure) and `min_usable` (fraction of the stage's planned
+samples that must end usable, else the run fails; default: at least one). Everything else is the
+stage's config. Every error names the file, the key and the expected form.
 """
 from __future__ import annotations
 
@@ -24,8 +27,6 @@ from typing import Any, Literal
 
 from .config import WorkflowError, build_config, doc_field
 from .stage import Stage, registered
-
-RESERVED = ("kind", "inputs", "retries")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -41,13 +42,19 @@ class RunSettings:
 
 @dataclasses.dataclass(frozen=True)
 class StageSpec:
-    """One stage instance of a workflow: its kind, config, input wiring and retry policy."""
+    """One stage instance of a workflow: its kind, config, input wiring and engine policies.
+
+    timeout_s: wall-clock safety net of one attempt (None: none). min_usable: fraction of the
+    planned samples that must end usable (None: at least one). Neither enters a content key.
+    """
 
     name: str
     kind: type[Stage]
     config: Any
     inputs: dict[str, str]
     retries: int
+    timeout_s: float | None = None
+    min_usable: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,8 +138,22 @@ def _stage_spec(path: Path, name: str, table: Any, kinds: dict[str, type[Stage]]
     retries = table.pop("retries", kind.retries)
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise WorkflowError(f"{where}.retries: expected an integer >= 0, got {retries!r}")
+    timeout_s = table.pop("timeout_s", kind.timeout_s)
+    if timeout_s is not None and not (_is_number(timeout_s) and timeout_s > 0):
+        raise WorkflowError(f"{where}.timeout_s: expected a number of seconds > 0 (the wall-clock safety net "
+                            f"of one attempt), got {timeout_s!r}")
+    min_usable = table.pop("min_usable", None)
+    if min_usable is not None and not (_is_number(min_usable) and 0 <= min_usable <= 1):
+        raise WorkflowError(f"{where}.min_usable: expected a fraction from 0 to 1 of the stage's planned "
+                            f"samples, got {min_usable!r}")
     config = build_config(kind.Config, table, where)
-    return StageSpec(name=name, kind=kind, config=config, inputs=inputs, retries=retries)
+    return StageSpec(name=name, kind=kind, config=config, inputs=inputs, retries=retries,
+                     timeout_s=None if timeout_s in (None, float("inf")) else float(timeout_s),  # inf: none
+                     min_usable=None if min_usable is None else float(min_usable))
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and value == value  # not NaN
 
 
 def load_workflow(path: Path | str) -> Workflow:

@@ -11,6 +11,9 @@ Files (one sample, `model`; see model.train.checkpoint and model.train.small):
                                               extracted meshes to the training meshes
 The reference meshes for the chamfer figures come from the `bodies` (mean-shape identity) and
 `canon` (garment on the mean shape) samples the dataset was made of.
+A space the config `require`s but the shard dataset has no records for is a rejection naming the
+space and the upstream data it lacks (e.g. every drape rejected: no clothing, no pose); the
+trainer would otherwise skip that model stage and hand back a model without it.
 A killed run retrains from the start (a few minutes at the demo's size): the store keeps
 finished samples only. `nabc model train` resumes from checkpoints for longer runs.
 """
@@ -21,6 +24,17 @@ import json
 
 from pipeline.dag import Rejected, Sample, Stage, doc_field, register
 
+#: model space (training stage) -> (shard record kind, where those records come from). The same
+#: stages and kinds as model.train.shards.STAGE_KINDS (a test checks), spelled out here so that
+#: loading a workflow does not import torch.
+SPACES = {
+    "identity": ("identity_sdf", "bodies -> fields (body samples)"),
+    "clothing": ("clothing_udf", "patterns -> drape -> canon -> fields (garment samples)"),
+    "shape": ("shape_pairs", "bodies or canon -> fields"),
+    "skinning": ("skinning", "bodies or canon -> fields"),
+    "pose": ("pose", "drape -> pose -> canon -> fields (garment samples with poses)"),
+}
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class TrainStageConfig:
@@ -28,6 +42,31 @@ class TrainStageConfig:
     scale: float = doc_field("multiplies every stage's step count of the small config", 1.0)
     resolution: int = doc_field("marching-cubes grid of the extracted meshes", 128)
     threads: int = doc_field("torch CPU threads (the small networks run best on one)", 1)
+    require: tuple[str, ...] = doc_field(
+        "model spaces that must have data (identity, clothing, shape, skinning, pose): a missing one rejects the "
+        "sample, naming the upstream data it lacks; a space left out is trained if it has data, else skipped",
+        tuple(SPACES))
+
+    def __post_init__(self) -> None:
+        unknown = [s for s in self.require if s not in SPACES]
+        if unknown:
+            raise ValueError(f"require: unknown space(s) {unknown}; spaces: {', '.join(SPACES)}")
+
+
+def check_required(require: tuple[str, ...], kinds: set[str], usable: dict[str, tuple[int, int]]) -> None:
+    """Reject unless the dataset has records for every required space.
+
+    kinds: the record kinds in the shard dataset; usable: input slot -> (usable, planned) samples,
+    for the message (e.g. 0 of 4 canon samples usable means every garment was lost upstream).
+    """
+    missing = [s for s in require if SPACES[s][0] not in kinds]
+    if not missing:
+        return
+    lines = [f"{s}: no {SPACES[s][0]} records (they come from {SPACES[s][1]})" for s in missing]
+    counts = ", ".join(f"{n} of {total} {slot} samples usable" for slot, (n, total) in usable.items())
+    raise Rejected(f"train: no data for required space(s) {', '.join(missing)}: {'; '.join(lines)}; upstream: "
+                   f"{counts}; leave a space out of [stages.train] require to train without it",
+                   {"missing_spaces": missing})
 
 
 def reference_meshes(data, bodies, canons) -> dict:
@@ -73,11 +112,14 @@ class Train(Stage):
         if len(shards) != 1:
             raise Rejected(f"train needs one finished shard dataset, got {len(shards)}")
         data = ShardData(dataset_path(shards[0]), seed=ctx.seed)
+        check_required(cfg.require, set(data.index.kinds),
+                       {slot: (sum(a.ok for a in inputs[slot]), len(ctx.sample.inputs[slot])) for slot in ("canon", "bodies")})
         meshes = reference_meshes(data, [a for a in inputs["bodies"] if a.ok], [a for a in inputs["canon"] if a.ok])
         summary = train_small(data, ctx.out_dir / "model", budget_s=cfg.budget_s, device=ctx.device,
                               resolution=cfg.resolution, resume=False, progress=False, threads=cfg.threads,
                               scale=cfg.scale, meshes=meshes)
-        out = {"train_seconds": summary["train_seconds"], "extract_seconds": summary["extract_seconds"]}
+        out = {"train_seconds": summary["train_seconds"], "extract_seconds": summary["extract_seconds"],
+               "skipped_spaces": sorted(s for s, v in summary["stages"].items() if "skipped" in v)}
         for name, m in summary["meshes"].items():
             for k in ("chamfer", "boundary_loops"):
                 if k in m:

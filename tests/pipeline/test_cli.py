@@ -38,11 +38,24 @@ def test_dry_run_status_and_run(tmp_path):
     result = runner.invoke(app, ["data", "run", str(path), "--dry-run", "--json"])
     assert result.exit_code == 0, result.output
     assert json.loads(result.output)["stages"]["square"]["to_run"] == 3
+    result = runner.invoke(app, ["data", "run", str(path), "--workers", "1", "--no-progress"])
+    assert result.exit_code == 0, result.output  # two of three usable: a failed sample alone is data
+    assert "failed square/n001" in result.output and "run FAILED" not in result.output
     result = runner.invoke(app, ["data", "run", str(path), "--workers", "1", "--no-progress", "--strict"])
     assert result.exit_code == 1  # --strict: a failed sample fails the command
-    assert "failed square/n001" in result.output
     result = runner.invoke(app, ["data", "status", str(path)])
     assert result.exit_code == 0 and "failed square/n001" in result.output
+
+
+def test_run_with_a_stage_left_empty_exits_1_naming_it(tmp_path):
+    path = toy_workflow(tmp_path, '[stages.numbers]\ncount = 2\n[stages.square]\nreject_ids = ["n000", "n001"]\n')
+    result = runner.invoke(app, ["data", "run", str(path), "--workers", "1", "--no-progress"])
+    assert result.exit_code == 1, result.output
+    assert "run FAILED" in result.output and "square: 0 of 2 samples usable" in result.output
+    assert "square too large" in result.output
+    report = json.loads((tmp_path / "store" / "_runs" / "latest.json").read_text())
+    assert report["ok"] is False and report["errors"][0].startswith("square: 0 of 2")
+    assert "run FAILED" in next((tmp_path / "store" / "_runs").glob("*.txt")).read_text()
 
 
 def test_stages_lists_config_docs():

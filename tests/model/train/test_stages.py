@@ -132,3 +132,24 @@ def test_stages_run_on_cuda_with_bf16(demo, tmp_path):
     res = train(dataclasses.replace(cfg, checkpoint_every=10 ** 9), demo[0], tmp_path, device="cuda", progress=False)
     for stage, rows in res.history.items():
         assert np.isfinite(np.asarray(rows)[:, 1]).all(), stage
+
+
+def test_train_stage_rejects_a_required_space_without_data():
+    """The `train` DAG stage never silently skips a model stage: a required space whose records
+    are missing (every drape rejected: no clothing, no pose) rejects it, naming space and source."""
+    from model.train.shards import STAGE_KINDS
+    from pipeline.dag import Rejected, WorkflowError
+    from pipeline.dag.config import build_config
+    from pipeline.training.stage import SPACES, TrainStageConfig, check_required
+
+    assert {s: k for s, (k, _) in SPACES.items()} == STAGE_KINDS
+    body_only = {"identity_sdf", "shape_pairs", "skinning"}
+    with pytest.raises(Rejected) as info:
+        check_required(TrainStageConfig().require, body_only, {"canon": (0, 4), "bodies": (4, 4)})
+    reason = info.value.reason
+    assert "clothing, pose" in reason and "clothing: no clothing_udf records" in reason and "drape" in reason
+    assert "0 of 4 canon samples usable" in reason and info.value.metrics == {"missing_spaces": ["clothing", "pose"]}
+    check_required(("identity", "shape"), body_only, {})  # an explicit subset: allowed to skip the rest
+    check_required(TrainStageConfig().require, set(STAGE_KINDS.values()), {})
+    with pytest.raises(WorkflowError, match="require: unknown space"):
+        build_config(TrainStageConfig, {"require": ["identity", "clothes"]}, "wf.toml: stages.train")

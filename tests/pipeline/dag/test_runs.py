@@ -70,7 +70,8 @@ def test_failing_sample_is_recorded_and_the_rest_finish(tmp_path, client):
     assert total == {"total": 0 + 4 + 16, "n": 3}
 
     status = store_status(load_workflow(wf_path))
-    assert status["stages"]["square"] == {"total": 5, "complete": 3, "rejected": 1, "failed": 1, "pending": 0}
+    assert status["stages"]["square"] == {"total": 5, "complete": 3, "rejected": 1, "failed": 1, "timed_out": 0,
+                                         "pending": 0}
     failed = [p for p in status["problems"] if p["status"] == "failed"]
     assert failed[0]["sample"] == "n001" and "configured to fail" in failed[0]["reason"]
     record = json.loads(Path(failed[0]["path"]).read_text())

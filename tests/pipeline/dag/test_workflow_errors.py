@@ -92,3 +92,41 @@ def test_good_file_loads_in_topological_order(tmp_path):
     wf = load_workflow(toy_workflow(tmp_path, "[stages.total]\n[stages.square]\n[stages.numbers]\ncount = 2\n"))
     assert wf.order == ("numbers", "square", "total")
     assert wf.stages["numbers"].config.count == 2
+
+
+@pytest.mark.parametrize("value", ["0", "-1", '"10"', "true", "nan"])
+def test_bad_timeout_s(tmp_path, value):
+    msg = error_of(tmp_path, f"[stages.numbers]\ncount = 2\ntimeout_s = {value}\n")
+    assert "stages.numbers.timeout_s" in msg and "number of seconds > 0" in msg
+
+
+@pytest.mark.parametrize("value", ["1.5", "-0.1", '"all"', "false"])
+def test_bad_min_usable(tmp_path, value):
+    msg = error_of(tmp_path, f"[stages.numbers]\ncount = 2\nmin_usable = {value}\n")
+    assert "stages.numbers.min_usable" in msg and "fraction from 0 to 1" in msg
+
+
+def test_engine_keys_load_with_kind_defaults(tmp_path):
+    body = ("[stages.numbers]\ncount = 2\ntimeout_s = 7\nmin_usable = 0.5\n"
+            "[stages.a]\nkind = \"patient_square\"\ninputs = { numbers = \"numbers\" }\n"
+            "[stages.b]\nkind = \"patient_square\"\ninputs = { numbers = \"numbers\" }\ntimeout_s = inf\n")
+    wf = load_workflow(toy_workflow(tmp_path, body))
+    assert (wf.stages["numbers"].timeout_s, wf.stages["numbers"].min_usable) == (7.0, 0.5)
+    assert (wf.stages["a"].timeout_s, wf.stages["a"].min_usable) == (120.0, None)  # the kind's default
+    assert wf.stages["b"].timeout_s is None  # inf: no safety net
+
+
+def test_config_may_not_use_engine_keys():
+    import dataclasses
+
+    from pipeline.dag import Stage, register
+
+    @dataclasses.dataclass(frozen=True, kw_only=True)
+    class Cfg:
+        timeout_s: float = 1.0
+
+    class Bad(Stage):
+        name, code_version, Config = "bad_timeout", "1", Cfg
+
+    with pytest.raises(TypeError, match="reserved workflow key"):
+        register(Bad)

@@ -1,13 +1,17 @@
 """Test-only stages (numbers -> square -> total) that exercise the engine with real files.
 
 `trace` appends one line per execution to a file, so tests can count what was (re)done; `sleep_s`
-stretches a task so a test can kill a run mid-way; `fail_ids` makes chosen samples raise.
+stretches a task so a test can kill a run mid-way; `fail_ids` makes chosen samples raise;
+`slow_ids` make chosen samples hang (while `slow_flag` exists), as a drape does on a busy machine,
+to test the wall-clock safety net.
 """
 from __future__ import annotations
 
 import dataclasses
 import json
 import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -55,6 +59,24 @@ class SquareConfig:
     crash_ids: tuple[str, ...] = doc_field("sample ids whose process dies (isolated stages only)", ())
     sleep_s: float = doc_field("seconds each sample sleeps", 0.0)
     trace: str = doc_field("file that gets one line per execution", "")
+    slow_ids: tuple[str, ...] = doc_field("sample ids that hang for slow_s seconds", ())
+    slow_flag: str = doc_field("if set, slow_ids hang only while this file exists (a busy machine)", "")
+    slow_s: float = doc_field("how long a slow sample hangs", 60.0)
+    poll: bool = doc_field("a hanging sample calls ctx.check_time() (else only a kill stops it)", True)
+    helper_pid_file: str = doc_field("a hanging sample first starts a helper process and writes its pid here", "")
+
+
+def _hang(cfg: SquareConfig, ctx) -> None:
+    """Hang like a simulator that is not getting CPU: no result depends on how long this takes."""
+    if cfg.helper_pid_file:  # a grandchild of the worker, which a timeout must kill too
+        helper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+        with open(cfg.helper_pid_file, "w") as fh:
+            fh.write(str(helper.pid))
+    end = time.monotonic() + cfg.slow_s
+    while time.monotonic() < end:
+        if cfg.poll:
+            ctx.check_time()
+        time.sleep(0.02)
 
 
 @register
@@ -72,11 +94,14 @@ class Square(Stage):
         time.sleep(cfg.sleep_s)
         if ctx.sample.id in cfg.crash_ids:
             os._exit(3)
+        if ctx.sample.id in cfg.slow_ids and (not cfg.slow_flag or os.path.exists(cfg.slow_flag)):
+            _hang(cfg, ctx)
         if ctx.sample.id in cfg.fail_ids and (not cfg.fail_flag or os.path.exists(cfg.fail_flag)):
             raise ValueError(f"sample {ctx.sample.id} is configured to fail")
         value = json.loads(inputs["numbers"][0].file("value.json").read_text())["value"]
         result = value * value + cfg.offset
-        (ctx.out_dir / "square.json").write_text(json.dumps({"square": result}))
+        # a retry is a different computation (as a drape's safer settings are): the file says which ran
+        (ctx.out_dir / "square.json").write_text(json.dumps({"square": result, "attempt": ctx.attempt}))
         if ctx.sample.id in cfg.reject_ids:
             raise Rejected("square too large", {"square": result})
         return {"square": result}
@@ -175,3 +200,11 @@ class BlenderProbe(GpuProbe):
 
     def resources(self, cfg, device):
         return {"blender": 1}
+
+
+@register
+class PatientSquare(Square):
+    """A Square whose kind sets a default wall-clock safety net (a workflow may override it)."""
+
+    name = "patient_square"
+    timeout_s = 120.0
