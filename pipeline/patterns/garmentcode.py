@@ -105,10 +105,11 @@ def write_garmentcode(pattern: Pattern, path, landmarks=None, **kw) -> Path:
 
 
 def read_garmentcode(path) -> Pattern:
-    """Read a GarmentCode specification or 2021 dataset template file."""
+    """Read a GarmentCode specification or 2021 dataset template file (errors name `path`).
+    Panels stay in the file's body frame: gc_frame.map_onto_body puts them on a body."""
     try:
         spec = json.loads(Path(path).read_text())
     except json.JSONDecodeError as e:
-        raise PatternError(f"{path}: not JSON ({e})") from e
-    return from_garmentcode(spec)
+        raise PatternError(f"GarmentCode file '{path}': not JSON ({e}); fix the syntax at that line/column") from e
+    return from_garmentcode(spec, source=str(path))
 

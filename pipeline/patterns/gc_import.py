@@ -1,13 +1,21 @@
 """Reading GarmentCode pattern specifications (current format and 2021 dataset templates) into
 our Pattern; see garmentcode.py for the format notes. Every malformed part raises PatternError
-naming the panel, edge or stitch."""
+naming the file, the panel, edge or stitch, and what to change.
+
+After reading, panels placed by GarmentCode's own data (frame "body") are brought to our
+conventions (gc_fix.py): counter-clockwise outlines facing away from the body, no sub-millimetre
+edges. What changed is listed in `Pattern.meta["import_fixes"]` (absent when nothing did). The
+panels stay in the file's body frame; gc_frame.map_onto_body moves them onto a body."""
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
 from . import curves
+from .gc_fix import merge_tiny_edges, normalise_facing
 from .model import Edge, EdgeRef, Panel, Pattern, PatternError, Placement, Stitch, Wrap
 from .rotations import euler_xyz_to_matrix, matrix_to_rotvec
 
@@ -31,8 +39,14 @@ def abs_control(p0, p1, r) -> tuple[float, float]:
 
 
 def _fail(panel, edge, msg):
+    """A PatternError naming the panel/edge and, in brackets, the JSON field to fix."""
     where = f"panel '{panel}'" + (f" edge {edge}" if edge is not None else "")
-    return PatternError(f"GarmentCode file: {where}: {msg}", [(panel, edge, msg)])
+    field = f"pattern.panels['{panel}']" + (f".edges[{edge}]" if edge is not None else "")
+    return PatternError(f"{where}: {msg} [{field}]", [(panel, edge, msg)])
+
+
+def _stitch_fail(k: int, msg: str, issue=None):
+    return PatternError(f"stitch {k}: {msg} [pattern.stitches[{k}]]", [issue or (None, None, msg)])
 
 
 def _points(value, n: int | None, what: str, panel, edge=None) -> np.ndarray:
@@ -140,13 +154,14 @@ def _panel(name: str, ps, units: float, absolute: bool) -> tuple[Panel, dict[int
 
 def _side(k: int, side, panels: Mapping[str, dict[int, int]]) -> EdgeRef:
     if not isinstance(side, Mapping) or "panel" not in side or "edge" not in side:
-        raise PatternError(f"GarmentCode file: stitch {k}: each side needs 'panel' and 'edge', got {side!r}")
+        raise _stitch_fail(k, f"each side needs 'panel' and 'edge', got {side!r}")
     name, edge = side["panel"], side["edge"]
     if name not in panels:
-        raise PatternError(f"GarmentCode file: stitch {k}: missing panel '{name}'", [(name, edge, "missing panel")])
+        raise _stitch_fail(k, f"missing panel '{name}' (the file's panels: {sorted(panels)})",
+                           (name, edge, "missing panel"))
     if not isinstance(edge, int) or edge not in panels[name]:
-        raise PatternError(f"GarmentCode file: stitch {k}: panel '{name}' has no edge {edge!r}",
-                           [(name, edge if isinstance(edge, int) else None, "missing edge")])
+        raise _stitch_fail(k, f"panel '{name}' has no edge {edge!r} (it has edges 0..{len(panels[name]) - 1})",
+                           (name, edge if isinstance(edge, int) else None, "missing edge"))
     return EdgeRef(name, panels[name][edge])
 
 
@@ -155,27 +170,39 @@ def _stitch(k: int, s, panels) -> Stitch:
         to = s["to"]
         if isinstance(to, (list, tuple)):
             if len(to) != 1:
-                raise PatternError(f"GarmentCode file: stitch {k}: 1-to-many stitches are not supported")
+                raise _stitch_fail(k, "1-to-many stitches are not supported: split 'to' into one stitch per edge")
             to = to[0]
         return Stitch(_side(k, s["from"], panels), _side(k, to, panels), True)
     if isinstance(s, (list, tuple)) and len(s) in (2, 3):
         flag = s[2] if len(s) == 3 else None
         if flag not in (None, "right_wrong"):
-            raise PatternError(f"GarmentCode file: stitch {k}: unknown stitch flag {flag!r}")
+            raise _stitch_fail(k, f"unknown stitch flag {flag!r} (only 'right_wrong' is known)")
         return Stitch(_side(k, s[0], panels), _side(k, s[1], panels), flag is None)
-    raise PatternError(f"GarmentCode file: stitch {k}: expected [side, side] or {{'from', 'to'}}, got {s!r}")
+    raise _stitch_fail(k, f"expected [side, side] or {{'from', 'to'}}, got {s!r}")
 
 
-def from_garmentcode(spec: Mapping[str, Any]) -> Pattern:
-    """Our Pattern (metres, Z up) from a GarmentCode specification dict (either version)."""
+def from_garmentcode(spec: Mapping[str, Any], source: str | None = None) -> Pattern:
+    """Our Pattern (metres, Z up) from a GarmentCode specification dict (either version).
+
+    `source` (the file's path) names the input in error messages and, for files without our
+    extension block, the pattern."""
+    try:
+        return _from_garmentcode(spec, source)
+    except PatternError as e:  # every message starts with the file it is about
+        where = f"GarmentCode file '{source}'" if source else "GarmentCode specification"
+        raise PatternError(f"{where}: {e}", e.issues) from None
+
+
+def _from_garmentcode(spec, source) -> Pattern:
     if not isinstance(spec, Mapping) or not isinstance(spec.get("pattern"), Mapping):
-        raise PatternError("not a GarmentCode specification: no 'pattern' block")
+        raise PatternError("not a GarmentCode specification: no 'pattern' block "
+                           "(expected {'pattern': {'panels': ..., 'stitches': ...}, 'properties': ...})")
     pat, props = spec["pattern"], dict(spec.get("properties") or {})
     units = float(props.get("units_in_meter", 100.0))  # the 2021 templates omit it and use cm
     absolute = props.get("curvature_coords", "relative") == "absolute"
     pspec = pat.get("panels")
     if not isinstance(pspec, Mapping) or not pspec:
-        raise PatternError("GarmentCode file: 'pattern.panels' must be a non-empty mapping")
+        raise PatternError("'pattern.panels' must be a non-empty mapping of panel name -> panel")
     order = [n for n in (pat.get("panel_order") or []) if n in pspec]
     order += [n for n in pspec if n not in order]
     panels, maps = [], {}
@@ -191,6 +218,12 @@ def from_garmentcode(spec: Mapping[str, Any]) -> Pattern:
         gc["properties"] = extra
     if gc:
         meta["garmentcode"] = gc
-    return Pattern(name=ext.get("name", ""), panels=tuple(panels), stitches=stitches,
-                   garment_type=ext.get("garment_type", ""), design=dict(ext.get("design", {})),
-                   measurements=dict(ext.get("measurements", {})), meta=meta)
+    name = ext.get("name") or (Path(source).stem if source else "")
+    pattern = Pattern(name=name, panels=tuple(panels), stitches=stitches,
+                      garment_type=ext.get("garment_type", ""), design=dict(ext.get("design", {})),
+                      measurements=dict(ext.get("measurements", {})), meta=meta)
+    pattern, facing = normalise_facing(pattern)
+    pattern, merged = merge_tiny_edges(pattern)
+    if facing or merged:
+        pattern = dataclasses.replace(pattern, meta={**pattern.meta, "import_fixes": facing + merged})
+    return pattern

@@ -11,6 +11,11 @@ Files per sample:
   pattern.svg/.png   the flat pattern, panels and stitches labelled
   box_mesh.npz       vertices, faces, panel_id, rest_uv, stitch_pairs, ... (see BoxMesh)
   box_mesh.ply       the placed panels (panel_id and uv as vertex properties)
+
+Imported files are validated with the imported seam tolerance and their panels moved from the
+file's body frame onto this body by estimated landmarks (gc_frame.map_onto_body). Every box mesh,
+drafted or imported, then passes two gates (Rejected with metrics otherwise): no vertex inside the
+body, and every panel wrapped around its body part (wrapgate.wrap_issues).
 """
 from __future__ import annotations
 
@@ -40,7 +45,9 @@ class PatternsConfig:
     bodies_per_design: int = doc_field("0: every design on every body; N: each design on N bodies, spread", 0)
     edge_length: float = doc_field("target box-mesh edge length (m)", 0.01)
     clearance: float = doc_field("gap between the placed panels and the body (m)", 0.02)
-    stitch_tolerance: float = doc_field("largest relative length difference of stitched edges", 0.01)
+    stitch_tolerance: float = doc_field("largest relative length difference of stitched edges (drafted patterns)", 0.01)
+    imported_stitch_tolerance: float = doc_field(
+        "the same for imported files (GarmentCode eases and gathers seams by up to ~25%)", 0.3)
 
     def design_block(self) -> dict[str, Any]:
         block: dict[str, Any] = {"types": "all" if self.types == ("all",) else list(self.types), "count": self.count,
@@ -94,7 +101,7 @@ def _design_and_pattern(cfg: PatternsConfig, params: dict, measurements: dict, n
 @register
 class Patterns(Stage):
     name = "patterns"
-    code_version = "1"
+    code_version = "2"
     Config = PatternsConfig
     inputs = ("bodies",)
     dependencies = ("numpy", "scipy", "libigl")
@@ -116,18 +123,35 @@ class Patterns(Stage):
         from model.body.spaces import POSE_JOINTS
         from pipeline.meshio import read_ply
 
-        from . import (BoxMeshConfig, PlacementConfig, ValidationConfig, build_box_mesh, landmarks_from_joints,
-                       validate_pattern, write_garmentcode, write_pattern_png, write_pattern_svg)
+        from . import (BoxMeshConfig, PatternError, PlacementConfig, ValidationConfig, build_box_mesh,
+                       landmarks_from_joints, validate_pattern, write_garmentcode, write_pattern_png, write_pattern_svg)
+        from .gc_frame import map_onto_body
+        from .layout import min_corner_angle
+        from .wrapgate import wrap_issues
 
         body = inputs["bodies"][0]
         measurements = json.loads(body.file("measurements.json").read_text())
         design, pattern = _design_and_pattern(cfg, ctx.sample.params, measurements, ctx.named_rng)
-        validate_pattern(pattern, ValidationConfig(length_tol=cfg.stitch_tolerance))
+        imported = ctx.sample.params["source"] == "garmentcode"
+        source = ctx.sample.params.get("file")
+        validate_pattern(pattern, ValidationConfig(length_tol=cfg.stitch_tolerance, imported=imported,
+                                                   imported_length_tol=cfg.imported_stitch_tolerance), source=source)
         body_v, body_f, _ = read_ply(body.file("canonical.ply"))
         shell = largest_component_faces(body_f)  # the skin: eyes and tongue are separate shells
         landmarks = landmarks_from_joints(POSE_JOINTS, np.load(body.file("joints.npy")))
-        box = build_box_mesh(pattern, body_v, shell, landmarks,
-                             BoxMeshConfig(edge_length=cfg.edge_length, placement=PlacementConfig(clearance=cfg.clearance)))
+        frame_info = {}
+        if imported:  # the file's panels sit on its own body: move them onto this one
+            pattern, frame_info = map_onto_body(pattern, landmarks)
+        min_angle = BoxMeshConfig().min_angle
+        if imported:  # darts end in sharp tips: no triangle there can beat the tip's own angle
+            min_angle = min(min_angle, 0.8 * min_corner_angle(pattern))
+        try:
+            box = build_box_mesh(pattern, body_v, shell, landmarks, BoxMeshConfig(
+                edge_length=cfg.edge_length, placement=PlacementConfig(clearance=cfg.clearance), min_angle=min_angle))
+        except PatternError as exc:
+            if source:
+                raise PatternError(f"GarmentCode file '{source}': {exc}", exc.issues) from None
+            raise
         out = ctx.out_dir
         (out / "design.json").write_text(json.dumps(design, indent=1, sort_keys=True) + "\n")
         (out / "pattern.json").write_text(pattern.to_json() + "\n")
@@ -141,6 +165,16 @@ class Patterns(Stage):
                    "panels": len(box.panel_names), "stitch_pairs": int(len(box.stitch_pairs)),
                    "min_angle_deg": round(float(min(box.info["min_angle_deg"].values())), 3),
                    "pushed_vertices": int(box.info["pushed_vertices"]), "inside_body": int((wn > 0.5).sum())}
+        reasons, wrap_metrics = wrap_issues(pattern, box, landmarks)
+        metrics.update(wrap_metrics)
+        if imported:
+            metrics["import_fixes"] = len(pattern.meta.get("import_fixes", ()))
+        if frame_info:
+            metrics.update(frame_kind=frame_info["source_kind"], frame_shift=frame_info["frame_shift"],
+                           frame_scale=frame_info["frame_scale"])
         if metrics["inside_body"]:
             raise Rejected(f"{metrics['inside_body']} box-mesh vertices start inside the body", metrics)
+        if reasons:
+            head = f"GarmentCode file '{source}': " if source else ""
+            raise Rejected(head + "; ".join(reasons), metrics)
         return metrics

@@ -19,7 +19,14 @@ class ValidationConfig:
     """Tolerances of `validate_pattern`."""
 
     length_tol: float = 0.01
-    """Largest relative length difference of two stitched edges (0.01 = 1%)."""
+    """Largest relative length difference of two stitched edges (0.01 = 1%) of drafted patterns
+    (our programs: their seams are solved to be equal)."""
+    imported: bool = False
+    """The pattern comes from a file (GarmentCode etc.): seams use `imported_length_tol`."""
+    imported_length_tol: float = 0.3
+    """Largest relative length difference of stitched edges of imported patterns. GarmentCode
+    gathers and eases seams on purpose (up to ~25%); the box mesh gives both edges the same vertex
+    count, so the difference is spread evenly along the seam and the simulator gathers it."""
     min_edge_length: float = 1e-3
     """Edges shorter than this (metres) count as zero-length."""
     curve_samples: int = 32
@@ -77,7 +84,8 @@ def _panel_issues(panel: Panel, cfg: ValidationConfig) -> list[tuple[str | None,
     short = [i for i, L in enumerate(lengths) if L < cfg.min_edge_length]
     for i in short:
         out.append((name, i, f"panel '{name}' {_edge_name(panel, i)}: zero-length edge "
-                             f"({lengths[i]:.2e} m < {cfg.min_edge_length} m)"))
+                             f"({lengths[i]:.2e} m < {cfg.min_edge_length} m; remove vertex {i} or "
+                             f"{(i + 1) % len(panel.edges)}, or sew the edge to an equally short one)"))
     if not short:
         for a, b in self_intersections(panel, cfg.curve_samples):
             where = f"{_edge_name(panel, a)} crosses itself" if a == b else \
@@ -121,12 +129,13 @@ def _stitch_issues(pattern: Pattern, cfg: ValidationConfig) -> list[tuple[str | 
             continue
         la, lb = lengths[st.a.panel][st.a.edge], lengths[st.b.panel][st.b.edge]
         rel = abs(la - lb) / max(la, lb, 1e-12)
-        if rel > cfg.length_tol:
+        tol = cfg.imported_length_tol if cfg.imported else cfg.length_tol
+        if rel > tol:
             pa, pb = panels[st.a.panel], panels[st.b.panel]
             out.append((st.a.panel, st.a.edge,
                         f"stitch {s}: panel '{pa.name}' {_edge_name(pa, st.a.edge)} is {la:.4f} m but panel "
                         f"'{pb.name}' {_edge_name(pb, st.b.edge)} is {lb:.4f} m ({100 * rel:.1f}% apart, "
-                        f"more than {100 * cfg.length_tol:g}%)"))
+                        f"more than {100 * tol:g}%): make the edges match or sew other edges"))
     return out
 
 
@@ -144,9 +153,11 @@ def pattern_issues(pattern: Pattern, config: ValidationConfig = ValidationConfig
     return out
 
 
-def validate_pattern(pattern: Pattern, config: ValidationConfig = ValidationConfig()) -> None:
-    """Raise PatternError naming every invalid panel/edge/stitch; return None when valid."""
+def validate_pattern(pattern: Pattern, config: ValidationConfig = ValidationConfig(), source: str | None = None) -> None:
+    """Raise PatternError naming every invalid panel/edge/stitch; return None when valid.
+    `source` (the file an imported pattern came from) leads the message."""
     issues = pattern_issues(pattern, config)
     if issues:
-        head = f"pattern '{pattern.name}' is invalid ({len(issues)} problem{'s' * (len(issues) > 1)}): "
+        what = f"file '{source}'" if source else f"pattern '{pattern.name}'"
+        head = f"{what} is invalid ({len(issues)} problem{'s' * (len(issues) > 1)}): "
         raise PatternError(head + "; ".join(m for _, _, m in issues), issues)

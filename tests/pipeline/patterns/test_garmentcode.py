@@ -90,8 +90,23 @@ def test_reads_the_2021_template_format():
     Q, T = panel_transform(front.placement, None)
     assert T == pytest.approx((0.0, -0.3, 1.0))  # GarmentCode z forward = our -y; y up = our z
     assert Q @ np.array([0, 0, 1.0]) == pytest.approx((0, -1, 0))  # the front panel faces forward
+    # the back panel, counter-clockwise with rotation 0 behind the body, faced the body: it is
+    # mirrored and its loop reversed (gc_fix), so its file edges 3 and 1 are our 0 and 2 and both
+    # seams join start to start -- the same 3-D corners as in the file
     assert [(s.a.panel, s.a.edge, s.b.panel, s.b.edge, s.reversed) for s in p.stitches] == [
-        ("front", 1, "back", 3, True), ("front", 3, "back", 1, True)]
+        ("front", 1, "back", 0, False), ("front", 3, "back", 2, False)]
+    def corners(side):  # 3-D (x, z) of an edge's start and end
+        Qs, Ts = panel_transform(p.panel(side.panel).placement, None)
+        return [tuple(np.round((Ts + Qs @ np.array([*v, 0.0]))[[0, 2]], 9)) for v in p.panel(side.panel).edge_endpoints(side.edge)]
+
+    st = p.stitches[0]
+    (a0, a1), (b0, b1) = corners(st.a), corners(st.b)
+    joined = {(a0, b1), (a1, b0)} if st.reversed else {(a0, b0), (a1, b1)}
+    # in the file: front edge 1 (-0.2, 1) -> (-0.3, 0.4) sewn end-to-start to back edge 3 (0.3, 0.4) -> (0.2, 1)
+    assert joined == {((-0.2, 1.0), (0.2, 1.0)), ((-0.3, 0.4), (0.3, 0.4))}
+    assert Q @ np.array([0, 0, 1.0]) == pytest.approx((0, -1, 0))
+    Qb, _ = panel_transform(p.panel("back").placement, None)
+    assert Qb @ np.array([0, 0, 1.0]) == pytest.approx((0, 1, 0))  # the back now faces backwards
     assert p.meta["garmentcode"]["parameter_order"] == ["length"]
     validate_pattern(p)
     again = to_garmentcode(p, extension=False)  # design parameters travel back unchanged
