@@ -26,7 +26,14 @@ device, frame budgets, poses, the simulator and pattern sources) are unchanged.
     python benchmarks/coverage.py --types tshirt --bodies 1 --poses walk --edge-length 0.03 --quick   # develop
     python benchmarks/coverage.py --full --device cuda --workers 4  # GPU: 9 x 3 designs x 9 bodies x 4 poses
     options: --designs K --bodies N|name,name --poses walk,sit,arms_up --types tshirt,skirt --seed 0
-             --device cpu|cuda --edge-length 0.01 --workers N --out DIR --quick
+             --device cpu|cuda --edge-length 0.01 --workers N --out DIR --quick --reuse-stale
+
+Cost (measured on the shared 2-core CPU machine, load ~2): a T-shirt box mesh at 0.01 m has ~7.1k
+vertices and steps at ~0.9 s per frame (0.03 m: ~0.8k vertices, ~0.11 s per frame); a default drape
+is at most 90 sew + 150 settle frames and the `safer` retry costs ~3x, so at 0.01 m a failing cell
+can take ~15 min on the CPU: the default grid there is hours, not minutes; run it with --workers
+on the GPU machine, or pass a coarser --edge-length on the CPU (coarse meshes fail the gates
+more often: compare like with like). The cache makes every run resumable (Ctrl-C and rerun).
 """
 from __future__ import annotations
 
