@@ -21,7 +21,7 @@ from __future__ import annotations
 from importlib import import_module
 
 from .config import (ClothMaterial, ContactConfig, DrapeConfig, GuardConfig, PinConfig, PoseConfig,
-                     QualityThresholds, SettleConfig, SewConfig, SolverConfig)
+                     QualityThresholds, SelfContactConfig, SettleConfig, SewConfig, SolverConfig)
 from .garment import ClothMesh, from_box_mesh, validate_body, validate_cloth, weld, weld_groups
 
 _LAZY = {
@@ -35,7 +35,7 @@ _LAZY = {
 }
 
 __all__ = ["ClothMaterial", "ClothMesh", "ContactConfig", "DrapeConfig", "GuardConfig", "PinConfig", "PoseConfig",
-           "QualityThresholds", "SettleConfig", "SewConfig", "SolverConfig", "from_box_mesh", "validate_body",
+           "QualityThresholds", "SelfContactConfig", "SettleConfig", "SewConfig", "SolverConfig", "from_box_mesh", "validate_body",
            "validate_cloth", "weld", "weld_groups", *sorted(_LAZY)]
 
 

@@ -44,6 +44,30 @@ class ContactConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class SelfContactConfig:
+    """Cloth-cloth contact (Newton VBD's vertex-triangle and edge-edge self-contact with
+    divide-and-truncate steps, so layers that touch cannot pass through each other). It is on
+    wherever folds can form (settling, lowering the arms, posing) and off while the seams close
+    (stitched panel edges must be free to meet). Detection is grouped per world.
+
+    Off by default for now: the sewing phase leaves the welded cloth of loose garments tangled
+    (an A-line skirt: ~0.2-0.4 intersecting triangle pairs per triangle right after welding), and
+    self-contact then holds those tangles instead of letting gravity undo them (measured: stretch
+    ratios above 10 at the end of the settle). It is for garments whose welded start is clean."""
+
+    enabled: bool = doc_field("cloth self-contact after the seams are welded (settling, lowering the arms, "
+                              "posing)", False)
+    margin: float = doc_field("interaction distance (m): cloth layers rest about this far apart (a cloth "
+                              "thickness of a few mm)", 0.003)
+    gap: float = doc_field("extra detection distance (m) beyond the margin; each step may move a vertex "
+                           "at most ~0.4 (margin + gap), so this also bounds the speed of the cloth", 0.002)
+    detect_every: int = doc_field("re-detect contacts before every k-th VBD iteration (0: once per step, "
+                                  "before and after the solver's initial guess)", 0)
+    vertex_buffer: int = doc_field("self-contact pairs kept per vertex (more are dropped)", 32)
+    edge_buffer: int = doc_field("self-contact pairs kept per edge (more are dropped)", 64)
+
+
+@dataclass(frozen=True, kw_only=True)
 class SolverConfig:
     """Time stepping (Newton's VBD solver)."""
 
@@ -92,7 +116,6 @@ class SettleConfig:
     speed: float = doc_field("a vertex is moving if it travels more than this per frame (m)", 5.0e-4)
     moving_fraction: float = doc_field("settled when fewer than this fraction of vertices move", 0.01)
     window: int = doc_field("... for this many consecutive frames", 5)
-    wall_time: float = doc_field("wall-clock budget per sample (s); the run stops, unsettled, past it", 300.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -109,6 +132,7 @@ class DrapeConfig:
 
     cloth: ClothMaterial = doc_field("fabric", default_factory=ClothMaterial)
     contact: ContactConfig = doc_field("cloth-body contact", default_factory=ContactConfig)
+    self_contact: SelfContactConfig = doc_field("cloth-cloth contact", default_factory=SelfContactConfig)
     solver: SolverConfig = doc_field("time stepping", default_factory=SolverConfig)
     sew: SewConfig = doc_field("seam closing", default_factory=SewConfig)
     pins: PinConfig = doc_field("temporary attachments", default_factory=PinConfig)
@@ -125,6 +149,9 @@ class DrapeConfig:
             raise ValueError("settle: window >= 1 and max_frames >= 1 are required")
         if min(self.cloth.density, self.cloth.radius, self.contact.ke) <= 0:
             raise ValueError("cloth density, radius and contact ke must be > 0")
+        sc = self.self_contact
+        if sc.margin <= 0 or sc.gap < 0 or sc.detect_every < 0 or min(sc.vertex_buffer, sc.edge_buffer) < 1:
+            raise ValueError("self_contact: margin > 0, gap >= 0, detect_every >= 0 and buffers >= 1 are required")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -13,7 +13,10 @@ Phases (per batch of garment-body worlds in one Newton model):
      returned); the model is rebuilt on the welded garment (bending now spans the seams).
   4. Settle: gravity and friction on; the arms come down to the canonical pose over
      `sew.lower_frames` frames; pins let go after `pins.release_frame` frames; the run stops
-     when the garment has settled (`SettleConfig`) or at the frame / wall-time budget.
+     when the garment has settled (`SettleConfig`) or at the frame budget. Cloth self-contact
+     (`SelfContactConfig`) is on in this phase: folds that form cannot interpenetrate.
+Budgets count frames only, so a result is the same on a quiet or a busy machine; the wall-clock
+safety net belongs to the DAG engine (the stage's `timeout_s`), whose expiry is a retryable failure.
 Every frame is checked for NaN positions and explosions (speed or extent): a failing world is
 reported with a reason (DrapeResult.failure) instead of raising.
 """
@@ -73,20 +76,17 @@ def guard_failure(x: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, 
 
 
 class RunState:
-    """Bookkeeping of a batch run: per-world failures, the wall clock, progress reports."""
+    """Bookkeeping of a batch run: per-world failures, progress reports, the elapsed seconds
+    (reported only; nothing is decided by the clock)."""
 
-    def __init__(self, bodies: Sequence[np.ndarray], guard: GuardConfig, wall_time: float,
-                 progress: Progress | None = None) -> None:
-        self.guard, self.wall_time, self.progress = guard, wall_time, progress
+    def __init__(self, bodies: Sequence[np.ndarray], guard: GuardConfig, progress: Progress | None = None) -> None:
+        self.guard, self.progress = guard, progress
         self.t0 = time.perf_counter()
         self.failure: list[str | None] = [None] * len(bodies)
         self.bounds = [(b.min(0), b.max(0)) for b in bodies]
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.t0
-
-    def out_of_time(self) -> bool:
-        return self.elapsed() > self.wall_time
 
     def check(self, sim, phase: str, frame: int) -> list[np.ndarray]:
         """Positions per world after a frame; records guard failures (the first reason stays)."""
@@ -149,7 +149,7 @@ def _sew(clothes, stitches, bodies_v, faces, cfg: DrapeConfig, run: RunState, de
     from .newton_backend import ClothSim, WorldSpec
 
     specs = [WorldSpec(c, bv, f, s, *_pins(c, bv, f, cfg)) for c, s, bv, f in zip(clothes, stitches, bodies_v, faces)]
-    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device)
+    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device)  # no self-contact: seams must meet
     sim.set_contact(cfg.contact.ke, cfg.contact.sew_mu)
     sim.set_pins(cfg.pins.ke)
     start = [np.linalg.norm(c.vertices[s[:, 0]] - c.vertices[s[:, 1]], axis=1) for c, s in zip(clothes, stitches)]
@@ -162,8 +162,7 @@ def _sew(clothes, stitches, bodies_v, faces, cfg: DrapeConfig, run: RunState, de
         xs, frames = run.check(sim, "sew", frame), frame + 1
         gaps = np.array([np.linalg.norm(x[s[:, 0]] - x[s[:, 1]], axis=1).max() if len(s) else 0.0
                          for x, s in zip(xs, stitches)])
-        if (frames >= cfg.sew.close_frames and (gaps < tol).all()) or run.all_failed() \
-                or run.out_of_time():
+        if (frames >= cfg.sew.close_frames and (gaps < tol).all()) or run.all_failed():
             break
     return xs, gaps, frames
 
@@ -173,7 +172,7 @@ def _settle(garments, bodies_v, faces, motions, cfg: DrapeConfig, run: RunState,
     from .newton_backend import ClothSim, WorldSpec
 
     specs = [WorldSpec(g, bv, f, None, *_pins(g, bv, f, cfg)) for g, bv, f in zip(garments, bodies_v, faces)]
-    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device)
+    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device, cfg.self_contact)
     sim.set_contact(cfg.contact.ke, cfg.contact.mu)
     sim.set_pins(cfg.pins.ke)
     sim.set_gravity(cfg.solver.gravity)
@@ -190,8 +189,7 @@ def _settle(garments, bodies_v, faces, motions, cfg: DrapeConfig, run: RunState,
 def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), device: str = "cpu",
                 progress: Progress | None = None) -> list[DrapeResult]:
     """Drape several garment-body pairs as separate worlds of one Newton model (on a GPU they run
-    in parallel; on the CPU the same code steps them one after another). The wall-time budget
-    applies to the whole call. Raises ValueError for bad inputs (NaN vertices, stitch index out
+    in parallel; on the CPU the same code steps them one after another). Raises ValueError for bad inputs (NaN vertices, stitch index out
     of range, empty meshes); simulation failures are reported in each result."""
     if not len(items):
         raise ValueError("drape_batch needs at least one item")
@@ -201,7 +199,7 @@ def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), de
     starts = [_start(it, c, cfg) for it, (c, _) in zip(items, parsed)]
     clothes, stitches = [s[0] for s in starts], [p[1] for p in parsed]
     faces = [it.body.faces for it in items]
-    run = RunState([it.body.rest_vertices for it in items], cfg.guard, cfg.settle.wall_time, progress)
+    run = RunState([it.body.rest_vertices for it in items], cfg.guard, progress)
     xs, gaps, sew_frames = _sew(clothes, stitches, [s[1] for s in starts], faces, cfg, run, device)
     garments = [weld(c, s, x) for c, s, x in zip(clothes, stitches, xs)]
     motions = [s[2] for s in starts]

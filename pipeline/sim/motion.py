@@ -130,8 +130,7 @@ class Settling:
 def play_and_settle(sim, run, phase: str, motions: list[np.ndarray] | None, settle: SettleConfig,
                     max_frames: int, min_frames: int, on_frame: Callable[[int], None] | None = None):
     """Play per-world body motions (K, V, 3) (one vertex array per frame, all worlds the same K)
-    into `sim`, then keep stepping until every live world settled, `max_frames` frames in all,
-    or the run's wall-time budget. `run.check(sim, phase, frame)` guards each frame.
+    into `sim`, then keep stepping until every live world settled or `max_frames` frames in all. `run.check(sim, phase, frame)` guards each frame.
     Returns (positions per world at its settling frame or the end, Settling)."""
     k = 0 if not motions else len(motions[0])
     settling = Settling(len(sim.sizes), settle, max(min_frames, k))
@@ -152,6 +151,6 @@ def play_and_settle(sim, run, phase: str, motions: list[np.ndarray] | None, sett
         for w in settling.update(frame, xs):
             snap[w] = xs[w].copy()
         live = [w for w in range(len(xs)) if settling.settled[w] is None and run.failure[w] is None]
-        if not live or run.out_of_time():
+        if not live:
             break
     return [s if s is not None else x for s, x in zip(snap, xs)], settling

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ClothMaterial, ContactConfig, SolverConfig
+from .config import ClothMaterial, ContactConfig, SelfContactConfig, SolverConfig
 from .garment import ClothMesh
 
 _REPO = Path(__file__).resolve().parents[2]
@@ -118,15 +118,30 @@ def _add_world(builder, spec: WorldSpec, mat: ClothMaterial, con: ContactConfig)
     return np.concatenate(graph).astype(np.int64)
 
 
+def _self_contact_args(newton, sc: SelfContactConfig | None) -> dict:
+    """SolverVBD keyword arguments for cloth self-contact (empty when off)."""
+    if sc is None or not sc.enabled:
+        return {}
+    slot, kind = newton.solvers.SolverBase.CollisionSlot, newton.solvers.SolverBase.CollisionFrequencyType
+    schedule = ({"collision_frequency_type": {slot.SOFT_SELF_CONTACT: kind.ITERATIONS},
+                 "collision_frequency": {slot.SOFT_SELF_CONTACT: sc.detect_every}} if sc.detect_every else
+                {"collision_frequency_type": {slot.SOFT_SELF_CONTACT: kind.PRE_POST_INIT}})
+    return {"particle_enable_self_contact": True, "particle_self_contact_margin": sc.margin,
+            "particle_self_contact_gap": sc.gap, "particle_vertex_contact_buffer_size": sc.vertex_buffer,
+            "particle_edge_contact_buffer_size": sc.edge_buffer, **schedule}
+
+
 class ClothSim:
     """W cloth worlds in one Newton model on `device` ("cpu", "cuda", "cuda:0", ...).
 
     Springs are ordered per world: stitches first, then pins; their rest lengths start at 0 and
-    their stiffness at 0 (set with `set_stitches` / `set_pins`). Gravity starts at 0.
+    their stiffness at 0 (set with `set_stitches` / `set_pins`). Gravity starts at 0. With
+    `self_contact` enabled the cloth collides with itself (detection grouped per world, so worlds
+    stay independent); None or disabled: cloth layers pass through each other.
     """
 
     def __init__(self, worlds: list[WorldSpec], mat: ClothMaterial, con: ContactConfig, sol: SolverConfig,
-                 device: str = "cpu") -> None:
+                 device: str = "cpu", self_contact: SelfContactConfig | None = None) -> None:
         wp = _warp()
         import newton
         from newton.utils import color_graph
@@ -148,7 +163,8 @@ class ClothSim:
         self.model = scene.finalize(device=device)
         self.model.soft_contact_kd = con.kd
         self.solver = newton.solvers.SolverVBD(self.model, iterations=sol.iterations,
-                                                  friction_epsilon=con.friction_epsilon)
+                                               friction_epsilon=con.friction_epsilon,
+                                               **_self_contact_args(newton, self_contact))
         self.pipeline = newton.CollisionPipeline(self.model, soft_contact_gap=con.gap,
                                                  enable_rigid_soft_full_surface_contact=con.full_surface)
         self.contacts = self.pipeline.contacts()

@@ -56,7 +56,7 @@ def _sim(garment: ClothMesh, body: SimBody, n_worlds: int, cfg: PoseConfig, devi
 
     d = cfg.drape
     sim = ClothSim([WorldSpec(garment, body.rest_vertices, body.faces) for _ in range(n_worlds)], d.cloth,
-                   d.contact, d.solver, device)
+                   d.contact, d.solver, device, d.self_contact)
     sim.set_contact(d.contact.ke, d.contact.mu)
     sim.set_gravity(d.solver.gravity)
     sim.air_damping = d.solver.air_damping
@@ -73,7 +73,7 @@ def _frame(name, theta, x, body_v, settling, w, frames, run: RunState, seconds: 
 def _parallel(garment, body, names, thetas, cfg: PoseConfig, device, progress) -> list[PoseFrame]:
     canonical = np.zeros_like(thetas[0])
     motions = [body.pose(interpolate_poses(canonical, t, cfg.frames))[0] for t in thetas]
-    run = RunState([m.reshape(-1, 3) for m in motions], cfg.drape.guard, cfg.drape.settle.wall_time, progress)
+    run = RunState([m.reshape(-1, 3) for m in motions], cfg.drape.guard, progress)
     sim = _sim(garment, body, len(thetas), cfg, device)
     xs, settling = play_and_settle(sim, run, "pose", motions, cfg.drape.settle, cfg.frames + cfg.settle_frames,
                                    cfg.frames + cfg.min_settle_frames)
@@ -87,7 +87,7 @@ def _chain(garment, body, names, thetas, cfg: PoseConfig, device, progress) -> l
     for t in thetas:
         paths.append(body.pose(interpolate_poses(prev, t, cfg.frames))[0])
         prev = t
-    run = RunState([np.concatenate(paths).reshape(-1, 3)], cfg.drape.guard, cfg.drape.settle.wall_time, progress)
+    run = RunState([np.concatenate(paths).reshape(-1, 3)], cfg.drape.guard, progress)
     sim = _sim(garment, body, 1, cfg, device)
     out = []
     for name, theta, motion in zip(names, thetas, paths):

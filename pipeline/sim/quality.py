@@ -147,5 +147,5 @@ def check_quality(metrics: dict[str, Any], t: QualityThresholds = QualityThresho
         if key in metrics and metrics[key] is not None and metrics[key] > limit:
             return False, f"{metrics[key]:.4g} {what} > {limit:g} ({key})"
     if t.require_settled and metrics.get("settled") is False:
-        return False, f"not settled within {metrics.get('frames', '?')} frames / the wall-time budget"
+        return False, f"not settled within its budget of {metrics.get('frames', '?')} frames"
     return True, "ok"

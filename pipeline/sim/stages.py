@@ -60,11 +60,14 @@ class DrapeStageConfig:
 @register
 class Drape(Stage):
     name = "drape"
-    code_version = "1"
+    code_version = "2"
     Config = DrapeStageConfig
     inputs = ("patterns", "bodies")
     retries = 1
     isolate = True  # a simulator crash ends one process, not the worker
+    # The wall-clock safety net (not keyed; its expiry is a retryable failure, never a rejection):
+    # ~10x a quiet CPU drape of the default T-shirt, so only a hung or starved process hits it.
+    timeout_s = 1800.0
     dependencies = ("numpy", "torch", "warp-lang", "newton", "libigl")
     uses_gpu = True
 
@@ -133,10 +136,11 @@ def _targets(cfg: PoseStageConfig, named_rng) -> dict[str, np.ndarray]:
 @register
 class Pose(Stage):
     name = "pose"
-    code_version = "1"
+    code_version = "2"
     Config = PoseStageConfig
     inputs = ("drape", "bodies")
     isolate = True
+    timeout_s = 1800.0  # safety net only (see Drape)
     dependencies = ("numpy", "torch", "warp-lang", "newton", "libigl")
     uses_gpu = True
 

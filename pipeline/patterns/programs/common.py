@@ -63,6 +63,17 @@ class Outline:
         return Panel(name=name, vertices=tuple(verts), edges=tuple(self.edges), placement=placement, label=label)
 
 
+CLOTH_OFFSET = 0.007
+"""Distance (m) at which simulated cloth rests from the skin (the simulator's particle radius 3 mm
+plus its contact margin 4 mm): a ring of cloth around a body part of girth g is 2 pi CLOTH_OFFSET
+longer than g when it just touches, so every fitted opening adds that before its ease."""
+
+
+def worn(girth: float) -> float:
+    """Length (m) of a cloth ring that just touches a body part of `girth` (m)."""
+    return float(girth) + 2 * np.pi * CLOTH_OFFSET
+
+
 @dataclass(frozen=True)
 class Body:
     """Body proportions for drafting (metres), from the measurement dict. Girths are full
@@ -80,7 +91,8 @@ class Body:
         except KeyError:
             raise AttributeError(k) from None
 
-    neck_half = property(lambda s: 1.15 * s.m["neck"] / (2 * np.pi))
+    # the neckline sits at the neck base, ~15% wider than the narrowest neck girth; drafted worn
+    neck_half = property(lambda s: worn(1.15 * s.m["neck"]) / (2 * np.pi))
     shoulder_x = property(lambda s: 0.47 * s.m["shoulder_width"])  # seam end, a little inside the breadth
     shoulder_drop = property(lambda s: 0.36 * (s.shoulder_x - s.neck_half))   # ~20 deg slope
     armhole_depth = property(lambda s: 0.125 * s.height)
