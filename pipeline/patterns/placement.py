@@ -41,6 +41,10 @@ class PlacementConfig:
     """Extra angle (rad) either side of a panel's sector when looking for body points."""
     min_radius: float = 0.03
     """Smallest wrap radius (m)."""
+    waist_clearance: float = 0.007
+    """Gap (m) a cone-wrapped (flared) panel keeps from the body: its waistline is drafted to fit
+    the waist, so it is placed at rest size where simulated cloth rests (pipeline.patterns.programs.
+    common.CLOTH_OFFSET), not `clearance` away (which would start it stretched)."""
 
 
 def body_groups(body_v: np.ndarray, lm) -> np.ndarray:
@@ -161,7 +165,45 @@ def _revolve(P, body, frame, max_angle, cfg: PlacementConfig):
     return root + s[:, None] * d + x[:, None] * n + y[:, None] * t
 
 
+def _ring_shape(body_nt: np.ndarray, clearance: float) -> tuple[float, float, float]:
+    """(cx, cy, aspect B/A): centre (in the part frame's n, t) and aspect ratio of the ellipse that
+    best encloses body points (K, 2) at the waist, each grown by `clearance`."""
+    x, y = body_nt[:, 0], body_nt[:, 1]
+    cx, cy = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
+    A = 0.5 * (x.max() - x.min()) + clearance
+    B = 0.5 * (y.max() - y.min()) + clearance
+    return cx, cy, B / max(A, 1e-6)
+
+
+def _ring_scale(s, rho, A, B, cx, cy, body_snt, clearance) -> np.ndarray:
+    """(N,) factor >= 1 per vertex: how much its ring (axial s, pattern radius rho, ellipse A, B
+    about (cx, cy)) must grow so the body points (K, 3) (s, n, t) at that height lie at least
+    `clearance` inside it; 1 where the ring already clears the body (the usual case)."""
+    order = np.argsort(s)
+    ss, aa, bb = s[order], A[order], B[order]
+    sb, xb, yb = body_snt[:, 0], body_snt[:, 1] - cx, body_snt[:, 2] - cy
+    inside = (sb >= ss[0]) & (sb <= ss[-1])
+    if not inside.any():
+        return np.ones(len(s))
+    a_b, b_b = np.interp(sb[inside], ss, aa), np.interp(sb[inside], ss, bb)
+    # a point (x, y) is `clearance` inside the ellipse scaled by k when it is inside the ellipse
+    # (k A - clearance, k B - clearance): solve for k with the point on that ellipse (per point)
+    r = np.hypot(xb[inside] / a_b, yb[inside] / b_b)
+    need = r + clearance / np.minimum(a_b, b_b)
+    rows = np.linspace(ss[0], ss[-1], 40)
+    k = np.ones(len(rows))
+    bin_of = np.clip(np.searchsorted(rows, sb[inside]), 0, len(rows) - 1)
+    np.maximum.at(k, bin_of, need)
+    k = np.maximum.reduce([k, np.roll(k, 1), np.roll(k, -1)])  # no ring squeezes between bins
+    return np.interp(s, rows, k)
+
+
 def _cone(uv, P, body, frame, wrap, cfg: PlacementConfig, lm, panel):
+    """An annular-sector panel on an elliptical cone at rest size: the ring of pattern radius rho
+    keeps its rest length (2 pi rho sin a for a cone of half-angle a, isometric while the sectors
+    close to at most a full circle), shaped as an ellipse of the body's aspect at the waist, and
+    grows only where the body would otherwise be closer than the clearance (so a waistline drafted
+    to fit the waist rests on it instead of starting stretched)."""
     root, d, n, t = frame
     rel2 = uv - np.asarray(wrap.apex)
     rho = np.linalg.norm(rel2, axis=1)
@@ -173,14 +215,30 @@ def _cone(uv, P, body, frame, wrap, cfg: PlacementConfig, lm, panel):
     s_apex_rigid = (T + Q @ np.array([*wrap.apex, 0.0]) - root) @ d
     rho_w = rho.min()
     s_apex = s_apex_rigid - rho_w + rho_w * cos_a   # the waist stays at its rigid height
-    sb, rb, beta = _cylindrical(body, root, d, n, t)
-    rho_b = (s_apex - sb) / cos_a
-    th = c * phi
-    sel = (rho_b >= rho_w - cfg.row_height) & (rho_b <= rho.max()) & _in_sector(beta, th.min(), th.max(), cfg.sector_margin)
-    delta = max(0.0, float((rb[sel] + cfg.clearance - np.maximum(rho_b[sel], rho_w) * sin_a).max())) if sel.any() else 0.0
-    radius = rho * sin_a + delta
     s = s_apex - rho * cos_a
-    return root + s[:, None] * d + radius[:, None] * (np.cos(th)[:, None] * n + np.sin(th)[:, None] * t)
+    rel_b = body - root
+    body_snt = np.stack([rel_b @ d, rel_b @ n, rel_b @ t], 1)
+    s_w = s_apex - rho_w * cos_a
+    waist = np.abs(body_snt[:, 0] - s_w) <= cfg.row_height
+    if waist.sum() >= 3:
+        cx, cy, q = _ring_shape(body_snt[waist, 1:], cfg.waist_clearance)
+    else:
+        cx, cy, q = 0.0, 0.0, 1.0
+    r_c = rho * sin_a                                # radius of the isometric circular ring
+    unit = np.pi * (3 * (1 + q) - np.sqrt((3 + q) * (1 + 3 * q)))  # Ramanujan: perimeter of (1, q)
+    A = 2 * np.pi * r_c / unit
+    B = q * A
+    k = _ring_scale(s, rho, A, B, cx, cy, body_snt, cfg.waist_clearance)
+    A, B = A * k, B * k
+    # angle about the axis -> signed arc length on the ring, measured from the panel's centre (n)
+    psi = _ellipse_at_arclength(A, B, c * phi * r_c * k)
+    x, y = cx + A * np.cos(psi), cy + B * np.sin(psi)
+    # Each generator keeps its rest length (rho - rho_w) from the waist: where the ellipse lies
+    # farther out than the circular cone it flares more, so it drops less (and the reverse), which
+    # keeps the panel from starting compressed at the front and back (cloth buckles at once there).
+    flare = sin_a * np.hypot(A * np.cos(psi), B * np.sin(psi)) / np.maximum(r_c, 1e-9)
+    s = s_w - (rho - rho_w) * np.sqrt(np.clip(1.0 - flare ** 2, 0.0, 1.0))
+    return root + s[:, None] * d + x[:, None] * n + y[:, None] * t
 
 
 def place_panel(panel: Panel, uv: np.ndarray, lm, body_v: np.ndarray, groups: np.ndarray,

@@ -104,11 +104,53 @@ class RunState:
         return all(f is not None for f in self.failure)
 
 
+def top_drop(start: np.ndarray, end: np.ndarray, fraction: float = 0.02) -> float:
+    """How far (m) the top of a garment slid down: the mean height change of its highest
+    `fraction` of box-mesh vertices (N, 3) from `start` (placed) to `end` (draped). A skirt whose
+    waist slipped over the hips drops by decimetres; a garment resting where it was drafted to sit
+    drops by about its placement clearance."""
+    top = start[:, 2] >= np.quantile(start[:, 2], 1.0 - fraction)
+    return float(start[top, 2].mean() - end[top, 2].mean())
+
+
 def sewing_pose(shoulder_deg: float) -> np.ndarray:
     """theta (J, 3): the canonical pose with both upper arms raised by `shoulder_deg` degrees."""
     from model.body.poses import pose_from_dict
 
     return pose_from_dict({"left_shoulder": (0.0, -shoulder_deg, 0.0), "right_shoulder": (0.0, shoulder_deg, 0.0)})
+
+
+FOREARM_JOINTS = ("left_elbow", "right_elbow", "left_wrist", "right_wrist")
+ARM_JOINTS = ("left_shoulder", "right_shoulder") + FOREARM_JOINTS
+
+
+def panel_aware_weights(weights: np.ndarray, cloth: ClothMesh) -> np.ndarray:
+    """Sewing-pose skinning weights (N, J) (POSE_JOINTS columns) of a separate-panel cloth with
+    the forearms' and hands' share removed from every panel that is not mostly on an arm.
+
+    Why: a flared hem hangs next to the A-pose hands, so closest-skin weights would lift it with
+    the raised arms and crumple the skirt before it is sewn. A panel is an arm panel when most of
+    its vertices are weighted mostly to arm joints (sleeves); other panels keep their torso and
+    upper-arm weights (a bodice's armhole still follows the shoulder), and a vertex left with no
+    weight stays with the pelvis."""
+    from model.body.spaces import POSE_JOINTS
+
+    w = np.array(weights, np.float64)
+    if w.shape[1] != len(POSE_JOINTS):
+        return w
+    arm = [POSE_JOINTS.index(j) for j in ARM_JOINTS]
+    fore = [POSE_JOINTS.index(j) for j in FOREARM_JOINTS]
+    vertex_panel = np.full(len(w), -1, np.int64)
+    vertex_panel[cloth.faces] = cloth.face_panel[:, None]
+    on_arm = np.isin(w.argmax(1), arm)
+    for p in np.unique(vertex_panel[vertex_panel >= 0]):
+        ids = vertex_panel == p
+        if on_arm[ids].mean() < 0.5:
+            w[np.ix_(ids, fore)] = 0.0
+    total = w.sum(1, keepdims=True)
+    empty = total[:, 0] < 1e-9
+    w[empty, POSE_JOINTS.index("pelvis")], total[empty] = 1.0, 1.0
+    return w / total
 
 
 def _start(item: DrapeItem, cloth: ClothMesh, cfg: DrapeConfig) -> tuple[ClothMesh, np.ndarray, np.ndarray | None]:
@@ -119,7 +161,8 @@ def _start(item: DrapeItem, cloth: ClothMesh, cfg: DrapeConfig) -> tuple[ClothMe
     theta = sewing_pose(cfg.sew.shoulder_deg)
     path = interpolate_poses(theta, np.zeros_like(theta), cfg.sew.lower_frames)
     verts, transforms = body.pose(np.concatenate([theta[None], path]))
-    weights = smooth_weights(body.point_weights(cloth.vertices), cloth.faces, cfg.sew.smooth_weights)
+    weights = smooth_weights(panel_aware_weights(body.point_weights(cloth.vertices), cloth), cloth.faces,
+                             cfg.sew.smooth_weights)
     moved = skin_points(cloth.vertices, weights, transforms[0])
     c = ClothMesh(moved, cloth.faces, cloth.face_uv, cloth.face_panel, cloth.vertex_label, cloth.panel_names,
                   cloth.label_names)
@@ -222,6 +265,7 @@ def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), de
                    "box_vertices": len(parsed[w][0].vertices), "garment_vertices": garment.n_vertices,
                    "device": device, "failure": run.failure[w]}
         metrics["frames"] = metrics["sew_frames"] + metrics["settle_frames"]
+        metrics["drop"] = top_drop(parsed[w][0].vertices, x[g.weld_map])
         out.append(DrapeResult(garment, x[g.weld_map], metrics, run.failure[w]))
     return out
 

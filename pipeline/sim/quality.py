@@ -142,7 +142,8 @@ def check_quality(metrics: dict[str, Any], t: QualityThresholds = QualityThresho
               ("self_intersection_ratio", t.max_self_intersection_ratio, "self-intersecting pairs per triangle"),
               ("max_stretch", t.max_stretch, "largest stretch ratio"),
               ("mean_stretch", t.max_mean_stretch, "mean stretch ratio"),
-              ("seam_gap", t.max_seam_gap, "m largest seam gap before welding")]
+              ("seam_gap", t.max_seam_gap, "m largest seam gap before welding"),
+              ("drop", t.max_drop, "m the garment's top slid down from where it was placed")]
     for key, limit, what in limits:
         if key in metrics and metrics[key] is not None and metrics[key] > limit:
             return False, f"{metrics[key]:.4g} {what} > {limit:g} ({key})"

@@ -74,6 +74,7 @@ def skirt_panels(body: Body, *, style: str, length: float, ease: float, waist_ea
     fullness (circle): 0.5 = half circle, 1 = full circle. anchor_drop: if given, the waist is
     placed this far below the neck base (dresses) instead of at the waist landmark. Returns
     (panels, stitches, waist edge index per panel)."""
+    # the tape-measure waist plus the ease: snug over the cloth's thickness, so it holds there
     waist_len = body.waist * (1 + waist_ease)
     if style == "pencil":
         make = lambda n: _pencil(n, body, length, ease, waist_len)

@@ -57,3 +57,17 @@ def test_check_quality_reasons():
     assert check_quality({**good, "settled": False}, QualityThresholds(require_settled=False))[0]
     ok, reason = check_quality({**good, "failure": "nan: non-finite cloth positions (sew frame 3)"})
     assert not ok and reason.startswith("nan")
+
+
+def test_drop_gate_catches_a_garment_that_slid_down():
+    from pipeline.sim import check_quality
+    from pipeline.sim.draping import top_drop
+
+    rng = np.random.default_rng(0)
+    placed = rng.uniform(-0.2, 0.2, (500, 3))
+    resting = placed + [0.0, 0.0, -0.01]          # settled onto the body by a centimetre
+    fallen = placed + [0.0, 0.0, -0.45]           # a skirt that slid over the hips
+    assert abs(top_drop(placed, resting) - 0.01) < 1e-9
+    assert check_quality({"drop": top_drop(placed, resting)})[0]
+    ok, reason = check_quality({"drop": top_drop(placed, fallen)})
+    assert not ok and "(drop)" in reason
