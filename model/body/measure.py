@@ -23,6 +23,10 @@ the height), so they follow any shape. Definitions (``z`` = height):
   horizontal).
 - neck: the smallest girth in planes normal to the neck axis (neck joint -> head joint), from the
   neck joint to 3/4 of the way to the head joint (the narrowest neck circumference).
+- neck base: the girth in the plane through the neck joint normal to the neck axis (where a
+  neckline sits; 1.13-1.40x the narrowest neck girth on Anny's extreme bodies, most on women).
+- arm root: the largest girth normal to the upper arm (shoulder -> elbow joint) between 10% and
+  60% of the way down it whose section is the arm alone, mean of both arms (where a sleeve sits).
 - shoulder width: the left-right (X) extent of the torso loop in the horizontal plane through the
   arm-root (shoulder) joints: a bideltoid-like breadth of the A-pose shoulders.
 - arm length: shoulder -> elbow -> wrist joint path length, mean of both arms.
@@ -98,6 +102,26 @@ def neck_girth(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray) -> f
     return float(np.nanmin(girths))
 
 
+def neck_base_girth(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray) -> float:
+    """Girth through the neck joint, normal to the neck axis (the base of the neck)."""
+    neck, head = joints[_J["neck"]], joints[_J["head"]]
+    return slicing.girth(vertices, faces, neck, head - neck)
+
+
+def arm_root_girth(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray, chest: float) -> float:
+    """Mean over both arms of the largest girth normal to the upper arm (shoulder -> elbow) whose
+    section is the arm alone, between 10% and 60% of the way to the elbow. Sections nearer the
+    shoulder also cut the torso (a loop over half the chest girth), and are skipped."""
+    girths = []
+    for side in ("left", "right"):
+        s, e = joints[_J[f"{side}_shoulder"]], joints[_J[f"{side}_elbow"]]
+        g = np.array([slicing.girth(vertices, faces, s + t * (e - s), e - s)
+                      for t in np.linspace(0.1, 0.6, 26)])  # 2 % steps: the root is the first arm-only one
+        arm = g[np.isfinite(g) & (g < 0.5 * chest)]
+        girths.append(float(arm.max()) if len(arm) else float("nan"))
+    return float(np.nanmean(girths)) if np.isfinite(girths).any() else float("nan")
+
+
 def shoulder_width(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray) -> float:
     """X extent of the torso loop through the shoulder joints' mean height."""
     z = float(joints[[_J["left_shoulder"], _J["right_shoulder"]], 2].mean())
@@ -121,8 +145,8 @@ def measure(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray) -> dict
         vertices: (V, 3) rest-pose vertices (m); faces: (F, 3) triangles (closed mesh);
         joints: (J, 3) the body's pose joints (POSE_JOINTS order).
     Returns:
-        {height, chest, waist, hips, neck, shoulder_width, arm_length, inseam,
-         crotch_height, armpit_height}; NaN where a section is missing (e.g. a posed body).
+        {height, chest, waist, hips, neck, neck_base, arm_root, shoulder_width, arm_length,
+         inseam, crotch_height, armpit_height}; NaN where a section is missing (e.g. a posed body).
     """
     v = np.asarray(vertices, dtype=np.float64)
     j = np.asarray(joints, dtype=np.float64)
@@ -134,13 +158,16 @@ def measure(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray) -> dict
     crotch = crotch_height(v, f, j)
     armpit = armpit_height(v, f, j)
     z = {name: float(j[_J[name], 2]) for name in ("spine1", "spine2", "spine3")}
+    chest = float(np.nanmax(_band_girths(v, f, j, z["spine2"], armpit - 0.01)))
     return {
         "height": float(v[:, 2].max() - floor),
-        "chest": float(np.nanmax(_band_girths(v, f, j, z["spine2"], armpit - 0.01))),
+        "chest": chest,
         "waist": float(np.nanmin(_band_girths(v, f, j, z["spine1"],
                                               0.5 * (z["spine2"] + z["spine3"])))),
         "hips": float(np.nanmax(_band_girths(v, f, j, crotch + 0.01, z["spine1"]))),
         "neck": neck_girth(v, f, j),
+        "neck_base": neck_base_girth(v, f, j),
+        "arm_root": arm_root_girth(v, f, j, chest),
         "shoulder_width": shoulder_width(v, f, j),
         "arm_length": arm_length(j),
         "inseam": crotch - floor,

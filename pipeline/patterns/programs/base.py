@@ -11,8 +11,12 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping
 
 MEASUREMENT_KEYS = ("height", "chest", "waist", "hips", "shoulder_width", "arm_length", "inseam", "neck")
+# Optional, measured on our bodies (model.body.measure): the girths openings are drafted from. A
+# measurement dict from another tool may lack them; drafting then estimates them (programs.common).
+OPTIONAL_MEASUREMENT_KEYS = ("neck_base", "arm_root")
 _PLAUSIBLE = {"height": (0.9, 2.3), "chest": (0.5, 1.8), "waist": (0.4, 1.8), "hips": (0.5, 1.8),
-              "shoulder_width": (0.2, 0.7), "arm_length": (0.3, 0.9), "inseam": (0.4, 1.1), "neck": (0.2, 0.6)}
+              "shoulder_width": (0.2, 0.7), "arm_length": (0.3, 0.9), "inseam": (0.4, 1.1), "neck": (0.2, 0.6),
+              "neck_base": (0.2, 0.8), "arm_root": (0.12, 0.8)}
 
 
 def param(default: float, lo: float, hi: float, doc: str):
@@ -56,11 +60,16 @@ class Design:
 
 
 def check_measurements(m: Mapping[str, float]) -> dict[str, float]:
-    """The eight body measurements (metres) as floats; ValueError names a missing/implausible one."""
+    """The eight body measurements (metres) as floats, plus the optional ones present (NaN counts
+    as absent); ValueError names a missing/implausible one."""
     out = {}
-    for k in MEASUREMENT_KEYS:
-        if k not in m:
+    for k in MEASUREMENT_KEYS + OPTIONAL_MEASUREMENT_KEYS:
+        if k not in m or (k in OPTIONAL_MEASUREMENT_KEYS and m[k] is None):
+            if k in OPTIONAL_MEASUREMENT_KEYS:
+                continue
             raise ValueError(f"measurement {k!r} is missing (need {list(MEASUREMENT_KEYS)})")
+        if k in OPTIONAL_MEASUREMENT_KEYS and not float(m[k]) == float(m[k]):
+            continue
         v = float(m[k])
         lo, hi = _PLAUSIBLE[k]
         if not (lo <= v <= hi):

@@ -9,7 +9,7 @@ from .base import Design, check_measurements, choice, param
 from .bottoms import skirt_panels, trouser_panels
 from .common import Body, Stitches, edge_len
 from .lower import SKIRT_STYLES
-from .tops import bodice_panel, bodice_shape, sew_bodice, sew_sleeves, sleeve_panels, torso_placements
+from .tops import fit_bodice, sew_bodice, sew_sleeves, sleeve_panels, torso_placements
 from .upper import NECK_STYLES
 
 
@@ -28,6 +28,7 @@ class DressDesign(Design):
     sleeve_length: float = param(0.3, 0.1, 1.0, "sleeve length, fraction of the arm length (if sleeves)")
     sleeve_ease: float = param(0.15, 0.05, 0.5, "fractional ease on the arm girths")
     neck_style: str = choice("scoop", NECK_STYLES, "neckline shape")
+    neck_ease: float = param(0.05, 0.0, 0.5, "fractional ease of the neckline over the worn neck-base girth")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -43,13 +44,13 @@ class JumpsuitDesign(Design):
     sleeve_length: float = param(0.3, 0.1, 1.0, "sleeve length, fraction of the arm length (if sleeves)")
     sleeve_ease: float = param(0.15, 0.05, 0.5, "fractional ease on the arm girths")
     neck_style: str = choice("crew", NECK_STYLES, "neckline shape")
+    neck_ease: float = param(0.05, 0.0, 0.5, "fractional ease of the neckline over the worn neck-base girth")
 
 
 def _bodice(d, b: Body, hem_girth: float, split_hem: bool, st: Stitches):
-    fpl, bpl = torso_placements(b)
-    kw = dict(length=b.waist_depth, ease=d.ease, neck_style=d.neck_style, hem_girth=hem_girth)
-    front, fi = bodice_panel("front", bodice_shape(b, front=True, **kw), fpl, split_hem=split_hem)
-    back, bi = bodice_panel("back", bodice_shape(b, front=False, **kw), bpl, split_hem=split_hem)
+    front, fi, back, bi = fit_bodice(b, torso_placements(b), neck_ease=d.neck_ease,
+                                     sleeve_ease=d.sleeve_ease if d.sleeves else None, split_hem=split_hem,
+                                     length=b.waist_depth, ease=d.ease, neck_style=d.neck_style, hem_girth=hem_girth)
     sew_bodice(st, "front", fi, "back", bi)
     panels = [front, back]
     if d.sleeves:

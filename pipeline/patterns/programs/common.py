@@ -91,8 +91,10 @@ class Body:
         except KeyError:
             raise AttributeError(k) from None
 
-    # the neckline sits at the neck base, ~15% wider than the narrowest neck girth; drafted worn
-    neck_half = property(lambda s: worn(1.15 * s.m["neck"]) / (2 * np.pi))
+    # the neckline sits at the neck base; without a measured one, 1.25x the narrowest neck girth
+    # (Anny's extreme bodies: 1.13-1.40x, most on women)
+    neck_base = property(lambda s: s.m.get("neck_base", 1.25 * s.m["neck"]))
+    neck_half = property(lambda s: worn(s.neck_base) / (2 * np.pi))  # first guess; programs fit it
     shoulder_x = property(lambda s: 0.47 * s.m["shoulder_width"])  # seam end, a little inside the breadth
     shoulder_drop = property(lambda s: 0.36 * (s.shoulder_x - s.neck_half))   # ~20 deg slope
     armhole_depth = property(lambda s: 0.125 * s.height)
@@ -101,6 +103,7 @@ class Body:
     waist_height = property(lambda s: 0.61 * s.height)
     crotch_depth = property(lambda s: max(0.18, s.waist_height - s.m["inseam"]) + 0.015)
     bicep = property(lambda s: 0.34 * s.m["chest"])
+    arm_root = property(lambda s: s.m.get("arm_root", s.bicep))   # the arm where a sleeve is set in
     wrist = property(lambda s: 0.175 * s.m["chest"])
     thigh = property(lambda s: 0.6 * s.m["hips"])
     ankle = property(lambda s: 0.25 * s.m["hips"])

@@ -13,7 +13,7 @@ import numpy as np
 from ..ops import mirror_panel
 from ..model import Panel
 from .common import (BACK_ROT, FRONT_ROT, LIMB_WRAP, SLEEVE_ROT, TORSO_WRAP, Body, Outline, Stitches,
-                     edge_len, placement, remap, solve_monotone)
+                     edge_len, placement, remap, solve_monotone, worn)
 
 
 @dataclass(frozen=True)
@@ -32,16 +32,18 @@ class BodiceShape:
 
 def bodice_shape(body: Body, *, length: float, ease: float, neck_style: str, front: bool,
                  hem_girth: float | None = None, strap: tuple[float, float] | None = None,
-                 armhole_drop: float = 0.0, neck_depth: float | None = None) -> BodiceShape:
+                 armhole_drop: float = 0.0, neck_depth: float | None = None,
+                 neck_scale: float = 1.0) -> BodiceShape:
     """Standard bodice measurements. `strap` = (centre u, width) makes a tank-top shoulder;
-    `hem_girth` (ease included) sets the hem, e.g. to match a skirt's waist."""
+    `hem_girth` (ease included) sets the hem, e.g. to match a skirt's waist; `neck_scale` widens
+    the neckline (see `fit_bodice`)."""
     chest_half = body.chest * (1 + ease) / 4
     if hem_girth is not None:
         hem_half = hem_girth / 4
     else:
         hem_half = max(body.chest, body.torso_girth(length)) * (1 + ease) / 4
     sx, drop = body.shoulder_x, body.shoulder_drop
-    nw = body.neck_half * (1.25 if neck_style == "scoop" else 1.0)
+    nw = body.neck_half * (1.25 if neck_style == "scoop" else 1.0) * neck_scale
     out, inner = (sx, -drop), (nw, 0.0)
     if strap is not None:
         c, w = strap
@@ -98,6 +100,43 @@ def bodice_panel(name: str, s: BodiceShape, pl, *, split_hem: bool = False,
     return o.panel(name, pl, "body"), idx
 
 
+def collar_length(panel: Panel, idx: dict) -> float:
+    """Length (m) of a bodice panel's neckline edges."""
+    e = idx["collar"]
+    return sum(edge_len(panel, i) for i in (e if isinstance(e, list) else [e]))
+
+
+def fit_bodice(body: Body, pl: tuple, *, neck_ease: float, sleeve_ease: float | None, split_hem: bool = False,
+               **shape) -> tuple[Panel, dict, Panel, dict]:
+    """Front and back bodices (placements pl = (front, back)) whose openings fit the body:
+
+    - the neckline (front + back collar edges) is at least the worn neck-base girth x (1 +
+      neck_ease): the neckline's width is widened until it is (its depth follows the style);
+    - with sleeves (sleeve_ease given), the armhole (front + back armhole edges) is at least the
+      worn arm-root girth x (1 + sleeve_ease): the armhole is deepened until it is.
+    `shape` are bodice_shape's other keywords (length, ease, neck_style, ...)."""
+    def build(scale: float, drop: float):
+        kw = dict(shape, neck_scale=scale, armhole_drop=shape.get("armhole_drop", 0.0) + drop)
+        f = bodice_panel("front", bodice_shape(body, front=True, **kw), pl[0], split_hem=split_hem)
+        b = bodice_panel("back", bodice_shape(body, front=False, **kw), pl[1], split_hem=split_hem)
+        return f, b
+
+    def collar(scale: float) -> float:
+        (f, fi), (b, bi) = build(scale, 0.0)
+        return collar_length(f, fi) + collar_length(b, bi)
+
+    scale = solve_monotone(collar, worn(body.neck_base) * (1 + neck_ease), 1.0, 2.5)
+    drop = 0.0
+    if sleeve_ease is not None:
+        def armhole(d: float) -> float:
+            (f, fi), (b, bi) = build(scale, d)
+            return edge_len(f, fi["armhole+"]) + edge_len(b, bi["armhole-"])
+
+        drop = solve_monotone(armhole, worn(body.arm_root) * (1 + sleeve_ease), 0.0, 0.15)
+    (f, fi), (b, bi) = build(scale, drop)
+    return f, fi, b, bi
+
+
 def torso_placements(body: Body, anchor_drop: float = 0.0):
     """Flat placements of a front and a back torso panel, neck point at the neck base."""
     d = body.torso_depth
@@ -113,7 +152,7 @@ def sleeve_panels(body: Body, armhole_len: float, *, length: float, ease: float,
     least 5 cm below the cap).
     Returns (left, its edges, right, its edges) with edge keys cuff, under+, under-, cap_front,
     cap_back."""
-    bw = min(body.bicep * (1 + ease) / 2, 0.85 * armhole_len)
+    bw = min(max(body.bicep, worn(body.arm_root)) * (1 + ease) / 2, 0.85 * armhole_len)
     girth = cuff_girth if cuff_girth is not None else body.arm_girth(length)
     cw = min(max(girth * (1 + ease) / 2, 0.35 * bw), bw)
 

@@ -11,7 +11,8 @@ from ..ops import mirror_panel
 from .base import Design, check_measurements, choice, param
 from .common import EY, EZ, LIMB_WRAP, Body, Stitches, band_panel, edge_len, placement, remap
 from ..rotations import basis_rotvec
-from .tops import bodice_panel, bodice_shape, sew_bodice, sew_sleeves, sleeve_panels, torso_placements
+from .tops import (bodice_panel, bodice_shape, fit_bodice, sew_bodice, sew_sleeves, sleeve_panels,
+                   torso_placements)
 
 NECK_STYLES = ("crew", "scoop", "v")
 CUFF_ROT = basis_rotvec(-EY, -EZ)  # a cuff strip seen from outside, extending towards the hand
@@ -27,6 +28,7 @@ class TShirtDesign(Design):
     ease: float = param(0.12, 0.02, 0.35, "fractional ease on chest and hip girths (0.1 = 10% looser)")
     sleeve_ease: float = param(0.15, 0.05, 0.5, "fractional ease on the arm girths")
     neck_style: str = choice("crew", NECK_STYLES, "neckline shape: crew (round), scoop (wide, deep) or v")
+    neck_ease: float = param(0.05, 0.0, 0.5, "fractional ease of the neckline over the worn neck-base girth")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,6 +41,7 @@ class LongSleeveDesign(Design):
     ease: float = param(0.12, 0.02, 0.35, "fractional ease on chest and hip girths")
     sleeve_ease: float = param(0.2, 0.05, 0.5, "fractional ease on the arm girths")
     neck_style: str = choice("crew", NECK_STYLES, "neckline shape")
+    neck_ease: float = param(0.05, 0.0, 0.5, "fractional ease of the neckline over the worn neck-base girth")
     cuffs: bool = choice(True, (True, False), "add a cuff strip at each sleeve end")
     cuff_height: float = param(0.05, 0.02, 0.1, "cuff strip height (m), used when cuffs is true")
 
@@ -72,9 +75,9 @@ class JacketDesign(Design):
 def _tee_like(name, d, m, *, sleeve_length: float | None, cuff_girth=None) -> tuple[list, Stitches, dict, Body]:
     b = Body(check_measurements(m))
     L = d.body_length * b.height
-    fpl, bpl = torso_placements(b)
-    front, fi = bodice_panel("front", bodice_shape(b, length=L, ease=d.ease, neck_style=d.neck_style, front=True), fpl)
-    back, bi = bodice_panel("back", bodice_shape(b, length=L, ease=d.ease, neck_style=d.neck_style, front=False), bpl)
+    front, fi, back, bi = fit_bodice(b, torso_placements(b), neck_ease=d.neck_ease,
+                                     sleeve_ease=None if sleeve_length is None else d.sleeve_ease,
+                                     length=L, ease=d.ease, neck_style=d.neck_style)
     st = Stitches()
     sew_bodice(st, "front", fi, "back", bi)
     panels = [front, back]

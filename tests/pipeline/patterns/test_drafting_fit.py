@@ -1,7 +1,7 @@
-"""Drafting from the body: on real Anny bodies at the extremes of the shape space, the default
-T-shirt's neckline is at least as long as a cloth ring touching the body at the neck base
-(measured on the mesh, the cloth offset of the simulator included), so the drape need not stretch
-the collar over the neck."""
+"""Drafting from the body: on real Anny bodies at the extremes of the shape space, a default
+garment's neckline and armholes are at least as long as a cloth ring touching the body at the
+neck base and the arm root (measured on the mesh, the simulator's cloth offset included) plus the
+design's ease, so the drape need not stretch them over the body."""
 from __future__ import annotations
 
 import numpy as np
@@ -23,7 +23,8 @@ def extreme_bodies():
         rest = model.rest(np.array([beta]))
         v = rest.rest_vertices[0].detach().double().numpy()
         j = rest.rest_joints[0].detach().double().numpy()
-        out.append((beta, v, np.asarray(model.faces), j[index["neck"]], j[index["head"]], measure(v, model.faces, j)))
+        named = {n: j[index[n]] for n in ("neck", "head", "left_shoulder", "left_elbow")}
+        out.append((beta, v, np.asarray(model.faces), named, measure(v, model.faces, j)))
     return out
 
 
@@ -35,22 +36,54 @@ def _neck_base_girth(v, faces, neck, head) -> float:
     return girth(v, faces, neck, axis)
 
 
-def _collar_length(pattern) -> float:
+def _opening_lengths(pattern) -> tuple[float, float]:
+    """(neckline length, left armhole length) of a bodice pattern (m)."""
     from pipeline.patterns.programs.common import edge_len
 
-    return sum(edge_len(p, i) for p in pattern.panels for i, e in enumerate(p.edges) if e.label == "collar")
+    panels = {p.name: p for p in pattern.panels}
+    collar = sum(edge_len(p, i) for p in pattern.panels for i, e in enumerate(p.edges) if e.label == "collar")
+    armhole = 0.0
+    for st in pattern.stitches:  # the left sleeve's cap is sewn to the left armhole
+        for a, b in ((st.a, st.b), (st.b, st.a)):
+            if b.panel == "sleeve_l" and panels[a.panel].edges[a.edge].label == "armhole":
+                armhole += edge_len(panels[a.panel], a.edge)
+    return collar, armhole
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known gap (issue 12): the neckline is drafted from the narrowest neck girth x 1.15, but on these "
-    "bodies the neck base is 1.13-1.40x the narrowest girth (female bodies most); drafting needs a "
-    "neck-base measurement. Measured: neckline 0.29-0.43 m vs worn neck-base girth 0.35-0.48 m"))
-def test_default_tshirt_neckline_fits_the_neck_base(extreme_bodies):
-    from pipeline.patterns import build_pattern
+def _arm_root_girth(v, faces, shoulder, elbow, chest) -> float:
+    """The arm's girth where its section first separates from the torso (from the shoulder)."""
+    from model.body.slicing import girth
+
+    for t in np.linspace(0.1, 0.6, 26):
+        g = girth(v, faces, shoulder + t * (elbow - shoulder), elbow - shoulder)
+        if np.isfinite(g) and g < 0.5 * chest:
+            return g
+    return float("nan")
+
+
+@pytest.mark.parametrize("garment", ["tshirt", "dress"])
+def test_openings_fit_the_body_at_the_extremes(extreme_bodies, garment):
+    """Neckline >= worn neck-base girth x (1 + neck_ease) and armhole >= worn arm-root girth x
+    (1 + sleeve_ease), both girths measured here on the mesh, for the design's default eases."""
+    from pipeline.patterns import build_pattern, design_from_dict
     from pipeline.patterns.programs.common import worn
 
-    for beta, v, faces, neck, head, m in extreme_bodies:
-        need = worn(_neck_base_girth(v, faces, neck, head))
-        have = _collar_length(build_pattern({"type": "tshirt"}, {k: m[k] for k in (
-            "height", "chest", "waist", "hips", "shoulder_width", "arm_length", "inseam", "neck")}))
-        assert have >= need, f"body {beta}: neckline {have:.3f} m < worn neck-base girth {need:.3f} m"
+    design = design_from_dict({"type": garment})
+    for beta, v, faces, joints, m in extreme_bodies:
+        collar, armhole = _opening_lengths(build_pattern(design, m))
+        neck = worn(_neck_base_girth(v, faces, joints["neck"], joints["head"])) * (1 + design.neck_ease)
+        root = _arm_root_girth(v, faces, joints["left_shoulder"], joints["left_elbow"], m["chest"])
+        arm = worn(root) * (1 + design.sleeve_ease)
+        assert collar >= neck - 1e-4, f"body {beta}: neckline {collar:.3f} m < {neck:.3f} m"
+        assert armhole >= arm - 1e-4, f"body {beta}: armhole {armhole:.3f} m < {arm:.3f} m"
+
+
+def test_estimated_openings_without_the_optional_measurements(extreme_bodies):
+    """A measurement dict from another tool (the eight keys only) still drafts a neckline from an
+    estimated neck base, at least 1.25x its narrowest neck girth worn."""
+    from pipeline.patterns import MEASUREMENT_KEYS, build_pattern
+    from pipeline.patterns.programs.common import worn
+
+    _, _, _, _, m = extreme_bodies[0]
+    collar, _ = _opening_lengths(build_pattern({"type": "tshirt"}, {k: m[k] for k in MEASUREMENT_KEYS}))
+    assert collar >= worn(1.25 * m["neck"]) * 1.05 - 1e-4
