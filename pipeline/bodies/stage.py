@@ -58,7 +58,9 @@ class Bodies(Stage):
 
         from model.body import align, measure, preview
 
-        torch.set_num_threads(max(1, int(ctx.resources.get("threads", 1))))
+        # One thread: a parallel reduction's order would make the body's last bits (and every
+        # chaotic cloth simulation on it) depend on how many threads the worker has.
+        torch.set_num_threads(1)
         model = body_model(cfg.anny_cache, ctx.device)
         beta_s, beta_i = draw_parameters(cfg, ctx.sample.params, ctx.rng, ctx.named_rng)
         mean_s = np.full((1, len(spaces.SHAPE_LABELS)), spaces.MEAN_SHAPE_VALUE)

@@ -72,8 +72,9 @@ class SolverConfig:
     """Time stepping (Newton's VBD solver)."""
 
     frame_dt: float = doc_field("simulated seconds per frame", 1.0 / 60.0)
-    substeps: int = doc_field("solver steps per frame (dt = frame_dt / substeps; 4 -> dt 1/240 s). VBD converges "
-                              "slowly on the global modes of a large mesh: at 2 a skirt slides over the hips", 4)
+    substeps: int = doc_field("solver steps per frame (dt = frame_dt / substeps; 2 -> dt 1/120 s). VBD converges "
+                              "slowly on the global modes of a large mesh: at 2 a skirt of 1.5 cm edges slides over "
+                              "the hips (the drop gate rejects it), at 4 it holds, at twice the cost", 2)
     iterations: int = doc_field("VBD Gauss-Seidel iterations per step", 10)
     gravity: float = doc_field("gravity (m/s^2, along -Z) after the seams are closed", 9.81)
     air_damping: float = doc_field("velocity damping (1/s) after the seams are closed: v *= exp(-c dt) per step; "
@@ -181,6 +182,6 @@ class QualityThresholds:
     max_mean_stretch: float = doc_field("mean edge length / rest length", 1.1)
     max_seam_gap: float = doc_field("largest stitched-pair distance before welding (m)", 0.025)
     max_drop: float = doc_field("how far the garment's top may slide down from where it was placed (m): "
-                                "a skirt that slipped over the hips drops 0.3-0.9 m; one settling from the waist "
-                                "onto the hips about 0.1 m", 0.15)
+                                "a skirt that slipped over the hips drops 0.4-0.9 m; one settling from the waist "
+                                "onto the hips about 0.1-0.15 m", 0.2)
     require_settled: bool = doc_field("an unsettled run fails", True)

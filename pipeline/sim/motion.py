@@ -4,6 +4,7 @@ waits for the cloth to settle (shared by draping and posing).
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable
 
@@ -12,6 +13,19 @@ import numpy as np
 from .config import SettleConfig
 
 Evaluator = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+@contextmanager
+def _one_thread(torch):
+    """Evaluate the body model on one CPU thread: cloth is chaotic, so a body that differs in its
+    last bits with the thread count (the order of parallel reductions) would change the drape, and
+    a result must be a function of its key, not of the worker it ran on."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 @dataclass
@@ -43,11 +57,11 @@ class SimBody:
         beta_i = None if beta_i is None else np.asarray(beta_i, np.float64).reshape(1, -1)
 
         def evaluate(thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            with torch.no_grad():
+            with torch.no_grad(), _one_thread(torch):
                 out = model.forward(beta_s, beta_i, np.asarray(thetas, np.float64))
             return out.vertices.double().cpu().numpy(), out.transforms.double().cpu().numpy()
 
-        with torch.no_grad():
+        with torch.no_grad(), _one_thread(torch):
             rest = model.rest(beta_s, beta_i).rest_vertices[0].double().cpu().numpy()
         return SimBody(rest, np.asarray(model.shell_faces, np.int64),
                        model.skin_weights.detach().double().cpu().numpy(), evaluate)

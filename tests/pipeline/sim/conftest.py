@@ -8,6 +8,13 @@ import pytest
 pytest.importorskip("newton")
 pytest.importorskip("igl")
 
+import torch  # noqa: E402
+
+# One torch thread, as in the whole suite (tests/model/*/conftest.py) and in the DAG's body
+# evaluation: cloth is chaotic, so bodies that differ in their last bits with the thread count
+# would give different drapes here and there.
+torch.set_num_threads(1)
+
 # A short body (height phenotype 0.2, ~1.5 m) keeps the coarse garments at 500-700 vertices.
 SMALL_BETA = [0.5, 0.5, 0.5, 0.5, 0.2, 0.5]
 # name -> (design, box-mesh edge length m): coarse meshes (~950 and ~530 vertices) keep CPU tests
