@@ -33,7 +33,7 @@ import numpy as np  # noqa: E402
 
 from pipeline.sim import DrapeConfig, DrapeItem, SimBody, drape_batch  # noqa: E402
 
-DESIGN = {"type": "tshirt", "ease": 0.3, "neck_style": "scoop"}
+DESIGN = {"type": "tshirt"}  # the default T-shirt: every design field at its default
 
 
 def make_box(model, edge: float):
