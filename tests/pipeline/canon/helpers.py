@@ -28,6 +28,7 @@ class TestGarment:
     panel_names: list
     panel_frames: list    # placement frame per panel (torso, arm_l, ...)
     hem: np.ndarray       # (N,) bool vertices on a hem edge
+    seam: np.ndarray      # (N,) bool vertices where panels are sewn together (welded from several)
 
 
 @functools.lru_cache(maxsize=1)
@@ -74,8 +75,12 @@ def garment(design: tuple, shape: tuple = tuple(MEAN), edge_length: float = 0.02
     hem = np.zeros(len(v), bool)
     labels = np.array(list(box.label_names) + [""])[box.edge_label]
     hem[mapping[labels == "hem"]] = True
+    first = np.full(len(v), -1, np.int64)
+    first[mapping] = box.panel_id
+    seam = np.zeros(len(v), bool)
+    seam[mapping[box.panel_id != first[mapping]]] = True  # a box vertex of another panel welded in
     return TestGarment(vertices=v, faces=f, panel_id=panel, panel_names=list(box.panel_names),
-                       panel_frames=[p.placement.frame for p in pattern.panels], hem=hem)
+                       panel_frames=[p.placement.frame for p in pattern.panels], hem=hem, seam=seam)
 
 
 def joint_ids(*names: str) -> list[int]:

@@ -35,11 +35,12 @@ def _loosen_sleeves(g, b, scale):
 
 
 def _sleeve_failures(g, weights):
-    """Sleeve vertices weighted mostly to the torso, or > 5% to the other arm."""
+    """Sleeve vertices weighted mostly to the torso, or > 5% to the other arm. Armhole seam
+    vertices (shared with the bodice) are not counted: half torso is right there."""
     bad = 0
     for k, name in enumerate(g.panel_names):
         if name.startswith("sleeve"):
-            w = weights[g.panel_id == k]
+            w = weights[(g.panel_id == k) & ~g.seam]
             other = ARM["r" if name.endswith("_l") else "l"]
             bad += int(((w[:, TORSO].sum(1) > 0.5) | (w[:, other].sum(1) > 0.05)).sum())
     return bad
