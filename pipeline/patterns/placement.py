@@ -8,9 +8,10 @@ normal made perpendicular to d, t = d x n the panel's across direction):
   rest shape is kept across. R(s) per 2 cm row = the farthest relevant body point in the
   panel's angular sector plus the clearance, at least the radius that keeps the panel within
   `max_angle`.
-- cone: an annular-sector panel (flared skirt) rolls onto a cone about the axis, isometric when
-  its sectors close to a full circle (sin alpha = total_angle / 2 pi), offset outwards to clear
-  the body.
+- cone: an annular-sector panel (flared skirt) rolls onto an elliptical cone about the axis at
+  rest size: every ring keeps its rest length (sin alpha = total_angle / 2 pi), shaped like the
+  body's waist section, and each generator keeps its rest length from the waist; a ring grows
+  only where the body would come closer than `waist_clearance`.
 """
 from __future__ import annotations
 
@@ -37,8 +38,6 @@ class PlacementConfig:
     """Gap (m) kept between wrapped panels and the relevant body part."""
     row_height: float = 0.02
     """Height (m) of the rows in which the revolve radius is chosen."""
-    sector_margin: float = 0.3
-    """Extra angle (rad) either side of a panel's sector when looking for body points."""
     min_radius: float = 0.03
     """Smallest wrap radius (m)."""
     waist_clearance: float = 0.007
@@ -80,17 +79,6 @@ def _part_frame(panel: Panel, lm, P: np.ndarray):
         n = off - (off @ d) * d
     n = n / np.linalg.norm(n)
     return root, d, n, np.cross(d, n)
-
-
-def _cylindrical(X, root, d, n, t):
-    rel = X - root
-    s, x, y = rel @ d, rel @ n, rel @ t
-    return s, np.hypot(x, y), np.arctan2(y, x)
-
-
-def _in_sector(beta, lo, hi, margin):
-    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) + margin
-    return np.abs((beta - centre + np.pi) % (2 * np.pi) - np.pi) <= half
 
 
 def _row_ellipses(s, w, sb, xb, yb, h, max_angle, clearance, min_radius):
@@ -175,9 +163,9 @@ def _ring_shape(body_nt: np.ndarray, clearance: float) -> tuple[float, float, fl
     return cx, cy, B / max(A, 1e-6)
 
 
-def _ring_scale(s, rho, A, B, cx, cy, body_snt, clearance) -> np.ndarray:
-    """(N,) factor >= 1 per vertex: how much its ring (axial s, pattern radius rho, ellipse A, B
-    about (cx, cy)) must grow so the body points (K, 3) (s, n, t) at that height lie at least
+def _ring_scale(s, A, B, cx, cy, body_snt, clearance) -> np.ndarray:
+    """(N,) factor >= 1 per vertex: how much its ring (axial s, ellipse semi-axes A, B about
+    (cx, cy)) must grow so the body points (K, 3) (s, n, t) at that height lie at least
     `clearance` inside it; 1 where the ring already clears the body (the usual case)."""
     order = np.argsort(s)
     ss, aa, bb = s[order], A[order], B[order]
@@ -228,7 +216,7 @@ def _cone(uv, P, body, frame, wrap, cfg: PlacementConfig, lm, panel):
     unit = np.pi * (3 * (1 + q) - np.sqrt((3 + q) * (1 + 3 * q)))  # Ramanujan: perimeter of (1, q)
     A = 2 * np.pi * r_c / unit
     B = q * A
-    k = _ring_scale(s, rho, A, B, cx, cy, body_snt, cfg.waist_clearance)
+    k = _ring_scale(s, A, B, cx, cy, body_snt, cfg.waist_clearance)
     A, B = A * k, B * k
     # angle about the axis -> signed arc length on the ring, measured from the panel's centre (n)
     psi = _ellipse_at_arclength(A, B, c * phi * r_c * k)
