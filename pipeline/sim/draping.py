@@ -14,7 +14,8 @@ Phases (per batch of garment-body worlds in one Newton model):
   4. Settle: gravity and friction on; the arms come down to the canonical pose over
      `sew.lower_frames` frames; pins let go after `pins.release_frame` frames; the run stops
      when the garment has settled (`SettleConfig`) or at the frame budget. Cloth self-contact
-     (`SelfContactConfig`) is on in this phase: folds that form cannot interpenetrate.
+     (`SelfContactConfig`, off by default) acts in this phase only: folds that form then cannot
+     interpenetrate, but tangles left by sewing are locked in.
 Budgets count frames only, so a result is the same on a quiet or a busy machine; the wall-clock
 safety net belongs to the DAG engine (the stage's `timeout_s`), whose expiry is a retryable failure.
 Every frame is checked for NaN positions and explosions (speed or extent): a failing world is
