@@ -141,7 +141,7 @@ def init_worker(device: str, edge: float, quick: bool, threads: int) -> None:
 
     torch.set_num_threads(max(1, threads))
     body = make_body("mean")
-    box = make_box(REFERENCE, body, edge)
+    _, box = make_box(REFERENCE, body, edge)
     from pipeline.sim import drape
 
     cfg, _ = sim_configs(True)
@@ -175,7 +175,7 @@ def make_body(name: str) -> dict:
 
 
 def make_box(design: dict, body: dict, edge: float):
-    """Pattern -> box mesh as the patterns stage does it; raises on a pattern error."""
+    """(pattern, box mesh) as the patterns stage makes them; raises on a pattern error."""
     from pipeline.patterns import (BoxMeshConfig, PlacementConfig, ValidationConfig, build_box_mesh, build_pattern,
                                    validate_pattern)
     from pipeline.patterns.stage import PatternsConfig
@@ -183,23 +183,29 @@ def make_box(design: dict, body: dict, edge: float):
     pc = PatternsConfig()
     pattern = build_pattern(design, body["measurements"])
     validate_pattern(pattern, ValidationConfig(length_tol=pc.stitch_tolerance))
-    return build_box_mesh(pattern, body["v"], body["shell"], body["landmarks"],
-                          BoxMeshConfig(edge_length=edge, placement=PlacementConfig(clearance=pc.clearance)))
+    return pattern, build_box_mesh(pattern, body["v"], body["shell"], body["landmarks"],
+                                   BoxMeshConfig(edge_length=edge, placement=PlacementConfig(clearance=pc.clearance)))
 
 
 def pattern_box(design: dict, body: dict, edge: float) -> tuple[object, dict | None]:
     """(box mesh, None), or (None, {reason, kind}) where the patterns stage would reject the sample:
-    a pattern / triangulation error, or box-mesh vertices starting inside the body."""
+    a pattern / triangulation error, box-mesh vertices starting inside the body, or a panel not
+    wrapped around its body part (the wrap gate)."""
     import igl
 
+    from pipeline.patterns.wrapgate import wrap_issues
+
     try:
-        box = make_box(design, body, edge)
+        pattern, box = make_box(design, body, edge)
     except Exception as exc:  # noqa: BLE001 - PatternError, TriangulationError, ValueError (measurements)...
         return None, {"reason": f"pattern error: {type(exc).__name__}: {exc}"[:300], "kind": "pattern error"}
     inside = int((igl.winding_number(body["v"], body["shell"], box.vertices) > 0.5).sum())
     if inside:
         return None, {"reason": f"pattern error: {inside} box-mesh vertices start inside the body",
                       "kind": "pattern inside body"}
+    reasons, _ = wrap_issues(pattern, box, body["landmarks"])
+    if reasons:
+        return None, {"reason": "pattern error: " + "; ".join(reasons)[:300], "kind": "pattern not wrapped"}
     return box, None
 
 
@@ -209,7 +215,7 @@ def _jsonable(d: dict) -> dict:
 
 def drape_with_retry(box, body: dict, cfg, device: str) -> tuple[dict, object]:
     """The drape stage's two attempts (default, then `safer`); (record, last DrapeResult)."""
-    from pipeline.sim import QualityThresholds, check_quality, drape, garment_metrics
+    from pipeline.sim import QualityThresholds, drape, judge_drape
     from pipeline.sim.stages import safer
 
     attempts, res = [], None
@@ -223,13 +229,8 @@ def drape_with_retry(box, body: dict, cfg, device: str) -> tuple[dict, object]:
                              "seconds": time.perf_counter() - t0})
             continue
         seconds = time.perf_counter() - t0
-        metrics = {**res.metrics, "attempt": attempt}
-        if res.failure:
-            ok, reason = False, f"simulation failed: {res.failure}"
-        else:
-            metrics.update(garment_metrics(res.garment, body["sim"].rest_vertices, body["shell"]))
-            ok, reason = check_quality(metrics, QualityThresholds())
-            reason = reason if ok else f"quality gate: {reason}"
+        ok, reason, metrics = judge_drape(res, body["sim"].rest_vertices, body["shell"], QualityThresholds(),
+                                          attempt=attempt)
         attempts.append({"settings": ("default", "safer")[attempt], "ok": ok, "reason": reason, "seconds": seconds,
                          "metrics": _jsonable(metrics)})
         if ok:
@@ -244,7 +245,7 @@ def drape_with_retry(box, body: dict, cfg, device: str) -> tuple[dict, object]:
 def pose_cells(garment, body: dict, names: list[str], cfg, device: str, seed: int) -> tuple[dict, list]:
     """The pose stage on one drape: all poses as worlds of one model, the gate per pose."""
     from pipeline.dag.keys import rng_for
-    from pipeline.sim import QualityThresholds, check_quality, garment_metrics, pose_garment
+    from pipeline.sim import QualityThresholds, judge_pose, pose_garment
     from pipeline.sim.stages import PoseStageConfig, _targets
 
     targets = _targets(PoseStageConfig(poses=tuple(names)), lambda s: rng_for(seed, f"pose#{s}", ""))
@@ -257,10 +258,7 @@ def pose_cells(garment, body: dict, names: list[str], cfg, device: str, seed: in
     per_pose = (time.perf_counter() - t0) / max(1, len(frames))
     out = {}
     for f in frames:
-        entry = {"metrics": f.metrics, "ok": False, "reason": f.failure or "", "seconds": per_pose}
-        if not f.failure:
-            entry["quality"] = garment_metrics(garment, f.body_vertices, body["shell"], x=f.garment_vertices)
-            entry["ok"], entry["reason"] = check_quality({**f.metrics, **entry["quality"]}, QualityThresholds())
+        entry = {**judge_pose(garment, f, body["shell"], QualityThresholds()), "seconds": per_pose}
         entry["kind"] = "ok" if entry["ok"] else failure_kind(entry["reason"])
         out[f.name] = _jsonable(entry)
     return out, frames

@@ -29,7 +29,7 @@ _LAZY = {
     "sewing_pose": "draping", "guard_failure": "draping",
     "pose_garment": "posing", "PoseFrame": "posing",
     "SimBody": "motion", "interpolate_poses": "motion", "skin_points": "motion",
-    "garment_metrics": "quality", "check_quality": "quality", "penetration": "quality",
+    "garment_metrics": "quality", "check_quality": "quality", "judge_drape": "quality", "judge_pose": "quality", "penetration": "quality",
     "crossing_edges": "quality", "self_intersections": "quality", "stretch": "quality",
     "render_front_back": "render", "write_drape_png": "render", "write_strip_png": "render",
 }

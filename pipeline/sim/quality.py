@@ -150,3 +150,27 @@ def check_quality(metrics: dict[str, Any], t: QualityThresholds = QualityThresho
     if t.require_settled and metrics.get("settled") is False:
         return False, f"not settled within its budget of {metrics.get('frames', '?')} frames"
     return True, "ok"
+
+
+def judge_drape(result, body_v: np.ndarray, body_f: np.ndarray, t: QualityThresholds = QualityThresholds(),
+                **extra) -> tuple[bool, str, dict[str, Any]]:
+    """(ok, reason, metrics) of a DrapeResult on the closed skin (body_v, body_f): a simulation
+    failure is reported as such (no geometry measured), else the garment's metrics at the gate.
+    `extra` (e.g. attempt=1) is added to the metrics. The drape stage and the coverage benchmark
+    judge with this one function."""
+    metrics = {**result.metrics, **extra}
+    if result.failure:
+        return False, f"simulation failed: {result.failure}", metrics
+    metrics.update(garment_metrics(result.garment, body_v, body_f))
+    ok, reason = check_quality(metrics, t)
+    return ok, reason if ok else f"quality gate: {reason}", metrics
+
+
+def judge_pose(garment: ClothMesh, frame, body_f: np.ndarray, t: QualityThresholds = QualityThresholds()) -> dict:
+    """{"metrics", "ok", "reason"[, "quality"]} of one PoseFrame of `garment` (its posed body
+    with faces body_f): the simulation's failure, else the posed garment's metrics at the gate."""
+    entry = {"metrics": frame.metrics, "ok": False, "reason": frame.failure or ""}
+    if not frame.failure:
+        entry["quality"] = garment_metrics(garment, frame.body_vertices, body_f, x=frame.garment_vertices)
+        entry["ok"], entry["reason"] = check_quality({**frame.metrics, **entry["quality"]}, t)
+    return entry

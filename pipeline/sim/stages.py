@@ -77,18 +77,17 @@ class Drape(Stage):
     def run(self, cfg: DrapeStageConfig, inputs, ctx):
         from pipeline.patterns import BoxMesh
 
-        from . import check_quality, drape, garment_metrics, write_drape_png
+        from . import drape, judge_drape, write_drape_png
 
         body, model = _posable_body(inputs["bodies"][0])
         box = BoxMesh.read_npz(inputs["patterns"][0].file("box_mesh.npz"))
         sim_cfg = cfg.sim if ctx.attempt == 0 else safer(cfg.sim)
         res = drape(box, body, sim_cfg, device=ctx.device)
-        metrics = {**res.metrics, "attempt": ctx.attempt}
+        ok, reason, metrics = judge_drape(res, body.rest_vertices, model.shell_faces, cfg.quality, attempt=ctx.attempt)
         if res.failure:
             if ctx.attempt < 1:
-                raise RuntimeError(f"simulation failed: {res.failure}")  # the retry uses safer settings
-            raise Rejected(f"simulation failed: {res.failure}", metrics)
-        metrics.update(garment_metrics(res.garment, body.rest_vertices, model.shell_faces))
+                raise RuntimeError(reason)  # the retry uses safer settings
+            raise Rejected(reason, metrics)
         res.garment.write_npz(ctx.out_dir / "garment.npz")
         from pipeline.meshio import write_ply
 
@@ -96,12 +95,11 @@ class Drape(Stage):
         if cfg.preview:
             write_drape_png(ctx.out_dir / "drape.png", body.rest_vertices, model.shell_faces,
                             res.garment.vertices, res.garment.faces)
-        ok, reason = check_quality(metrics, cfg.quality)
         metrics = json.loads(json.dumps(metrics, default=float))
         if not ok:
             if ctx.attempt < 1:
-                raise RuntimeError(f"quality gate: {reason}")
-            raise Rejected(f"quality gate: {reason}", metrics)
+                raise RuntimeError(reason)
+            raise Rejected(reason, metrics)
         return metrics
 
 
@@ -148,17 +146,15 @@ class Pose(Stage):
         return [Sample(id=d, inputs={"drape": (d,), "bodies": (ids.split(d)[1],)}) for d in upstream["drape"]]
 
     def run(self, cfg: PoseStageConfig, inputs, ctx):
-        from . import ClothMesh, check_quality, garment_metrics, pose_garment, write_strip_png
+        from . import ClothMesh, judge_pose, pose_garment, write_strip_png
 
         body, model = _posable_body(inputs["bodies"][0])
         garment = ClothMesh.read_npz(inputs["drape"][0].file("garment.npz"))
         frames = pose_garment(garment, body, _targets(cfg, ctx.named_rng), cfg.sim, device=ctx.device)
         report = {}
         for f in frames:
-            entry = {"metrics": f.metrics, "ok": False, "reason": f.failure or ""}
+            entry = judge_pose(garment, f, model.shell_faces, cfg.quality)
             if not f.failure:
-                entry["quality"] = garment_metrics(garment, f.body_vertices, model.shell_faces, x=f.garment_vertices)
-                entry["ok"], entry["reason"] = check_quality({**f.metrics, **entry["quality"]}, cfg.quality)
                 np.savez(ctx.out_dir / f"pose_{f.name}.npz", garment_vertices=f.garment_vertices.astype(np.float32),
                          body_vertices=f.body_vertices.astype(np.float32), theta=f.theta.astype(np.float32))
             report[f.name] = entry

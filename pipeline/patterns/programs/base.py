@@ -10,6 +10,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping
 
+import numpy as np
+
 MEASUREMENT_KEYS = ("height", "chest", "waist", "hips", "shoulder_width", "arm_length", "inseam", "neck")
 # Optional, measured on our bodies (model.body.measure): the girths openings are drafted from. A
 # measurement dict from another tool may lack them; drafting then estimates them (programs.common).
@@ -62,14 +64,12 @@ class Design:
 def check_measurements(m: Mapping[str, float]) -> dict[str, float]:
     """The eight body measurements (metres) as floats, plus the optional ones present (NaN counts
     as absent); ValueError names a missing/implausible one."""
+    missing = [k for k in MEASUREMENT_KEYS if k not in m]
+    if missing:
+        raise ValueError(f"measurement {missing[0]!r} is missing (need {list(MEASUREMENT_KEYS)})")
+    optional = [k for k in OPTIONAL_MEASUREMENT_KEYS if m.get(k) is not None and np.isfinite(float(m[k]))]
     out = {}
-    for k in MEASUREMENT_KEYS + OPTIONAL_MEASUREMENT_KEYS:
-        if k not in m or (k in OPTIONAL_MEASUREMENT_KEYS and m[k] is None):
-            if k in OPTIONAL_MEASUREMENT_KEYS:
-                continue
-            raise ValueError(f"measurement {k!r} is missing (need {list(MEASUREMENT_KEYS)})")
-        if k in OPTIONAL_MEASUREMENT_KEYS and not float(m[k]) == float(m[k]):
-            continue
+    for k in MEASUREMENT_KEYS + tuple(optional):
         v = float(m[k])
         lo, hi = _PLAUSIBLE[k]
         if not (lo <= v <= hi):
