@@ -63,12 +63,15 @@ class Wrap:
     from the body plus clearance); `max_angle` (radians) caps the angle one panel may span.
     kind "cone": an isometric cone about the axis for sector-shaped panels (flared skirts): `apex`
     is the sector centre in 2-D panel coordinates, `total_angle` the summed sector angle of all
-    panels that close around the body (2 pi for a full circle skirt)."""
+    panels that close around the body (2 pi for a full circle skirt). `clearance` (m, revolve):
+    the gap kept to the body, None for the box mesh's default; a panel drafted close to the body
+    (a pencil skirt's hips plus 6%) needs a small one, or its side seams start centimetres apart."""
 
     kind: str = "revolve"
     max_angle: float = 2.5
     apex: Vec2 | None = None
     total_angle: float | None = None
+    clearance: float | None = None
 
     def __post_init__(self):
         if self.kind not in WRAP_KINDS:
@@ -77,6 +80,8 @@ class Wrap:
             raise PatternError("a cone wrap needs an apex and a positive total_angle")
         if self.apex is not None:
             object.__setattr__(self, "apex", _vec(self.apex, 2))
+        if self.clearance is not None and not 0.0 <= self.clearance <= 0.2:
+            raise PatternError(f"wrap clearance {self.clearance!r} m is outside [0, 0.2]")
 
 
 @dataclass(frozen=True)

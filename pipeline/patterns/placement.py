@@ -112,7 +112,8 @@ def _row_ellipses(s, w, sb, xb, yb, h, max_angle, clearance, min_radius):
     perimeter = np.pi * (3 * (A + B) - np.sqrt((3 * A + B) * (A + 3 * B)))   # Ramanujan
     scale = np.maximum(1.0, 2 * reach / (max_angle / (2 * np.pi) * perimeter))
     prm[:, 2:] *= scale[:, None]
-    prm[:, 2:] = np.maximum.reduce([prm[:, 2:], np.roll(prm[:, 2:], 1, 0), np.roll(prm[:, 2:], -1, 0)])
+    ab = np.concatenate([prm[:1, 2:], prm[:, 2:], prm[-1:, 2:]])  # edge-padded, not wrapped around
+    prm[:, 2:] = np.maximum.reduce([ab[:-2], ab[1:-1], ab[2:]])
     return centres, prm
 
 
@@ -139,13 +140,14 @@ def _ellipse_at_arclength(A, B, w, psi0=None, samples: int = 129):
     return np.sign(w) * (psi[j - 1] + f * (psi[j] - psi[j - 1]))
 
 
-def _revolve(P, body, frame, max_angle, cfg: PlacementConfig):
+def _revolve(P, body, frame, wrap, cfg: PlacementConfig):
     root, d, n, t = frame
     rel = P - root
     s, w = rel @ d, rel @ t
     B_rel = body - root
-    centres, prm = _row_ellipses(s, w, B_rel @ d, B_rel @ n, B_rel @ t, cfg.row_height, max_angle,
-                                 cfg.clearance, cfg.min_radius)
+    clearance = cfg.clearance if wrap.clearance is None else wrap.clearance
+    centres, prm = _row_ellipses(s, w, B_rel @ d, B_rel @ n, B_rel @ t, cfg.row_height, wrap.max_angle,
+                                 clearance, cfg.min_radius)
     cx, cy, A, B = (np.interp(s, centres, prm[:, i]) for i in range(4))
     psi0 = np.arcsin(np.clip(-cy / B, -1.0, 1.0))  # where the ellipse crosses the part axis (front side)
     psi = _ellipse_at_arclength(A, B, w, psi0)
@@ -182,7 +184,8 @@ def _ring_scale(s, A, B, cx, cy, body_snt, clearance) -> np.ndarray:
     k = np.ones(len(rows))
     bin_of = np.clip(np.searchsorted(rows, sb[inside]), 0, len(rows) - 1)
     np.maximum.at(k, bin_of, need)
-    k = np.maximum.reduce([k, np.roll(k, 1), np.roll(k, -1)])  # no ring squeezes between bins
+    pad = np.r_[k[0], k, k[-1]]  # edge-padded: the waist row's growth must not wrap onto the hem
+    k = np.maximum.reduce([pad[:-2], pad[1:-1], pad[2:]])  # no ring squeezes between bins
     return np.interp(s, rows, k)
 
 
@@ -243,4 +246,4 @@ def place_panel(panel: Panel, uv: np.ndarray, lm, body_v: np.ndarray, groups: np
     body = body_v[np.isin(groups, list(RELEVANT[panel.placement.frame]))]
     if wrap.kind == "cone":
         return _cone(uv, P, body, frame, wrap, cfg, lm, panel)
-    return _revolve(P, body, frame, wrap.max_angle, cfg)
+    return _revolve(P, body, frame, wrap, cfg)

@@ -100,20 +100,34 @@ class SewConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class PinConfig:
-    """Temporary attachments: vertices on the named edges are held by springs to anchors on the
-    skin next to them (e.g. a skirt's waistband, drawn onto the waist and held there while the
-    seams close and the garment settles, then let go)."""
+    """Attachments to the skin: vertices on the named edges are held by springs to anchors on the
+    skin next to them, and the anchors move with the body (arms lowering, posing).
+
+    `labels` are pinned firmly while the seams close and the garment first settles (a skirt's
+    waistband drawn onto the waist), then let go at `release_frame`; those also in `hold_labels`
+    stay attached by a soft spring for the rest of the drape and through posing. Why: a fitted or
+    elastic waistband stays up by its grip, but at 2 VBD substeps x 10 iterations the solver does
+    not converge the waist's hoop stretch (its global mode), so a skirt released at the waist
+    slides over the hips whatever the fabric's stiffness (measured: the waist ring stretches
+    1.05 -> 1.30 of its rest length in 15 frames; only friction 3 or 4+ substeps hold it).
+    GarmentCodeData's simulator attaches skirt and trouser waistbands to the body for the same
+    reason."""
 
     labels: tuple[str, ...] = doc_field("edge labels to pin (e.g. 'waist'); empty: none", ("waist",))
     ke: float = doc_field("pin spring stiffness (N/m); must beat the elastic pull of a loosely placed panel", 1.0e4)
     release_frame: int = doc_field("frames after the start of the gravity phase at which pins let go", 30)
+    hold_labels: tuple[str, ...] = doc_field("edge labels that stay attached after the release and while posing "
+                                             "(a waistband's grip); empty: every pin lets go", ("waist",))
+    hold_ke: float = doc_field("stiffness (N/m) of the attachments that stay: soft enough that the band "
+                               "settles into its own shape, firm enough that it does not slide", 1.0e3)
 
 
 @dataclass(frozen=True, kw_only=True)
 class SettleConfig:
     """When a drape counts as settled, and its budgets."""
 
-    max_frames: int = doc_field("frame budget after sewing (gravity phase)", 150)
+    max_frames: int = doc_field("frame budget after sewing (gravity phase); a knee-length A-line skirt of 1.5 cm "
+                                "edges settles at ~160, a T-shirt at ~100", 200)
     min_frames: int = doc_field("frames before settling is checked (let the garment drop first)", 30)
     speed: float = doc_field("a vertex is moving if it travels more than this per frame (m)", 5.0e-4)
     moving_fraction: float = doc_field("settled when fewer than this fraction of vertices move", 0.01)
@@ -161,7 +175,8 @@ class PoseConfig:
     """Posing a draped garment: the body moves from the canonical pose to each target pose."""
 
     frames: int = doc_field("frames of body motion from one pose to the next (slerp per joint)", 40)
-    settle_frames: int = doc_field("frame budget to settle at each target pose", 60)
+    settle_frames: int = doc_field("frame budget to settle at each target pose (an A-line skirt stops swinging "
+                                   "~65 frames after a walk)", 100)
     min_settle_frames: int = doc_field("frames held at each target before settling is checked", 10)
     from_canonical: bool = doc_field("start every target from the canonical drape (True) or continue "
                                      "from the previous target pose (False, cheaper, path-dependent)", True)

@@ -170,29 +170,54 @@ def _start(item: DrapeItem, cloth: ClothMesh, cfg: DrapeConfig) -> tuple[ClothMe
     return c, verts[0], verts[1:]
 
 
-def _pins(cloth: ClothMesh, body_v: np.ndarray, body_f: np.ndarray, cfg: DrapeConfig):
-    """(pinned vertices (P,), their anchors (P, 3)): vertices on the `pins.labels` edges, each
-    anchored on the skin (closest point, offset by the contact distance), so a waistband placed
-    loosely around the body is drawn onto it and held there while the seams close."""
+def pin_vertices(cloth: ClothMesh, labels: Sequence[str]) -> np.ndarray:
+    """Sorted cloth vertex ids (P,) on the edges labelled `labels` (labels the cloth lacks: none)."""
+    ids = [cloth.label_vertices(lab) for lab in labels]
+    return np.unique(np.concatenate(ids)) if ids else np.zeros(0, np.int64)
+
+
+def skin_attachment(x: np.ndarray, body_v: np.ndarray, body_f: np.ndarray, offset: float | None = None):
+    """Where points x (P, 3) attach to the body (V, 3) / (F, 3): (faces (P,), barycentric
+    coordinates (P, 3), offsets (P,) m along the face normal). The anchor is the closest skin
+    point moved `offset` out (the contact distance: a loosely placed waistband is drawn onto the
+    skin), or with None as far out as the point is now, at least 0 (a draped garment held as it is)."""
     from model.body.mesh import closest_points
 
-    ids = [cloth.label_vertices(lab) for lab in cfg.pins.labels]
-    pins = np.unique(np.concatenate(ids)) if ids else np.zeros(0, np.int64)
-    if not len(pins):
-        return pins, np.zeros((0, 3))
-    x = cloth.vertices[pins]
     face, bary, _ = closest_points(x, body_v, body_f)
-    surface = np.einsum("nc,ncd->nd", bary, body_v[body_f[face]])
-    out = x - surface
-    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
-    return pins, surface + out * (cfg.cloth.radius + cfg.contact.margin)
+    if offset is not None:
+        return face, bary, np.full(len(x), float(offset))
+    tri = body_v[body_f[face]]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    depth = np.einsum("nd,nd->n", x - np.einsum("nc,ncd->nd", bary, tri), n)
+    return face, bary, np.maximum(depth, 0.0)
+
+
+def _pins(cloth: ClothMesh, body_v: np.ndarray, body_f: np.ndarray, cfg: DrapeConfig,
+          stitches: np.ndarray | None = None):
+    """(pinned vertices (P,), their skin attachment) for `pins.labels` (see `skin_attachment`).
+    Stitched vertices (pairs (S, 2)) are anchored where their pair meets (its midpoint), so the
+    pins of a seam's two ends do not hold the seam open."""
+    pins = pin_vertices(cloth, cfg.pins.labels)
+    if not len(pins):
+        return pins, None
+    x = cloth.vertices.copy()
+    if stitches is not None and len(stitches):
+        mid = 0.5 * (x[stitches[:, 0]] + x[stitches[:, 1]])
+        x[stitches[:, 0]], x[stitches[:, 1]] = mid, mid
+    return pins, skin_attachment(x[pins], body_v, body_f, cfg.cloth.radius + cfg.contact.margin)
+
+
+def held_stiffness(cloth: ClothMesh, pins: np.ndarray, cfg: DrapeConfig) -> np.ndarray:
+    """(P,) spring stiffness of each pin after the release: `hold_ke` on `hold_labels`, else 0."""
+    return np.where(np.isin(pins, pin_vertices(cloth, cfg.pins.hold_labels)), cfg.pins.hold_ke, 0.0)
 
 
 def _sew(clothes, stitches, bodies_v, faces, cfg: DrapeConfig, run: RunState, device: str):
     """Phase 2; returns (positions per world (N_w, 3), largest seam gap per world (m), frames)."""
     from .newton_backend import ClothSim, WorldSpec
 
-    specs = [WorldSpec(c, bv, f, s, *_pins(c, bv, f, cfg)) for c, s, bv, f in zip(clothes, stitches, bodies_v, faces)]
+    specs = [WorldSpec(c, bv, f, s, *_pins(c, bv, f, cfg, s)) for c, s, bv, f in zip(clothes, stitches, bodies_v, faces)]
     sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device)  # no self-contact: seams must meet
     sim.set_contact(cfg.contact.ke, cfg.contact.sew_mu)
     sim.set_pins(cfg.pins.ke)
@@ -222,9 +247,11 @@ def _settle(garments, bodies_v, faces, motions, cfg: DrapeConfig, run: RunState,
     sim.set_gravity(cfg.solver.gravity)
     sim.air_damping = cfg.solver.air_damping
 
+    held = [held_stiffness(g, spec.pins, cfg) for g, spec in zip(garments, specs)]
+
     def release(frame: int) -> None:
         if frame == cfg.pins.release_frame:
-            sim.set_pins(0.0)
+            sim.set_pins(held)
 
     return play_and_settle(sim, run, "settle", motions, cfg.settle, cfg.settle.max_frames,
                            max(cfg.settle.min_frames, cfg.pins.release_frame + 1), release)

@@ -51,14 +51,26 @@ def _damp_kernel():
 class WorldSpec:
     """One garment-body pair. cloth: the mesh to simulate (vertices = start positions);
     body_v (V, 3), body_f (F, 3): the collider (closed skin); stitches (S, 2) vertex pairs joined
-    by springs; pins (P,) vertices held by springs at pin_targets (P, 3) (default: where they start)."""
+    by springs; pins (P,) vertices held by springs at anchors on the skin: pin_skin = (body faces
+    (P,), barycentric coordinates (P, 3), offsets (P,) m along the face normal), so the anchors
+    follow the body when it moves (`ClothSim.set_body`)."""
 
     cloth: ClothMesh
     body_v: np.ndarray
     body_f: np.ndarray
     stitches: np.ndarray | None = None
     pins: np.ndarray | None = None
-    pin_targets: np.ndarray | None = None
+    pin_skin: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+
+def skin_anchors(body_v: np.ndarray, body_f: np.ndarray, skin: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """Anchor positions (P, 3) m: points on faces `skin[0]` (P,) of the body (V, 3) / (F, 3) at
+    barycentric coordinates `skin[1]` (P, 3), moved `skin[2]` (P,) m out along the face normal."""
+    face, bary, offset = skin
+    tri = np.asarray(body_v, np.float64)[body_f[face]]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    return np.einsum("nc,ncd->nd", bary, tri) + n * offset[:, None]
 
 
 def _rest_geometry(face_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -103,9 +115,9 @@ def _add_world(builder, spec: WorldSpec, mat: ClothMaterial, con: ContactConfig)
         graph.append(np.asarray(spec.stitches))
     pins = np.zeros(0, np.int64) if spec.pins is None else np.asarray(spec.pins, np.int64)
     if len(pins):
-        # Anchors: massless, inactive particles at the pinned vertices' start positions.
+        # Anchors: massless, inactive particles on the skin (or where the pinned vertices start).
         a0 = builder.particle_count
-        targets = c.vertices[pins] if spec.pin_targets is None else np.asarray(spec.pin_targets, np.float64)
+        targets = c.vertices[pins] if spec.pin_skin is None else skin_anchors(spec.body_v, spec.body_f, spec.pin_skin)
         builder.add_particles(targets.tolist(), [(0.0, 0.0, 0.0)] * len(pins), [0.0] * len(pins),
                               [0.0] * len(pins), flags=[0] * len(pins))
         for k, p in enumerate(pins):
@@ -158,6 +170,8 @@ class ClothSim:
         self.sizes = [w.cloth.n_vertices for w in worlds]
         self.n_stitch = [0 if w.stitches is None else len(w.stitches) for w in worlds]
         self.n_pin = [0 if w.pins is None else len(w.pins) for w in worlds]
+        self._skins = [(w.pin_skin, np.asarray(w.body_f)) if w.pin_skin is not None and len(w.pins) else None
+                       for w in worlds]
         edges = wp.array(np.concatenate(graphs).astype(np.int32), dtype=int, device="cpu")
         scene.set_coloring(color_graph(scene.particle_count, edges))
         self.model = scene.finalize(device=device)
@@ -202,8 +216,8 @@ class ClothSim:
             self._spring_values("stitch", kd, self.model.spring_damping)
             self._spring_values("stitch", rest, self.model.spring_rest_length)
 
-    def set_pins(self, ke: float, kd: float = 0.0) -> None:
-        """Pin spring stiffness (0 releases the pins)."""
+    def set_pins(self, ke: float | list[np.ndarray], kd: float = 0.0) -> None:
+        """Pin spring stiffness, one value or per world (P_w,) (0 releases a pin)."""
         if sum(self.n_pin):
             self._spring_values("pin", ke, self.model.spring_stiffness)
             self._spring_values("pin", kd, self.model.spring_damping)
@@ -228,6 +242,14 @@ class ClothSim:
         mesh.points.assign(v)
         mesh.velocities.assign(np.zeros_like(v) if velocities is None else np.asarray(velocities, np.float32))
         mesh.refit()
+        if self._skins[world] is not None:  # the pins' anchors ride on the skin
+            skin, faces = self._skins[world]
+            lo = self.offsets[world] + self.sizes[world]
+            anchors = skin_anchors(v, faces, skin).astype(np.float32)
+            for state in (self.state0, self.state1):
+                q = state.particle_q.numpy()
+                q[lo:lo + len(anchors)] = anchors
+                state.particle_q.assign(q)
         # The broad phase culls particles by the shape's local AABB: keep it around the moved body.
         lo, hi = self.model.shape_collision_aabb_lower.numpy(), self.model.shape_collision_aabb_upper.numpy()
         lo[world], hi[world] = v.min(0), v.max(0)

@@ -17,7 +17,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .config import PoseConfig
-from .draping import Progress, RunState
+from .draping import Progress, RunState, pin_vertices, skin_attachment
 from .garment import ClothMesh, validate_cloth
 from .motion import SimBody, interpolate_poses, play_and_settle
 
@@ -55,9 +55,14 @@ def _sim(garment: ClothMesh, body: SimBody, n_worlds: int, cfg: PoseConfig, devi
     from .newton_backend import ClothSim, WorldSpec
 
     d = cfg.drape
-    sim = ClothSim([WorldSpec(garment, body.rest_vertices, body.faces) for _ in range(n_worlds)], d.cloth,
-                   d.contact, d.solver, device, d.self_contact)
+    # The waistband's attachment (PinConfig.hold_labels) goes on posing: anchored where the band
+    # was draped, riding on the skin as the body moves.
+    pins = pin_vertices(garment, d.pins.hold_labels)
+    skin = skin_attachment(garment.vertices[pins], body.rest_vertices, body.faces) if len(pins) else None
+    sim = ClothSim([WorldSpec(garment, body.rest_vertices, body.faces, None, pins, skin) for _ in range(n_worlds)],
+                   d.cloth, d.contact, d.solver, device, d.self_contact)
     sim.set_contact(d.contact.ke, d.contact.mu)
+    sim.set_pins(d.pins.hold_ke)
     sim.set_gravity(d.solver.gravity)
     sim.air_damping = d.solver.air_damping
     return sim

@@ -60,7 +60,7 @@ class DrapeStageConfig:
 @register
 class Drape(Stage):
     name = "drape"
-    code_version = "2"
+    code_version = "3"
     Config = DrapeStageConfig
     inputs = ("patterns", "bodies")
     retries = 1
@@ -134,7 +134,7 @@ def _targets(cfg: PoseStageConfig, named_rng) -> dict[str, np.ndarray]:
 @register
 class Pose(Stage):
     name = "pose"
-    code_version = "2"
+    code_version = "3"
     Config = PoseStageConfig
     inputs = ("drape", "bodies")
     isolate = True

@@ -11,7 +11,7 @@ import numpy as np
 from ..model import Panel
 from ..ops import mirror_panel
 from ..model import Wrap
-from .common import (BACK_ROT, FRONT_ROT, LEG_WRAP, TORSO_WRAP, Body, Outline, Stitches, band_panel,
+from .common import (BACK_ROT, FRONT_ROT, HIP_WRAP, LEG_WRAP, TORSO_WRAP, Body, Outline, Stitches, band_panel,
                      edge_len, placement, remap)
 
 
@@ -78,7 +78,7 @@ def skirt_panels(body: Body, *, style: str, length: float, ease: float, waist_ea
     waist_len = body.waist * (1 + waist_ease)
     if style == "pencil":
         make = lambda n: _pencil(n, body, length, ease, waist_len)
-        wrap = TORSO_WRAP
+        wrap = HIP_WRAP
     else:
         hip_d = min(body.hip_depth, 0.8 * length)
         f_min = max((body.hips * (1 + ease) - waist_len) / (2 * np.pi * hip_d), 0.12)

@@ -20,6 +20,9 @@ FRONT_ROT = basis_rotvec(EX, EZ)    # u -> left (+x), v -> up, normal -> forward
 BACK_ROT = basis_rotvec(-EX, EZ)    # seen from behind: u -> the body's right, normal -> backward
 SLEEVE_ROT = basis_rotvec(EY, EZ)   # in frame arm_l: u -> backward, v -> towards the shoulder, normal -> outer side
 TORSO_WRAP = Wrap(kind="revolve", max_angle=2.5)
+# A straight skirt closes around the hips at its rest size: each panel may span half the ring,
+# wrapped 7 mm off the body (the cloth's offset), so the side seams start close together.
+HIP_WRAP = Wrap(kind="revolve", max_angle=np.pi, clearance=0.007)
 LIMB_WRAP = Wrap(kind="revolve", max_angle=0.92 * 2 * np.pi)
 LEG_WRAP = Wrap(kind="revolve", max_angle=0.49 * 2 * np.pi)
 

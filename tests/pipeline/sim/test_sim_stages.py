@@ -1,4 +1,4 @@
-"""The dataset stages through the engine on one coarse skirt and one real body: drape, pose
+"""The dataset stages through the engine on one coarse A-line skirt and one real body: drape, pose
 (walk), canon, fields, shards and a tiny train; then a rerun that finds everything done."""
 from __future__ import annotations
 
@@ -16,11 +16,12 @@ from pipeline.sim import ClothMesh
 WORKFLOW = (
     '[stages.bodies]\nmode = "explicit"\npreview = false\n'
     '[[stages.bodies.bodies]]\nshape = { height = 0.3, weight = 0.3, age = 0.7 }\n\n'
-    '[stages.patterns]\ncount = 0\nedge_length = 0.03\ndesigns = [{ type = "skirt", style = "pencil" }]\n\n'
-    # a 3 cm test mesh: seams weld at about one edge length, and folds may touch (no self-contact)
-    '[stages.drape]\nretries = 0\n[stages.drape.quality]\nmax_self_intersection_ratio = 1.0\nmax_seam_gap = 0.08\n\n'
+    '[stages.patterns]\ncount = 0\nedge_length = 0.03\ndesigns = [{ type = "skirt", style = "aline" }]\n\n'
+    # the product's default drape gates, on a 3 cm test mesh
+    '[stages.drape]\nretries = 0\n\n'
+    # a short walk (15 frames of motion) that need not settle; the other pose gates are the defaults
     '[stages.pose]\nposes = ["walk"]\n[stages.pose.sim]\nframes = 15\nsettle_frames = 20\n'
-    '[stages.pose.quality]\nmax_self_intersection_ratio = 1.0\nrequire_settled = false\n\n'
+    '[stages.pose.quality]\nrequire_settled = false\n\n'
     '[stages.canon]\npreview = false\n\n'
     '[stages.fields]\nsdf = { near_counts = [3000, 3000], uniform_count = 500 }\n'
     'udf = { surface_count = 1000, near_counts = [1000, 1000, 300], uniform_count = 300, body_near_count = 1000 }\n'
