@@ -291,7 +291,7 @@ def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), de
                    "settled": at is not None and run.failure[w] is None, "moving_fraction": float(settling.moving[w]),
                    "seconds": seconds / len(items), "batch_seconds": seconds, "worlds": len(items),
                    "box_vertices": len(parsed[w][0].vertices), "garment_vertices": garment.n_vertices,
-                   "device": device, "failure": run.failure[w]}
+                   "device": device, "self_contact": cfg.self_contact.enabled, "failure": run.failure[w]}
         metrics["frames"] = metrics["sew_frames"] + metrics["settle_frames"]
         metrics["drop"] = top_drop(parsed[w][0].vertices, x[g.weld_map])
         out.append(DrapeResult(garment, x[g.weld_map], metrics, run.failure[w]))

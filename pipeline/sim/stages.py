@@ -5,15 +5,15 @@
   garment.ply     the same mesh
   drape.png       front | back picture
 A sample that explodes or fails the quality gate (`quality` thresholds) is retried once with
-safer solver settings (more substeps and iterations); if it still fails it is kept, rejected,
-with its metrics and reason, and excluded downstream.
+safer settings (`safer`: cloth self-contact on, or more substeps and iterations where it already
+was); if it still fails it is kept, rejected, with its metrics and reason, and excluded downstream.
 
 `pose` files per sample (one sample per drape; all its poses run as worlds of one model):
   pose_<name>.npz  garment_vertices (M, 3), body_vertices (V, 3), theta (J, 3), float32
   poses.json       per pose: metrics, quality and ok / reason
   strip.png        one front view per pose
 Poses that fail the gate are marked not ok in poses.json (downstream skips them); a sample whose
-every pose fails is rejected.
+every pose fails is rejected. A garment that needed self-contact to drape keeps it while posed.
 """
 from __future__ import annotations
 
@@ -44,7 +44,14 @@ def _posable_body(body_artifact):
 
 
 def safer(cfg: DrapeConfig) -> DrapeConfig:
-    """The retry's settings: twice the substeps and 1.5x the iterations (slower, more stable)."""
+    """The retry's settings. Without cloth self-contact: the same run with self-contact on and
+    1.5x the settling budget (the usual first failure is a flared or long garment whose folds
+    pass through each other; self-contact costs ~1.7-2.3x per frame, so only those pay for it).
+    With self-contact already on: twice the substeps and 1.5x the iterations (slower, more stable)."""
+    if not cfg.self_contact.enabled:
+        settle = dataclasses.replace(cfg.settle, max_frames=int(cfg.settle.max_frames * 1.5))
+        return dataclasses.replace(cfg, self_contact=dataclasses.replace(cfg.self_contact, enabled=True),
+                                   settle=settle)
     solver = dataclasses.replace(cfg.solver, substeps=cfg.solver.substeps * 2,
                                  iterations=int(cfg.solver.iterations * 1.5))
     return dataclasses.replace(cfg, solver=solver)
@@ -60,7 +67,7 @@ class DrapeStageConfig:
 @register
 class Drape(Stage):
     name = "drape"
-    code_version = "3"
+    code_version = "4"
     Config = DrapeStageConfig
     inputs = ("patterns", "bodies")
     retries = 1
@@ -131,10 +138,19 @@ def _targets(cfg: PoseStageConfig, named_rng) -> dict[str, np.ndarray]:
     return targets
 
 
+def with_drape_contact(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
+    """The pose settings with cloth self-contact on where the drape needed it (its `safer` retry):
+    folds that had to be kept apart while settling must stay apart while the body moves."""
+    if not drape_metrics.get("self_contact") or cfg.drape.self_contact.enabled:
+        return cfg
+    sc = dataclasses.replace(cfg.drape.self_contact, enabled=True)
+    return dataclasses.replace(cfg, drape=dataclasses.replace(cfg.drape, self_contact=sc))
+
+
 @register
 class Pose(Stage):
     name = "pose"
-    code_version = "3"
+    code_version = "4"
     Config = PoseStageConfig
     inputs = ("drape", "bodies")
     isolate = True
@@ -149,8 +165,10 @@ class Pose(Stage):
         from . import ClothMesh, judge_pose, pose_garment, write_strip_png
 
         body, model = _posable_body(inputs["bodies"][0])
-        garment = ClothMesh.read_npz(inputs["drape"][0].file("garment.npz"))
-        frames = pose_garment(garment, body, _targets(cfg, ctx.named_rng), cfg.sim, device=ctx.device)
+        drape = inputs["drape"][0]
+        garment = ClothMesh.read_npz(drape.file("garment.npz"))
+        frames = pose_garment(garment, body, _targets(cfg, ctx.named_rng), with_drape_contact(cfg.sim, drape.metrics),
+                              device=ctx.device)
         report = {}
         for f in frames:
             entry = judge_pose(garment, f, model.shell_faces, cfg.quality)
