@@ -8,7 +8,8 @@ poses. Each (type, design, body) cell does what the product stages do, with thei
 pattern + box mesh (pipeline/patterns/stage.py: validation, placement, the inside-body check),
 drape (DrapeConfig(); on a simulation failure, an exception or a failed quality gate one retry
 with `pipeline.sim.stages.safer` settings), garment_metrics + check_quality(QualityThresholds()),
-then, if the drape passed, pose_garment(PoseConfig()) at every pose and the same gate per pose.
+then, if the drape passed, the pose stage's pose_and_judge(PoseConfig()) at every pose (failed poses
+retried with self-contact) and the same gate per pose.
 
 Figures: pass rates per garment type, body and pose, overall drape / pose / end-to-end rates,
 failure counts by kind (the gate's metric name, "not settled", "explosion", "nan", "pattern
@@ -30,7 +31,8 @@ device, frame budgets, poses, the simulator and pattern sources) are unchanged.
 
 Cost (measured on the shared 2-core CPU machine, load ~2): a T-shirt box mesh at 0.01 m has ~7.1k
 vertices and steps at ~0.9 s per frame (0.03 m: ~0.8k vertices, ~0.11 s per frame); a default drape
-is at most 90 sew + 150 settle frames and the `safer` retry costs ~3x, so at 0.01 m a failing cell
+is at most 90 sew + 200 settle frames and the `safer` retry (self-contact on, 300 settle frames)
+costs ~2-3x, so at 0.01 m a failing cell
 can take ~15 min on the CPU: the default grid there is hours, not minutes; run it with --workers
 on the GPU machine, or pass a coarser --edge-length on the CPU (coarse meshes fail the gates
 more often: compare like with like). The cache makes every run resumable (Ctrl-C and rerun).
@@ -245,20 +247,22 @@ def drape_with_retry(box, body: dict, cfg, device: str) -> tuple[dict, object]:
 def pose_cells(garment, body: dict, names: list[str], cfg, device: str, seed: int) -> tuple[dict, list]:
     """The pose stage on one drape: all poses as worlds of one model, the gate per pose."""
     from pipeline.dag.keys import rng_for
-    from pipeline.sim import QualityThresholds, judge_pose, pose_garment
+    from pipeline.sim import QualityThresholds
+    from pipeline.sim.quality import pose_and_judge
     from pipeline.sim.stages import PoseStageConfig, _targets
 
     targets = _targets(PoseStageConfig(poses=tuple(names)), lambda s: rng_for(seed, f"pose#{s}", ""))
     t0 = time.perf_counter()
     try:
-        frames = pose_garment(garment, body["sim"], targets, cfg, device=device)
+        frames, entries = pose_and_judge(garment, body["sim"], targets, cfg, body["shell"], QualityThresholds(),
+                                         device=device)
     except Exception as exc:  # noqa: BLE001
         reason = f"exception: {type(exc).__name__}: {exc}"[:300]
         return {n: {"ok": False, "reason": reason, "kind": failure_kind(reason), "seconds": 0.0} for n in names}, []
     per_pose = (time.perf_counter() - t0) / max(1, len(frames))
     out = {}
     for f in frames:
-        entry = {**judge_pose(garment, f, body["shell"], QualityThresholds()), "seconds": per_pose}
+        entry = {**entries[f.name], "seconds": per_pose}
         entry["kind"] = "ok" if entry["ok"] else failure_kind(entry["reason"])
         out[f.name] = _jsonable(entry)
     return out, frames
@@ -301,7 +305,11 @@ def run_cell(spec: dict) -> dict:
         rec["poses"].update({p: {"ok": None, "reason": "skipped: drape failed", "kind": "skipped"} for p in todo})
     elif todo:
         garment = garment or ClothMesh.read_npz(cell_dir / "garment.npz")
-        results, frames = pose_cells(garment, body, todo, pose_cfg, device, spec["seed"])
+        from pipeline.sim.stages import with_drape_contact
+
+        drape_metrics = (rec["drape"].get("attempts") or [{}])[-1].get("metrics", {})
+        results, frames = pose_cells(garment, body, todo, with_drape_contact(pose_cfg, drape_metrics), device,
+                                     spec["seed"])
         for f in frames:
             img = thumbnail(f.body_vertices, body["shell"], f.garment_vertices, garment.faces,
                             spec["pose_bounds"][f.name], POSE_PX)

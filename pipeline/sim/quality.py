@@ -174,3 +174,31 @@ def judge_pose(garment: ClothMesh, frame, body_f: np.ndarray, t: QualityThreshol
         entry["quality"] = garment_metrics(garment, frame.body_vertices, body_f, x=frame.garment_vertices)
         entry["ok"], entry["reason"] = check_quality({**frame.metrics, **entry["quality"]}, t)
     return entry
+
+
+def pose_and_judge(garment: ClothMesh, body, targets: dict, cfg, body_f: np.ndarray,
+                   t: QualityThresholds = QualityThresholds(), device: str = "cpu", progress=None):
+    """Pose `garment` on `body` at `targets` {name: theta (J, 3)} (`pose_garment` with PoseConfig
+    `cfg`) and judge each pose (`judge_pose`, body faces body_f). Poses that fail are posed once
+    more with cloth self-contact on, where `cfg` had it off: a sit or arms-up pose folds the
+    cloth, and only those poses pay the 1.7-2.3x cost. Returns (frames, entries): the kept
+    PoseFrame per pose, in order, and per pose its entry with "self_contact" (the setting that
+    produced it) and, for a retried pose, "first_reason"."""
+    import dataclasses
+
+    from .posing import pose_garment
+
+    frames = pose_garment(garment, body, targets, cfg, device, progress)
+    entries = {f.name: {**judge_pose(garment, f, body_f, t), "self_contact": cfg.drape.self_contact.enabled}
+               for f in frames}
+    failed = [f.name for f in frames if not entries[f.name]["ok"]]
+    if not failed or cfg.drape.self_contact.enabled:
+        return frames, entries
+    sc = dataclasses.replace(cfg.drape.self_contact, enabled=True)
+    safer = dataclasses.replace(cfg, drape=dataclasses.replace(cfg.drape, self_contact=sc))
+    by_name = {f.name: f for f in frames}
+    for f in pose_garment(garment, body, {n: targets[n] for n in failed}, safer, device, progress):
+        first = entries[f.name]["reason"]
+        entries[f.name] = {**judge_pose(garment, f, body_f, t), "self_contact": True, "first_reason": first}
+        by_name[f.name] = f
+    return [by_name[n] for n in by_name], entries

@@ -13,7 +13,8 @@ was); if it still fails it is kept, rejected, with its metrics and reason, and e
   poses.json       per pose: metrics, quality and ok / reason
   strip.png        one front view per pose
 Poses that fail the gate are marked not ok in poses.json (downstream skips them); a sample whose
-every pose fails is rejected. A garment that needed self-contact to drape keeps it while posed.
+every pose fails is rejected. A garment that needed self-contact to drape keeps it while posed;
+otherwise the poses that fail are posed once more with self-contact on (`pose_and_judge`).
 """
 from __future__ import annotations
 
@@ -162,20 +163,19 @@ class Pose(Stage):
         return [Sample(id=d, inputs={"drape": (d,), "bodies": (ids.split(d)[1],)}) for d in upstream["drape"]]
 
     def run(self, cfg: PoseStageConfig, inputs, ctx):
-        from . import ClothMesh, judge_pose, pose_garment, write_strip_png
+        from . import ClothMesh, write_strip_png
+        from .quality import pose_and_judge
 
         body, model = _posable_body(inputs["bodies"][0])
         drape = inputs["drape"][0]
         garment = ClothMesh.read_npz(drape.file("garment.npz"))
-        frames = pose_garment(garment, body, _targets(cfg, ctx.named_rng), with_drape_contact(cfg.sim, drape.metrics),
-                              device=ctx.device)
-        report = {}
+        frames, report = pose_and_judge(garment, body, _targets(cfg, ctx.named_rng),
+                                        with_drape_contact(cfg.sim, drape.metrics), model.shell_faces, cfg.quality,
+                                        device=ctx.device)
         for f in frames:
-            entry = judge_pose(garment, f, model.shell_faces, cfg.quality)
             if not f.failure:
                 np.savez(ctx.out_dir / f"pose_{f.name}.npz", garment_vertices=f.garment_vertices.astype(np.float32),
                          body_vertices=f.body_vertices.astype(np.float32), theta=f.theta.astype(np.float32))
-            report[f.name] = entry
         report = json.loads(json.dumps(report, default=float))
         _json(ctx.out_dir / "poses.json", report)
         good = [f for f in frames if report[f.name]["ok"]]

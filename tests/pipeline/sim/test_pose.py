@@ -50,3 +50,25 @@ def test_pose_rejects_bad_targets(drapes, small_body):
 
     with pytest.raises(ValueError, match="posable"):
         pose_garment(garment, SimBody.static(small_body.rest_vertices, small_body.faces), [np.zeros((20, 3))])
+
+
+def test_failed_poses_are_posed_again_with_self_contact(drapes, small_body):
+    """A gate no pose can pass (negative self-intersection limit): every pose is retried once,
+    with cloth self-contact, and the entry says so; a gate that passes retries nothing."""
+    from model.body.poses import named_pose
+
+    from pipeline.sim import QualityThresholds
+    from pipeline.sim.quality import pose_and_judge
+
+    garment = drapes["tshirt"][0].garment
+    cfg = PoseConfig(frames=4, settle_frames=2, min_settle_frames=1)
+    targets = {"walk": named_pose("walk")}
+    strict = QualityThresholds(max_self_intersection_ratio=-1.0, require_settled=False)
+    frames, entries = pose_and_judge(garment, small_body, targets, cfg, small_body.faces, strict)
+    assert [f.name for f in frames] == ["walk"]
+    e = entries["walk"]
+    assert not e["ok"] and e["self_contact"] and "self_intersection_ratio" in e["first_reason"], e
+    loose = QualityThresholds(max_self_intersection_ratio=10.0, max_penetrating=10**6, max_depth=1.0,
+                              max_crossing_edges=10**6, max_stretch=10.0, max_mean_stretch=10.0, require_settled=False)
+    _, entries = pose_and_judge(garment, small_body, targets, cfg, small_body.faces, loose)
+    assert entries["walk"]["ok"] and not entries["walk"]["self_contact"] and "first_reason" not in entries["walk"]
