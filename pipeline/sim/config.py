@@ -50,10 +50,10 @@ class SelfContactConfig:
     wherever folds can form (settling, lowering the arms, posing) and off while the seams close
     (stitched panel edges must be free to meet). Detection is grouped per world.
 
-    Off by default for now: the sewing phase leaves the welded cloth of loose garments tangled
-    (an A-line skirt: ~0.2-0.4 intersecting triangle pairs per triangle right after welding), and
-    self-contact then holds those tangles instead of letting gravity undo them (measured: stretch
-    ratios above 10 at the end of the settle). It is for garments whose welded start is clean."""
+    Off by default (it costs 1.7-2.3x per frame); the drape stage's retry turns it on. It is for
+    garments whose welded start is clean (skirts and dresses now sew without tangles): on a start
+    that sewing left tangled it holds the tangles instead of letting gravity undo them, so it is
+    skipped there (`max_start_tangle`)."""
 
     enabled: bool = doc_field("cloth self-contact after the seams are welded (settling, lowering the arms, "
                               "posing)", False)
@@ -63,6 +63,10 @@ class SelfContactConfig:
                            "at most ~0.4 (margin + gap), so this also bounds the speed of the cloth", 0.002)
     detect_every: int = doc_field("re-detect contacts before every k-th VBD iteration (0: once per step, "
                                   "before and after the solver's initial guess)", 0)
+    max_start_tangle: float = doc_field("self-contact is used only if every welded garment of the batch starts with at "
+                                        "most this many intersecting triangle pairs per triangle: on a start "
+                                        "tangled by sewing it locks the tangles and pushes cloth into the body "
+                                        "(measured on sampled T-shirts: 0.07 -> 0.08 and 20 vertices inside)", 0.005)
     vertex_buffer: int = doc_field("self-contact pairs kept per vertex (more are dropped)", 32)
     edge_buffer: int = doc_field("self-contact pairs kept per edge (more are dropped)", 64)
 
@@ -166,7 +170,8 @@ class DrapeConfig:
         if min(self.cloth.density, self.cloth.radius, self.contact.ke) <= 0:
             raise ValueError("cloth density, radius and contact ke must be > 0")
         sc = self.self_contact
-        if sc.margin <= 0 or sc.gap < 0 or sc.detect_every < 0 or min(sc.vertex_buffer, sc.edge_buffer) < 1:
+        if (sc.margin <= 0 or sc.gap < 0 or sc.detect_every < 0 or min(sc.vertex_buffer, sc.edge_buffer) < 1
+                or sc.max_start_tangle < 0):
             raise ValueError("self_contact: margin > 0, gap >= 0, detect_every >= 0 and buffers >= 1 are required")
 
 

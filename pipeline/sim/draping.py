@@ -14,8 +14,9 @@ Phases (per batch of garment-body worlds in one Newton model):
   4. Settle: gravity and friction on; the arms come down to the canonical pose over
      `sew.lower_frames` frames; pins let go after `pins.release_frame` frames; the run stops
      when the garment has settled (`SettleConfig`) or at the frame budget. Cloth self-contact
-     (`SelfContactConfig`, off by default) acts in this phase only: folds that form then cannot
-     interpenetrate, but tangles left by sewing are locked in.
+     (`SelfContactConfig`, off by default) acts in this phase only, and only on a welded start
+     that sewing left untangled (tangles would be locked in): folds that form then cannot
+     interpenetrate.
 Budgets count frames only, so a result is the same on a quiet or a busy machine; the wall-clock
 safety net belongs to the DAG engine (the stage's `timeout_s`), whose expiry is a retryable failure.
 Every frame is checked for NaN positions and explosions (speed or extent): a failing world is
@@ -236,12 +237,20 @@ def _sew(clothes, stitches, bodies_v, faces, cfg: DrapeConfig, run: RunState, de
     return xs, gaps, frames
 
 
-def _settle(garments, bodies_v, faces, motions, cfg: DrapeConfig, run: RunState, device: str):
-    """Phase 4 on the welded garments; returns (positions per world, Settling)."""
+def start_tangles(garments: Sequence[ClothMesh]) -> list[float]:
+    """Intersecting pairs of non-adjacent triangles per triangle of each welded garment."""
+    from .quality import self_intersections
+
+    return [self_intersections(g.vertices, g.faces) / max(len(g.faces), 1) for g in garments]
+
+
+def _settle(garments, bodies_v, faces, motions, cfg: DrapeConfig, run: RunState, device: str, self_contact: bool):
+    """Phase 4 on the welded garments (cloth self-contact if `self_contact`); returns (positions
+    per world, Settling)."""
     from .newton_backend import ClothSim, WorldSpec
 
     specs = [WorldSpec(g, bv, f, None, *_pins(g, bv, f, cfg)) for g, bv, f in zip(garments, bodies_v, faces)]
-    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device, cfg.self_contact)
+    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device, cfg.self_contact if self_contact else None)
     sim.set_contact(cfg.contact.ke, cfg.contact.mu)
     sim.set_pins(cfg.pins.ke)
     sim.set_gravity(cfg.solver.gravity)
@@ -279,7 +288,9 @@ def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), de
     else:  # worlds without an arm motion (static bodies) hold still while the others move
         k = next(len(m) for m in motions if m is not None)
         motions = [m if m is not None else np.repeat(s[1][None], k, 0) for m, s in zip(motions, starts)]
-    final, settling = _settle(garments, [s[1] for s in starts], faces, motions, cfg, run, device)
+    tangles = start_tangles(garments)
+    self_contact = cfg.self_contact.enabled and max(tangles) <= cfg.self_contact.max_start_tangle
+    final, settling = _settle(garments, [s[1] for s in starts], faces, motions, cfg, run, device, self_contact)
     seconds = run.elapsed()
     out = []
     for w, (g, x) in enumerate(zip(garments, final)):
@@ -291,7 +302,8 @@ def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), de
                    "settled": at is not None and run.failure[w] is None, "moving_fraction": float(settling.moving[w]),
                    "seconds": seconds / len(items), "batch_seconds": seconds, "worlds": len(items),
                    "box_vertices": len(parsed[w][0].vertices), "garment_vertices": garment.n_vertices,
-                   "device": device, "self_contact": cfg.self_contact.enabled, "failure": run.failure[w]}
+                   "device": device, "self_contact": self_contact, "start_tangle": tangles[w],
+                   "failure": run.failure[w]}
         metrics["frames"] = metrics["sew_frames"] + metrics["settle_frames"]
         metrics["drop"] = top_drop(parsed[w][0].vertices, x[g.weld_map])
         out.append(DrapeResult(garment, x[g.weld_map], metrics, run.failure[w]))

@@ -45,14 +45,16 @@ def _posable_body(body_artifact):
 
 
 def safer(cfg: DrapeConfig) -> DrapeConfig:
-    """The retry's settings. Without cloth self-contact: the same run with self-contact on and
-    1.5x the settling budget (the usual first failure is a flared or long garment whose folds
-    pass through each other; self-contact costs ~1.7-2.3x per frame, so only those pay for it).
-    With self-contact already on: twice the substeps and 1.5x the iterations (slower, more stable)."""
+    """The retry's settings. Without cloth self-contact: self-contact on (used where the welded
+    start is untangled, see SelfContactConfig.max_start_tangle), 1.5x the iterations and 1.5x the
+    settling budget (the usual first failure is a flared or long garment whose folds pass through
+    each other; self-contact costs ~1.7-2.3x per frame, so only those pay for it). With
+    self-contact already on: twice the substeps and 1.5x the iterations (slower, more stable)."""
     if not cfg.self_contact.enabled:
         settle = dataclasses.replace(cfg.settle, max_frames=int(cfg.settle.max_frames * 1.5))
+        solver = dataclasses.replace(cfg.solver, iterations=int(cfg.solver.iterations * 1.5))
         return dataclasses.replace(cfg, self_contact=dataclasses.replace(cfg.self_contact, enabled=True),
-                                   settle=settle)
+                                   settle=settle, solver=solver)
     solver = dataclasses.replace(cfg.solver, substeps=cfg.solver.substeps * 2,
                                  iterations=int(cfg.solver.iterations * 1.5))
     return dataclasses.replace(cfg, solver=solver)
