@@ -17,7 +17,7 @@ from pipeline.dag.config import doc_field
 from .align import SampleAlignment, alignment_to_mean
 from .shape_transfer import ShapeTransfer, ShapeTransferConfig, transfer_to_mean
 from .unpose import CanonMetrics, canonicalise, unpose_points
-from .weights import TransferredWeights, WeightTransferConfig, transfer_weights
+from .weights import TransferredWeights, WeightTransferConfig, lift_leg_weights, transfer_weights
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -74,6 +74,7 @@ class CanonSample:
 
 def canonicalise_sample(body: Body, garment: Garment, posed_garments: np.ndarray, transforms: np.ndarray,
                         mean_body: Body, cfg: CanonConfig = CanonConfig(), *, allowed: np.ndarray | None = None,
+                        no_legs: np.ndarray | None = None, joint_names: tuple[str, ...] = (),
                         backend: str = "auto") -> CanonSample:
     """Canonicalise one sample.
 
@@ -83,10 +84,14 @@ def canonicalise_sample(body: Body, garment: Garment, posed_garments: np.ndarray
         transforms: (P, J, 4, 4) the poses' skinning transforms (BodyOutput.transforms).
         mean_body: the mean body at rest (same topology as body).
         allowed: optional (N, J) bool joints each garment vertex may follow (weights.part_mask).
+        no_legs: optional (N,) bool vertices whose leg-chain weights move to the pelvis
+            (weights.lift_leg_weights: fabric hanging over both legs); needs joint_names (J,).
     """
     # 1. Weights, transferred at rest; 2. unpose every pose.
     w = transfer_weights(garment.vertices, garment.faces, body.vertices, body.faces, body.weights, cfg.weights,
                          seams=garment.seams, allowed=allowed, backend=backend)
+    if no_legs is not None:
+        w = dataclasses.replace(w, weights=lift_leg_weights(w.weights, no_legs, joint_names))
     posed = np.asarray(posed_garments, np.float64).reshape(-1, len(garment.vertices), 3)
     canon = [canonicalise(p, garment.faces, w.weights, t, reference=garment.vertices)
              for p, t in zip(posed, np.asarray(transforms, np.float64).reshape(-1, *np.shape(transforms)[-3:]))]

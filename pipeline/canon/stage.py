@@ -38,6 +38,8 @@ class CanonStageConfig:
                                    default_factory=CanonConfig)
     backend: str = doc_field("closest-point backend: auto, warp or igl", "auto")
     part_mask: bool = doc_field("limb panels (sleeves, legs) may follow their limb's joints only", True)
+    torso_skips_legs: bool = doc_field("vertices only on torso panels (tops, skirts, dresses) follow the pelvis "
+                                       "instead of the leg joints (weights.lift_leg_weights)", True)
     preview: bool = doc_field("write mean_shape.png", True)
 
 
@@ -86,6 +88,21 @@ def vertex_part_mask(patterns_artifact, cloth, joint_names) -> np.ndarray:
     return mask
 
 
+def torso_only_vertices(patterns_artifact, cloth) -> np.ndarray:
+    """(N,) bool vertices of a draped garment that belong to torso-frame panels only (not to a
+    sleeve or trouser-leg panel), from its pattern's placement frames."""
+    from pipeline.patterns.model import Pattern
+
+    pattern = Pattern.from_json(patterns_artifact.file("pattern.json").read_text())
+    frame_of = {p.name: p.placement.frame for p in pattern.panels}
+    torso_panel = np.array([frame_of.get(name, "body") == "torso" for name in cloth.panel_names], bool)
+    faces = np.asarray(cloth.faces, np.int64)
+    out = np.ones(len(cloth.vertices), bool)
+    for k in range(3):
+        np.logical_and.at(out, faces[:, k], torso_panel[np.asarray(cloth.face_panel, np.int64)])
+    return out
+
+
 def ok_poses(pose_artifact) -> list[str]:
     """Names of the poses of a `pose` artifact that passed its quality gate, in file order."""
     report = json.loads(pose_artifact.file("poses.json").read_text())
@@ -95,7 +112,7 @@ def ok_poses(pose_artifact) -> list[str]:
 @register
 class Canon(Stage):
     name = "canon"
-    code_version = "1"
+    code_version = "2"
     Config = CanonStageConfig
     inputs = ("pose", "drape", "patterns", "bodies")
     dependencies = ("numpy", "scipy", "torch", "libigl", "warp-lang")
@@ -133,8 +150,9 @@ class Canon(Stage):
                            {"posed_body_error_m": body_err})
         garment = Garment(vertices=np.asarray(cloth.vertices, np.float64), faces=np.asarray(cloth.faces, np.int64))
         allowed = vertex_part_mask(inputs["patterns"][0], cloth, model.joint_names) if cfg.part_mask else None
+        no_legs = torso_only_vertices(inputs["patterns"][0], cloth) if cfg.torso_skips_legs else None
         res = canonicalise_sample(body, garment, posed, transforms, mean, cfg.canon, allowed=allowed,
-                                  backend=cfg.backend)
+                                  no_legs=no_legs, joint_names=tuple(model.joint_names), backend=cfg.backend)
         summary = json.loads(json.dumps({**res.summary(), "poses": {n: m.to_dict() for n, m in zip(names, res.metrics)},
                                          "posed_body_error_m": body_err}, default=float))
         if res.failures:

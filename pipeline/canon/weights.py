@@ -81,6 +81,29 @@ LIMB_JOINTS = {
 }
 
 
+LEG_CHAINS = ("left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle")
+
+
+def lift_leg_weights(weights: np.ndarray, lift: np.ndarray, joint_names) -> np.ndarray:
+    """weights (N, J) with the leg chains' share of the vertices where `lift` (N,) bool is set
+    moved onto the pelvis (rows still sum to 1).
+
+    Why: fabric that hangs over both legs (a skirt, a dress, a long top's hem) is carried by
+    neither thigh. With the thighs' weights copied from the body, unposing a walk tears the
+    fabric between the legs apart (measured on the demo's A-line skirt: edges 0.21-2.37x their
+    rest length, 1.5% of its triangles flipped; a dress: 1.8%); following the pelvis, none flip
+    and the legs' push on the cloth stays in the pose offsets, where the pose space learns it."""
+    names = list(joint_names)
+    w = np.array(weights, np.float64)
+    legs = [names.index(j) for j in LEG_CHAINS if j in names]
+    if "pelvis" not in names or not legs:
+        return w
+    rows = np.flatnonzero(np.asarray(lift, bool))
+    w[rows, names.index("pelvis")] += w[np.ix_(rows, legs)].sum(1)
+    w[np.ix_(rows, legs)] = 0.0
+    return w
+
+
 def part_mask(panel_frames, panel_id: np.ndarray, joint_names) -> np.ndarray:
     """(N, J) bool joints each garment vertex may follow, from its panel's placement frame
     (`panel_frames[k]` for panel k, e.g. [p.placement.frame for p in pattern.panels]) and the

@@ -23,6 +23,7 @@ TORSO_WRAP = Wrap(kind="revolve", max_angle=2.5)
 # A straight skirt closes around the hips at its rest size: each panel may span half the ring,
 # wrapped 7 mm off the body (the cloth's offset), so the side seams start close together.
 HIP_WRAP = Wrap(kind="revolve", max_angle=np.pi, clearance=0.007)
+# Sleeves likewise: wrapped 2 cm off a thin arm, a sleeve's underarm seam stayed 8 cm open after sewing.
 LIMB_WRAP = Wrap(kind="revolve", max_angle=0.92 * 2 * np.pi, clearance=0.007)
 LEG_WRAP = Wrap(kind="revolve", max_angle=0.49 * 2 * np.pi)
 

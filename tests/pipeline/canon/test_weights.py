@@ -130,3 +130,21 @@ def test_unwelded_panels_with_seams_agree_across_them(mean_body):
         return np.abs(w[pairs[:, 0]] - w[pairs[:, 1]]).sum(1)
 
     assert jump(with_seams).max() < 1e-12 and jump(without).mean() > 0.01
+
+
+def test_lifted_leg_weights_go_to_the_pelvis(mean_body):
+    """A skirt's thigh share moves onto the pelvis on the lifted vertices only; rows stay
+    partitions of unity."""
+    from pipeline.canon.weights import lift_leg_weights
+
+    g = garment((("type", "skirt"), ("style", "aline")))
+    w = transfer_weights(g.vertices, g.faces, mean_body.vertices, mean_body.faces, mean_body.weights).weights
+    legs = LEG["l"] + LEG["r"]
+    assert w[g.hem][:, legs].sum(1).mean() > 0.2  # the hem follows the thighs in part, as transferred
+    lift = g.hem.copy()
+    out = lift_leg_weights(w, lift, POSE_JOINTS)
+    np.testing.assert_allclose(out.sum(1), 1.0, atol=1e-12)
+    assert np.abs(out[lift][:, legs]).max() == 0.0
+    pelvis = POSE_JOINTS.index("pelvis")
+    np.testing.assert_allclose(out[lift, pelvis], w[lift, pelvis] + w[lift][:, legs].sum(1))
+    np.testing.assert_array_equal(out[~lift], w[~lift])
