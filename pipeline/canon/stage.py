@@ -68,16 +68,22 @@ def mean_body(model) -> Body:
                 weights=model.skin_weights.double().cpu().numpy(), joints=out.rest_joints[0].double().cpu().numpy())
 
 
-def vertex_part_mask(patterns_artifact, cloth, joint_names) -> np.ndarray:
-    """(N, J) bool joints each vertex of a draped garment may follow, from its pattern's panel
-    placement frames (a sleeve follows its arm's chain only; see weights.part_mask)."""
+def panel_frames(patterns_artifact, cloth) -> list[str]:
+    """The placement frame of each of the draped garment's panels (cloth.panel_names order), from
+    its pattern ("body" for a panel the pattern does not name)."""
     from pipeline.patterns.model import Pattern
-
-    from .weights import part_mask
 
     pattern = Pattern.from_json(patterns_artifact.file("pattern.json").read_text())
     frame_of = {p.name: p.placement.frame for p in pattern.panels}
-    frames = [frame_of.get(name, "body") for name in cloth.panel_names]
+    return [frame_of.get(name, "body") for name in cloth.panel_names]
+
+
+def vertex_part_mask(patterns_artifact, cloth, joint_names) -> np.ndarray:
+    """(N, J) bool joints each vertex of a draped garment may follow, from its pattern's panel
+    placement frames (a sleeve follows its arm's chain only; see weights.part_mask)."""
+    from .weights import part_mask
+
+    frames = panel_frames(patterns_artifact, cloth)
     # A vertex may follow what any panel it belongs to may: seam vertices shared by a sleeve and
     # the torso get the union (the draped mesh is welded, so seams are shared vertices).
     faces = np.asarray(cloth.faces, np.int64)
@@ -91,11 +97,7 @@ def vertex_part_mask(patterns_artifact, cloth, joint_names) -> np.ndarray:
 def torso_only_vertices(patterns_artifact, cloth) -> np.ndarray:
     """(N,) bool vertices of a draped garment that belong to torso-frame panels only (not to a
     sleeve or trouser-leg panel), from its pattern's placement frames."""
-    from pipeline.patterns.model import Pattern
-
-    pattern = Pattern.from_json(patterns_artifact.file("pattern.json").read_text())
-    frame_of = {p.name: p.placement.frame for p in pattern.panels}
-    torso_panel = np.array([frame_of.get(name, "body") == "torso" for name in cloth.panel_names], bool)
+    torso_panel = np.array([f == "torso" for f in panel_frames(patterns_artifact, cloth)], bool)
     faces = np.asarray(cloth.faces, np.int64)
     out = np.ones(len(cloth.vertices), bool)
     for k in range(3):
