@@ -8,8 +8,8 @@ poses. Each (type, design, body) cell does what the product stages do, with thei
 pattern + box mesh (pipeline/patterns/stage.py: validation, placement, the inside-body check),
 drape (DrapeConfig(); on a simulation failure, an exception or a failed quality gate one retry
 with `pipeline.sim.stages.safer` settings), garment_metrics + check_quality(QualityThresholds()),
-then, if the drape passed, the pose stage's pose_and_judge(PoseConfig()) at every pose (failed poses
-retried with self-contact) and the same gate per pose.
+then, if the drape passed, the pose stage's pose_and_judge(PoseConfig()) at every pose (a failed pose
+retried with self-contact or a longer budget, as its failure calls for) and the same gate per pose.
 
 Figures: pass rates per garment type, body and pose, overall drape / pose / end-to-end rates,
 failure counts by kind (the gate's metric name, "not settled", "explosion", "nan", "pattern

@@ -176,29 +176,44 @@ def judge_pose(garment: ClothMesh, frame, body_f: np.ndarray, t: QualityThreshol
     return entry
 
 
+def _pose_retry(entry: dict, cfg, t: QualityThresholds):
+    """The PoseConfig to pose a failed pose with once more, or None: cloth self-contact where its
+    folds passed through each other (and it was off), 1.5x the settling budget where it did not
+    settle; other failures (penetration, stretch, explosions) are not retried, since self-contact
+    makes penetration worse (its truncated steps let a moving limb outrun the cloth)."""
+    import dataclasses
+
+    q = entry.get("quality") or {}
+    if q.get("self_intersection_ratio", 0.0) > t.max_self_intersection_ratio and not cfg.drape.self_contact.enabled:
+        sc = dataclasses.replace(cfg.drape.self_contact, enabled=True)
+        return dataclasses.replace(cfg, drape=dataclasses.replace(cfg.drape, self_contact=sc))
+    if q and t.require_settled and not entry["metrics"].get("settled", True):
+        return dataclasses.replace(cfg, settle_frames=int(cfg.settle_frames * 1.5))
+    return None
+
+
 def pose_and_judge(garment: ClothMesh, body, targets: dict, cfg, body_f: np.ndarray,
                    t: QualityThresholds = QualityThresholds(), device: str = "cpu", progress=None):
     """Pose `garment` on `body` at `targets` {name: theta (J, 3)} (`pose_garment` with PoseConfig
-    `cfg`) and judge each pose (`judge_pose`, body faces body_f). Poses that fail are posed once
-    more with cloth self-contact on, where `cfg` had it off: a sit or arms-up pose folds the
-    cloth, and only those poses pay the 1.7-2.3x cost. Returns (frames, entries): the kept
-    PoseFrame per pose, in order, and per pose its entry with "self_contact" (the setting that
-    produced it) and, for a retried pose, "first_reason"."""
-    import dataclasses
-
+    `cfg`) and judge each pose (`judge_pose`, body faces body_f). A failed pose is posed once more
+    with the settings `_pose_retry` picks for its failure (self-contact for interpenetrating
+    folds, a longer settling budget for an unsettled one), so only those pay for them. Returns
+    (frames, entries): the kept PoseFrame per pose, in order, and per pose its entry with
+    "self_contact" (the setting that produced it) and, for a retried pose, "first_reason"."""
     from .posing import pose_garment
 
     frames = pose_garment(garment, body, targets, cfg, device, progress)
     entries = {f.name: {**judge_pose(garment, f, body_f, t), "self_contact": cfg.drape.self_contact.enabled}
                for f in frames}
-    failed = [f.name for f in frames if not entries[f.name]["ok"]]
-    if not failed or cfg.drape.self_contact.enabled:
-        return frames, entries
-    sc = dataclasses.replace(cfg.drape.self_contact, enabled=True)
-    safer = dataclasses.replace(cfg, drape=dataclasses.replace(cfg.drape, self_contact=sc))
     by_name = {f.name: f for f in frames}
-    for f in pose_garment(garment, body, {n: targets[n] for n in failed}, safer, device, progress):
-        first = entries[f.name]["reason"]
-        entries[f.name] = {**judge_pose(garment, f, body_f, t), "self_contact": True, "first_reason": first}
-        by_name[f.name] = f
+    retries: dict = {}
+    for name, e in entries.items():
+        if not e["ok"] and (again := _pose_retry(e, cfg, t)) is not None:
+            retries.setdefault(again, []).append(name)
+    for again, names in retries.items():
+        for f in pose_garment(garment, body, {n: targets[n] for n in names}, again, device, progress):
+            first = entries[f.name]["reason"]
+            entries[f.name] = {**judge_pose(garment, f, body_f, t), "self_contact": again.drape.self_contact.enabled,
+                               "first_reason": first}
+            by_name[f.name] = f
     return [by_name[n] for n in by_name], entries

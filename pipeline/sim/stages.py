@@ -14,7 +14,8 @@ was); if it still fails it is kept, rejected, with its metrics and reason, and e
   strip.png        one front view per pose
 Poses that fail the gate are marked not ok in poses.json (downstream skips them); a sample whose
 every pose fails is rejected. A garment that needed self-contact to drape keeps it while posed;
-otherwise the poses that fail are posed once more with self-contact on (`pose_and_judge`).
+otherwise a pose that fails is posed once more with what its failure calls for (`pose_and_judge`:
+self-contact for interpenetrating folds, 1.5x the settling budget for an unsettled pose).
 """
 from __future__ import annotations
 
@@ -153,7 +154,7 @@ def with_drape_contact(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
 @register
 class Pose(Stage):
     name = "pose"
-    code_version = "4"
+    code_version = "5"
     Config = PoseStageConfig
     inputs = ("drape", "bodies")
     isolate = True

@@ -2,6 +2,8 @@
 in; a strip picture is written."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -72,3 +74,9 @@ def test_failed_poses_are_posed_again_with_self_contact(drapes, small_body):
                               max_crossing_edges=10**6, max_stretch=10.0, max_mean_stretch=10.0, require_settled=False)
     _, entries = pose_and_judge(garment, small_body, targets, cfg, small_body.faces, loose)
     assert entries["walk"]["ok"] and not entries["walk"]["self_contact"] and "first_reason" not in entries["walk"]
+    # an unsettled pose is retried with a longer budget, not with self-contact
+    unsettled = dataclasses.replace(loose, require_settled=True)
+    _, entries = pose_and_judge(garment, small_body, targets, cfg, small_body.faces, unsettled)
+    e = entries["walk"]
+    assert "not settled" in e["first_reason"] and not e["self_contact"], e
+    assert e["metrics"]["frames"] > cfg.frames + cfg.settle_frames, e["metrics"]
