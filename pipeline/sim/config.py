@@ -77,8 +77,9 @@ class SolverConfig:
 
     frame_dt: float = doc_field("simulated seconds per frame", 1.0 / 60.0)
     substeps: int = doc_field("solver steps per frame (dt = frame_dt / substeps; 2 -> dt 1/120 s). VBD converges "
-                              "slowly on the global modes of a large mesh: at 2 a skirt of 1.5 cm edges slides over "
-                              "the hips (the drop gate rejects it), at 4 it holds, at twice the cost", 2)
+                              "slowly on the global modes of a large mesh: at 2 a skirt of 1.5 cm edges released at "
+                              "the waist slides over the hips, at 4 it holds, at twice the cost (so the waistband "
+                              "stays attached instead: PinConfig.hold_labels)", 2)
     iterations: int = doc_field("VBD Gauss-Seidel iterations per step", 10)
     gravity: float = doc_field("gravity (m/s^2, along -Z) after the seams are closed", 9.81)
     air_damping: float = doc_field("velocity damping (1/s) after the seams are closed: v *= exp(-c dt) per step; "
@@ -173,6 +174,13 @@ class DrapeConfig:
         if (sc.margin <= 0 or sc.gap < 0 or sc.detect_every < 0 or min(sc.vertex_buffer, sc.edge_buffer) < 1
                 or sc.max_start_tangle < 0):
             raise ValueError("self_contact: margin > 0, gap >= 0, detect_every >= 0 and buffers >= 1 are required")
+
+
+def with_self_contact(cfg: DrapeConfig) -> DrapeConfig:
+    """`cfg` with cloth self-contact enabled (everything else unchanged)."""
+    from dataclasses import replace
+
+    return replace(cfg, self_contact=replace(cfg.self_contact, enabled=True))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -184,13 +184,13 @@ def skin_attachment(x: np.ndarray, body_v: np.ndarray, body_f: np.ndarray, offse
     skin), or with None as far out as the point is now, at least 0 (a draped garment held as it is)."""
     from model.body.mesh import closest_points
 
+    from .newton_backend import unit_normals  # numpy only: newton itself is imported lazily there
+
     face, bary, _ = closest_points(x, body_v, body_f)
     if offset is not None:
         return face, bary, np.full(len(x), float(offset))
     tri = body_v[body_f[face]]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-    depth = np.einsum("nd,nd->n", x - np.einsum("nc,ncd->nd", bary, tri), n)
+    depth = np.einsum("nd,nd->n", x - np.einsum("nc,ncd->nd", bary, tri), unit_normals(tri))
     return face, bary, np.maximum(depth, 0.0)
 
 

@@ -68,9 +68,13 @@ def skin_anchors(body_v: np.ndarray, body_f: np.ndarray, skin: tuple[np.ndarray,
     barycentric coordinates `skin[1]` (P, 3), moved `skin[2]` (P,) m out along the face normal."""
     face, bary, offset = skin
     tri = np.asarray(body_v, np.float64)[body_f[face]]
+    return np.einsum("nc,ncd->nd", bary, tri) + unit_normals(tri) * offset[:, None]
+
+
+def unit_normals(tri: np.ndarray) -> np.ndarray:
+    """Unit normals (P, 3) of triangles (P, 3, 3) (counter-clockwise corners face outwards)."""
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-    return np.einsum("nc,ncd->nd", bary, tri) + n * offset[:, None]
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
 def _rest_geometry(face_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

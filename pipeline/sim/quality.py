@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import QualityThresholds
+from .config import QualityThresholds, with_self_contact
 from .garment import ClothMesh
 
 
@@ -185,8 +185,7 @@ def _pose_retry(entry: dict, cfg, t: QualityThresholds):
 
     q = entry.get("quality") or {}
     if q.get("self_intersection_ratio", 0.0) > t.max_self_intersection_ratio and not cfg.drape.self_contact.enabled:
-        sc = dataclasses.replace(cfg.drape.self_contact, enabled=True)
-        return dataclasses.replace(cfg, drape=dataclasses.replace(cfg.drape, self_contact=sc))
+        return dataclasses.replace(cfg, drape=with_self_contact(cfg.drape))
     if q and t.require_settled and not entry["metrics"].get("settled", True):
         return dataclasses.replace(cfg, settle_frames=int(cfg.settle_frames * 1.5))
     return None

@@ -27,7 +27,7 @@ import numpy as np
 from pipeline import ids
 from pipeline.dag import Rejected, Sample, Stage, doc_field, register
 
-from .config import DrapeConfig, PoseConfig, QualityThresholds
+from .config import DrapeConfig, PoseConfig, QualityThresholds, with_self_contact
 
 
 def _json(path, data) -> None:
@@ -54,8 +54,7 @@ def safer(cfg: DrapeConfig) -> DrapeConfig:
     if not cfg.self_contact.enabled:
         settle = dataclasses.replace(cfg.settle, max_frames=int(cfg.settle.max_frames * 1.5))
         solver = dataclasses.replace(cfg.solver, iterations=int(cfg.solver.iterations * 1.5))
-        return dataclasses.replace(cfg, self_contact=dataclasses.replace(cfg.self_contact, enabled=True),
-                                   settle=settle, solver=solver)
+        return dataclasses.replace(with_self_contact(cfg), settle=settle, solver=solver)
     solver = dataclasses.replace(cfg.solver, substeps=cfg.solver.substeps * 2,
                                  iterations=int(cfg.solver.iterations * 1.5))
     return dataclasses.replace(cfg, solver=solver)
@@ -147,8 +146,7 @@ def with_drape_contact(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
     folds that had to be kept apart while settling must stay apart while the body moves."""
     if not drape_metrics.get("self_contact") or cfg.drape.self_contact.enabled:
         return cfg
-    sc = dataclasses.replace(cfg.drape.self_contact, enabled=True)
-    return dataclasses.replace(cfg, drape=dataclasses.replace(cfg.drape, self_contact=sc))
+    return dataclasses.replace(cfg, drape=with_self_contact(cfg.drape))
 
 
 @register
