@@ -30,6 +30,11 @@ the height), so they follow any shape. Definitions (``z`` = height):
 - shoulder width: the left-right (X) extent of the torso loop in the horizontal plane through the
   arm-root (shoulder) joints: a bideltoid-like breadth of the A-pose shoulders.
 - arm length: shoulder -> elbow -> wrist joint path length, mean of both arms.
+- waist height: the height above the floor of the plane the waist girth is measured in.
+- crotch length (total rise): front waist -> between the legs -> back waist, measured as a tape
+  would, in the mid-sagittal plane (through the pelvis joint, normal +X): the convex hull of that
+  section below the waist height, less its top chord. Trousers need it: their front and back
+  crotch seams together must pass under the body.
 """
 from __future__ import annotations
 
@@ -93,6 +98,31 @@ def _band_girths(vertices, faces, joints, z_lo: float, z_hi: float) -> np.ndarra
     return np.array([np.nan if h is None else slicing.perimeter(h) for h in hulls])
 
 
+def crotch_length(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray, waist_z: float) -> float:
+    """Total rise (m): the tape length from the front waist under the crotch to the back waist in
+    the mid-sagittal plane (convex hull of the section below `waist_z`, less the top chord)."""
+    pelvis = joints[_J["pelvis"]]
+    origin = np.array([pelvis[0], pelvis[1], 0.5 * (pelvis[2] + waist_z)])
+    normal = np.array([1.0, 0.0, 0.0])
+    points, labels = slicing.section(vertices, faces, origin, normal)
+    if len(points) == 0:
+        return float("nan")
+    flat = (points - origin) @ slicing.plane_basis(normal).T     # (y, z) about origin
+    top = waist_z - origin[2]
+    best = None
+    for k in range(labels.max() + 1):
+        loop = flat[labels == k]
+        below = loop[loop[:, 1] <= top]
+        if len(below) < 3 or not slicing.inside_convex(slicing.convex_hull_2d(loop), np.zeros(2)):
+            continue
+        hull = slicing.convex_hull_2d(below)
+        sides = np.linalg.norm(np.roll(hull, -1, axis=0) - hull, axis=1)
+        chord = np.argmax(np.minimum(hull[:, 1], np.roll(hull, -1, axis=0)[:, 1]))  # the topmost edge
+        length = float(sides.sum() - sides[chord])
+        best = length if best is None else max(best, length)
+    return float("nan") if best is None else best
+
+
 def neck_girth(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray) -> float:
     """The smallest girth normal to the neck axis between the neck joint and 3/4 of the way to the
     head joint (the neck's narrowest circumference, below the jaw)."""
@@ -146,7 +176,7 @@ def measure(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray) -> dict
         joints: (J, 3) the body's pose joints (POSE_JOINTS order).
     Returns:
         {height, chest, waist, hips, neck, neck_base, arm_root, shoulder_width, arm_length,
-         inseam, crotch_height, armpit_height}; NaN where a section is missing (e.g. a posed body).
+         inseam, crotch_height, armpit_height, waist_height, crotch_length}; NaN where a section is missing (e.g. a posed body).
     """
     v = np.asarray(vertices, dtype=np.float64)
     j = np.asarray(joints, dtype=np.float64)
@@ -159,11 +189,13 @@ def measure(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray) -> dict
     armpit = armpit_height(v, f, j)
     z = {name: float(j[_J[name], 2]) for name in ("spine1", "spine2", "spine3")}
     chest = float(np.nanmax(_band_girths(v, f, j, z["spine2"], armpit - 0.01)))
+    waist_zs = np.linspace(z["spine1"], 0.5 * (z["spine2"] + z["spine3"]), BAND_SAMPLES)
+    waist_girths = _band_girths(v, f, j, waist_zs[0], waist_zs[-1])
+    waist_z = float(waist_zs[np.nanargmin(waist_girths)]) if np.isfinite(waist_girths).any() else float("nan")
     return {
         "height": float(v[:, 2].max() - floor),
         "chest": chest,
-        "waist": float(np.nanmin(_band_girths(v, f, j, z["spine1"],
-                                              0.5 * (z["spine2"] + z["spine3"])))),
+        "waist": float(np.nanmin(waist_girths)),
         "hips": float(np.nanmax(_band_girths(v, f, j, crotch + 0.01, z["spine1"]))),
         "neck": neck_girth(v, f, j),
         "neck_base": neck_base_girth(v, f, j),
@@ -173,4 +205,6 @@ def measure(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray) -> dict
         "inseam": crotch - floor,
         "crotch_height": crotch - floor,
         "armpit_height": armpit - floor,
+        "waist_height": waist_z - floor,
+        "crotch_length": crotch_length(v, f, j, waist_z) if np.isfinite(waist_z) else float("nan"),
     }

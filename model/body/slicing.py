@@ -76,7 +76,8 @@ def perimeter(polygon: np.ndarray) -> float:
     return float(np.linalg.norm(polygon - np.roll(polygon, 1, axis=0), axis=1).sum())
 
 
-def _inside_convex(hull: np.ndarray, point: np.ndarray) -> bool:
+def inside_convex(hull: np.ndarray, point: np.ndarray) -> bool:
+    """Whether a 2-D point (2,) lies inside a counter-clockwise convex polygon (H, 2)."""
     if len(hull) < 3:
         return False
     edge = np.roll(hull, -1, axis=0) - hull
@@ -95,7 +96,7 @@ def enclosing_loop(vertices: np.ndarray, faces: np.ndarray, origin: np.ndarray,
     best = None
     for k in range(labels.max() + 1):
         hull = convex_hull_2d(flat[labels == k])
-        if _inside_convex(hull, np.zeros(2)) and (best is None or perimeter(hull) > perimeter(best)):
+        if inside_convex(hull, np.zeros(2)) and (best is None or perimeter(hull) > perimeter(best)):
             best = hull
     return best
 

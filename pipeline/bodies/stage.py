@@ -46,7 +46,7 @@ def _json(path, data) -> None:
 @register
 class Bodies(Stage):
     name = "bodies"
-    code_version = "2"  # 2: adult height range 0.25-0.6
+    code_version = "3"  # 2: adult height range 0.25-0.6; 3: waist height and crotch length measured
     Config = BodiesConfig
     dependencies = ("numpy", "torch", "anny")
 

@@ -187,6 +187,19 @@ def _push_out(X, body_v, body_f, cfg: BoxMeshConfig) -> int:
     return int(moved.sum())
 
 
+def measured_waist_z(pattern: Pattern, body_v: np.ndarray) -> float | None:
+    """z of the waist the pattern was drafted for, when it was drafted on this body: its
+    measurements hold a measured waist height and the body's height (Z extent) matches theirs to
+    1 cm. Waistbands are cut to the girth measured there, so they are placed there too."""
+    m = pattern.measurements
+    if "waist_height" not in m or "height" not in m or not np.isfinite(float(m["waist_height"])):
+        return None
+    floor, top = float(body_v[:, 2].min()), float(body_v[:, 2].max())
+    if abs((top - floor) - float(m["height"])) > 0.01:
+        return None
+    return floor + float(m["waist_height"])
+
+
 def build_box_mesh(pattern: Pattern, body_vertices: np.ndarray, body_faces: np.ndarray,
                    landmarks: Mapping[str, Any], config: BoxMeshConfig = BoxMeshConfig()) -> BoxMesh:
     """Triangulate and place every panel of `pattern` around a body.
@@ -195,7 +208,7 @@ def build_box_mesh(pattern: Pattern, body_vertices: np.ndarray, body_faces: np.n
     the body frame (Z up, -Y forward); landmarks: name -> (3,) points (frames.REQUIRED_LANDMARKS)."""
     body_v = np.ascontiguousarray(body_vertices, float)
     body_f = np.ascontiguousarray(body_faces, np.int64)
-    lm = complete_landmarks(landmarks)
+    lm = complete_landmarks(landmarks, measured_waist_z(pattern, body_v))
     meshes = triangulate_pattern(pattern, config)
     min_angles = _check_quality(pattern, meshes, config)
     groups = body_groups(body_v, lm)

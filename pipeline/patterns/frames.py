@@ -40,13 +40,18 @@ def mirror_name(name: str | None) -> str | None:
     return name
 
 
-def complete_landmarks(landmarks: Mapping[str, object]) -> dict[str, np.ndarray]:
-    """Required landmarks as float arrays (3,) plus the derived ones; KeyError names a missing one."""
+def complete_landmarks(landmarks: Mapping[str, object], waist_z: float | None = None) -> dict[str, np.ndarray]:
+    """Required landmarks as float arrays (3,) plus the derived ones; KeyError names a missing one.
+
+    waist_z: the measured waist's height (body frame z), if known: the waist landmark is then the
+    point at that height on the pelvis -> neck base line, else WAIST_FRACTION of the way up it."""
     missing = [k for k in REQUIRED_LANDMARKS if k not in landmarks]
     if missing:
         raise KeyError(f"missing body landmarks: {missing}")
     lm = {k: np.asarray(v, float).reshape(3) for k, v in landmarks.items()}
-    lm["waist"] = lm["pelvis"] + WAIST_FRACTION * (lm["neck_base"] - lm["pelvis"])
+    spine = lm["neck_base"] - lm["pelvis"]
+    fraction = WAIST_FRACTION if waist_z is None else float(np.clip((waist_z - lm["pelvis"][2]) / spine[2], 0.05, 0.8))
+    lm["waist"] = lm["pelvis"] + fraction * spine
     rise = lm["waist"] - lm["pelvis"]
     lm["waist_l"], lm["waist_r"] = lm["hip_l"] + rise, lm["hip_r"] + rise
     lm["origin"] = np.zeros(3)

@@ -65,13 +65,18 @@ class Wrap:
     is the sector centre in 2-D panel coordinates, `total_angle` the summed sector angle of all
     panels that close around the body (2 pi for a full circle skirt). `clearance` (m, revolve):
     the gap kept to the body, None for the box mesh's default; a panel drafted close to the body
-    (a pencil skirt's hips plus 6%) needs a small one, or its side seams start centimetres apart."""
+    (a pencil skirt's hips plus 6%) needs a small one, or its side seams start centimetres apart.
+    `crotch` (revolve, leg frames only): (v_top, v_crotch), the panel heights between which a
+    trouser panel turns from wrapping the pelvis (above v_top: its inner edge on the body's
+    midline, the four leg panels closing around the hips at rest size) to wrapping its own leg
+    (below v_crotch: each row centred on the leg's front or back)."""
 
     kind: str = "revolve"
     max_angle: float = 2.5
     apex: Vec2 | None = None
     total_angle: float | None = None
     clearance: float | None = None
+    crotch: Vec2 | None = None
 
     def __post_init__(self):
         if self.kind not in WRAP_KINDS:
@@ -82,6 +87,10 @@ class Wrap:
             object.__setattr__(self, "apex", _vec(self.apex, 2))
         if self.clearance is not None and not 0.0 <= self.clearance <= 0.2:
             raise PatternError(f"wrap clearance {self.clearance!r} m is outside [0, 0.2]")
+        if self.crotch is not None:
+            object.__setattr__(self, "crotch", _vec(self.crotch, 2))
+            if self.kind != "revolve" or not self.crotch[0] > self.crotch[1]:
+                raise PatternError(f"wrap crotch {self.crotch!r}: needs kind revolve and v_top > v_crotch")
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import curves
 from .frames import frame_axes, panel_transform
 from .model import Panel
 
@@ -27,6 +28,8 @@ RELEVANT = {"torso": {"torso", "head", "leg_l", "leg_r"}, "leg_l": {"torso", "le
             "leg_r": {"torso", "leg_r"}, "arm_l": {"arm_l"}, "arm_r": {"arm_r"}}
 # Above the crotch a leg panel wraps the whole pelvis (its rows' ellipses are centred on the
 # body, not the leg), with the panel's crease (w = 0) kept where the ellipse crosses the leg axis.
+MIDLINE_GAP = 0.003  # m: how close a trouser leg may start to the body's midline (the other leg's half)
+LEG_SMOOTH_ROWS = 4  # a trouser leg hangs over the knee and calf: body profile enveloped over +-4 rows
 SIN_MAX = 0.85  # steepest cone flank: a full circle skirt becomes a cone of ~58 deg, not a flat disc
 
 
@@ -81,10 +84,23 @@ def _part_frame(panel: Panel, lm, P: np.ndarray):
     return root, d, n, np.cross(d, n)
 
 
-def _row_ellipses(s, w, sb, xb, yb, h, max_angle, clearance, min_radius):
+def _envelope(x: np.ndarray, k: int) -> np.ndarray:
+    """A smooth upper envelope of a row profile x (rows,): the max over +-k rows, then its mean
+    over +-k rows (edge-padded), so a panel hangs over bumps instead of following them."""
+    if k <= 0:
+        return x
+    pad = np.pad(x, k, mode="edge")
+    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * k + 1)
+    upper = np.pad(win.max(1), k, mode="edge")
+    return np.lib.stride_tricks.sliding_window_view(upper, 2 * k + 1).mean(1)
+
+
+def _row_ellipses(s, w, sb, xb, yb, h, max_angle, clearance, min_radius, smooth: int = 0):
     """Per row of height h: ellipse centre (cx, cy) and semi-axes (A along n, B along t) around
     the body points of the row plus the clearance, enlarged so the panel's row fits within the
-    max_angle share of the perimeter. Returns the row centres and (rows, 4) parameters."""
+    max_angle share of the perimeter. `smooth` > 0 replaces the body's profile by its smooth
+    upper envelope over +-smooth rows (_envelope) before that. Returns the row centres and
+    (rows, 4) parameters."""
     edges = np.arange(s.min() - h, s.max() + 2 * h, h)
     centres = 0.5 * (edges[:-1] + edges[1:])
     k = np.clip(np.digitize(s, edges) - 1, 0, len(centres) - 1)
@@ -107,6 +123,11 @@ def _row_ellipses(s, w, sb, xb, yb, h, max_angle, clearance, min_radius):
     if has.any():  # rows beyond the body part take the nearest row that has one
         idx = np.flatnonzero(has)
         prm[~has] = prm[idx[np.abs(np.flatnonzero(~has)[:, None] - idx[None]).argmin(1)]]
+    if smooth > 0:  # extents per side (n+, n-, t+, t-) enveloped separately, so the centre stays put
+        ext = np.stack([prm[:, 0] + prm[:, 2], prm[:, 2] - prm[:, 0], prm[:, 1] + prm[:, 3], prm[:, 3] - prm[:, 1]], 1)
+        ext = np.stack([_envelope(e, smooth) for e in ext.T], 1)
+        prm = np.stack([0.5 * (ext[:, 0] - ext[:, 1]), 0.5 * (ext[:, 2] - ext[:, 3]),
+                        0.5 * (ext[:, 0] + ext[:, 1]), 0.5 * (ext[:, 2] + ext[:, 3])], 1)
     prm[:, 2:] = np.maximum(prm[:, 2:] + clearance, min_radius)
     A, B = prm[:, 2], prm[:, 3]
     perimeter = np.pi * (3 * (A + B) - np.sqrt((3 * A + B) * (A + 3 * B)))   # Ramanujan
@@ -140,19 +161,78 @@ def _ellipse_at_arclength(A, B, w, psi0=None, samples: int = 129):
     return np.sign(w) * (psi[j - 1] + f * (psi[j] - psi[j - 1]))
 
 
-def _revolve(P, body, frame, wrap, cfg: PlacementConfig):
+def _revolve(P, body, frame, wrap, cfg: PlacementConfig, w_from=None, y_anchor: float = 0.0,
+             max_angle: float | None = None, s_max: float = np.inf, smooth: int = 0):
+    """Rows of the panel on ellipses about the part axis. The panel's across coordinate w, minus
+    `w_from` (per vertex, default 0: the rigid placement's axis), is arc length from where the
+    ellipse crosses the line y = y_anchor (part frame t coordinate) on the panel's side. Rows
+    above height s_max (along the axis) take the ellipse of the row at s_max; `smooth`: see
+    _row_ellipses."""
     root, d, n, t = frame
     rel = P - root
     s, w = rel @ d, rel @ t
+    s_row = np.minimum(s, s_max)
+    if w_from is not None:
+        w = w - w_from
     B_rel = body - root
     clearance = cfg.clearance if wrap.clearance is None else wrap.clearance
-    centres, prm = _row_ellipses(s, w, B_rel @ d, B_rel @ n, B_rel @ t, cfg.row_height, wrap.max_angle,
-                                 clearance, cfg.min_radius)
-    cx, cy, A, B = (np.interp(s, centres, prm[:, i]) for i in range(4))
-    psi0 = np.arcsin(np.clip(-cy / B, -1.0, 1.0))  # where the ellipse crosses the part axis (front side)
+    centres, prm = _row_ellipses(s_row, w, B_rel @ d, B_rel @ n, B_rel @ t, cfg.row_height,
+                                 wrap.max_angle if max_angle is None else max_angle, clearance, cfg.min_radius,
+                                 smooth)
+    cx, cy, A, B = (np.interp(s_row, centres, prm[:, i]) for i in range(4))
+    psi0 = np.arcsin(np.clip((y_anchor - cy) / B, -1.0, 1.0))  # the ellipse crossing y = y_anchor (front side)
     psi = _ellipse_at_arclength(A, B, w, psi0)
     x, y = cx + A * np.cos(psi), cy + B * np.sin(psi)
     return root + s[:, None] * d + x[:, None] * n + y[:, None] * t
+
+
+def _outline_span(panel: Panel, Q, T, root, d, t, s):
+    """Per query height s (N,): the smallest and largest across coordinate w (N,) of the panel's
+    outline at that height (rigid placement), so a row's extent is exact at any mesh density."""
+    out, _ = curves.panel_outline(panel)
+    O = T + np.c_[out, np.zeros(len(out))] @ Q.T - root
+    so, wo = O @ d, O @ t
+    s0, s1, w0, w1 = so, np.roll(so, -1), wo, np.roll(wo, -1)
+    f = (s[:, None] - s0[None]) / np.where(np.abs(s1 - s0) < 1e-12, np.nan, s1 - s0)[None]
+    cross = (f >= 0) & (f <= 1)
+    w = np.where(cross, w0[None] + f * (w1 - w0)[None], np.nan)
+    near = np.abs(so[None] - s[:, None]) < 1e-9        # outline points at exactly that height
+    w = np.concatenate([w, np.where(near, wo[None], np.nan)], 1)
+    return np.nanmin(w, 1), np.nanmax(w, 1)
+
+
+def _trouser_leg(P, body_lower, frame, wrap, cfg: PlacementConfig, lm, panel):
+    """A trouser panel (wrap.crotch set): below the crotch each row wraps the leg centred on the
+    leg's front or back at rest size (front and back panels meet at the side and inseam); above
+    the crotch band's top it wraps the whole pelvis with its inner edge on the body's midline, so
+    the four panels close around the hips at rest size and the crotch seams start together; in
+    between the two placements blend smoothly (the crotch extension turns under the pelvis)."""
+    root, d, n, t = frame
+    rel = P - root
+    s, w = rel @ d, rel @ t
+    Q, T = panel_transform(panel.placement, lm)
+    s_top, s_crotch = ((T + Q @ np.array([0.0, v, 0.0]) - root) @ d for v in wrap.crotch)
+    lo, hi = _outline_span(panel, Q, T, root, d, t, s)
+    y_mid = float((lm["pelvis"] - root) @ t)               # the body's midline, across the part
+    inner = np.where(y_mid > 0, hi, lo)                    # the panel's edge on the midline side
+    # rows at rest size: measured from its inner edge, a leg row may span half its ring (front and
+    # back close the leg), a pelvis row a quarter (four panels close the hips): max_angle 2 pi, pi
+    # below the crotch the inner (crotch, inseam) edge starts at the leg's innermost point, so the
+    # front and back panels meet there and, at rest size, at the leg's outer side; above it the
+    # leg's section is the body's half on the leg's side of the midline (the buttock included)
+    y_b = (body_lower - root) @ t
+    half = body_lower[(y_b - y_mid) * np.sign(y_mid) < 0]
+    leg = _revolve(P, half, frame, wrap, cfg, w_from=inner, y_anchor=np.sign(y_mid) * 1e3, max_angle=2 * np.pi,
+                   smooth=LEG_SMOOTH_ROWS)
+    # where the thighs touch, the ellipse reaches past the midline: keep each leg on its own side
+    # (the two legs would start interpenetrating), MIDLINE_GAP from the plane
+    y_leg = (leg - root) @ t
+    past = (y_leg - (y_mid - np.sign(y_mid) * MIDLINE_GAP)) * np.sign(y_mid)
+    leg -= np.maximum(past, 0.0)[:, None] * np.sign(y_mid) * t
+    pelvis = _revolve(P, body_lower, frame, wrap, cfg, w_from=inner, y_anchor=y_mid, max_angle=np.pi)
+    x = np.clip((s - s_crotch) / max(s_top - s_crotch, 1e-6), 0.0, 1.0)
+    lam = (x * x * (3 - 2 * x))[:, None]                   # smoothstep: 0 at the crotch, 1 at the band top
+    return lam * pelvis + (1 - lam) * leg
 
 
 def _ring_shape(body_nt: np.ndarray, clearance: float) -> tuple[float, float, float]:
@@ -244,6 +324,10 @@ def place_panel(panel: Panel, uv: np.ndarray, lm, body_v: np.ndarray, groups: np
         return P
     frame = _part_frame(panel, lm, P)
     body = body_v[np.isin(groups, list(RELEVANT[panel.placement.frame]))]
+    if wrap.crotch is not None:
+        if panel.placement.frame not in ("leg_l", "leg_r"):
+            raise ValueError(f"panel {panel.name!r}: a crotch wrap needs a leg frame, not {panel.placement.frame!r}")
+        return _trouser_leg(P, body_v[np.isin(groups, ["torso", "leg_l", "leg_r"])], frame, wrap, cfg, lm, panel)
     if wrap.kind == "cone":
         return _cone(uv, P, body, frame, wrap, cfg, lm, panel)
     return _revolve(P, body, frame, wrap, cfg)

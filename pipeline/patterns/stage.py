@@ -101,7 +101,7 @@ def _design_and_pattern(cfg: PatternsConfig, params: dict, measurements: dict, n
 @register
 class Patterns(Stage):
     name = "patterns"
-    code_version = "4"
+    code_version = "5"
     Config = PatternsConfig
     inputs = ("bodies",)
     dependencies = ("numpy", "scipy", "libigl")

@@ -95,6 +95,9 @@ class SewConfig:
     close_frames: int = doc_field("frames over which the stitch rest length shrinks linearly to 0 "
                                   "(a gradual pull keeps panels from snapping through the body)", 30)
     max_frames: int = doc_field("frame budget of the sewing phase", 90)
+    damping: float = doc_field("velocity damping (1/s) while the seams close, as SolverConfig.air_damping: a "
+                               "box mesh starts strained (a panel wrapped around a tapering leg is sheared), and "
+                               "undamped it springs back past its rest shape into crumples within a few frames", 30.0)
     weld_tolerance: float = doc_field("weld once every stitched pair is closer than this fraction of the median "
                                       "rest edge length (contact keeps coarse seams about an edge apart)", 1.0)
     shoulder_deg: float = doc_field("arms raised by this much (deg) while sewing, so the armpit seams meet "
@@ -118,11 +121,12 @@ class PinConfig:
     GarmentCodeData's simulator attaches skirt and trouser waistbands to the body for the same
     reason."""
 
-    labels: tuple[str, ...] = doc_field("edge labels to pin (e.g. 'waist'); empty: none", ("waist",))
+    labels: tuple[str, ...] = doc_field("edge labels to pin (e.g. 'waist'; a waistband's top edge is "
+                                        "'waistband'); empty: none", ("waist", "waistband"))
     ke: float = doc_field("pin spring stiffness (N/m); must beat the elastic pull of a loosely placed panel", 1.0e4)
     release_frame: int = doc_field("frames after the start of the gravity phase at which pins let go", 30)
     hold_labels: tuple[str, ...] = doc_field("edge labels that stay attached after the release and while posing "
-                                             "(a waistband's grip); empty: every pin lets go", ("waist",))
+                                             "(a waistband's grip); empty: every pin lets go", ("waist", "waistband"))
     hold_ke: float = doc_field("stiffness (N/m) of the attachments that stay: soft enough that the band "
                                "settles into its own shape, firm enough that it does not slide", 1.0e3)
 
@@ -164,8 +168,8 @@ class DrapeConfig:
         s = self.solver
         if s.frame_dt <= 0 or s.substeps < 1 or s.iterations < 1:
             raise ValueError("solver: frame_dt > 0, substeps >= 1 and iterations >= 1 are required")
-        if self.sew.close_frames < 1 or self.sew.max_frames < self.sew.close_frames:
-            raise ValueError("sew: 1 <= close_frames <= max_frames is required")
+        if self.sew.close_frames < 1 or self.sew.max_frames < self.sew.close_frames or self.sew.damping < 0:
+            raise ValueError("sew: 1 <= close_frames <= max_frames and damping >= 0 are required")
         if self.settle.window < 1 or self.settle.max_frames < 1:
             raise ValueError("settle: window >= 1 and max_frames >= 1 are required")
         if min(self.cloth.density, self.cloth.radius, self.contact.ke) <= 0:

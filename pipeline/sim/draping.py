@@ -198,12 +198,22 @@ def _pins(cloth: ClothMesh, body_v: np.ndarray, body_f: np.ndarray, cfg: DrapeCo
           stitches: np.ndarray | None = None):
     """(pinned vertices (P,), their skin attachment) for `pins.labels` (see `skin_attachment`).
     Stitched vertices (pairs (S, 2)) are anchored where their pair meets (its midpoint), so the
-    pins of a seam's two ends do not hold the seam open."""
+    pins of a seam's two ends do not hold the seam open; a vertex sewn to an edge that is not
+    pinned (a dress's skirt waist, sewn to the bodice) is not pinned: the seam, not the skin,
+    holds it there."""
     pins = pin_vertices(cloth, cfg.pins.labels)
     if not len(pins):
         return pins, None
     x = cloth.vertices.copy()
     if stitches is not None and len(stitches):
+        pinned = np.zeros(cloth.n_vertices, bool)
+        pinned[pins] = True
+        loose = np.zeros(cloth.n_vertices, bool)
+        for a, b in ((0, 1), (1, 0)):
+            loose[stitches[pinned[stitches[:, a]] & ~pinned[stitches[:, b]], a]] = True
+        pins = pins[~loose[pins]]
+        if not len(pins):
+            return pins, None
         mid = 0.5 * (x[stitches[:, 0]] + x[stitches[:, 1]])
         x[stitches[:, 0]], x[stitches[:, 1]] = mid, mid
     return pins, skin_attachment(x[pins], body_v, body_f, cfg.cloth.radius + cfg.contact.margin)
@@ -222,6 +232,7 @@ def _sew(clothes, stitches, bodies_v, faces, cfg: DrapeConfig, run: RunState, de
     sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device)  # no self-contact: seams must meet
     sim.set_contact(cfg.contact.ke, cfg.contact.sew_mu)
     sim.set_pins(cfg.pins.ke)
+    sim.air_damping = cfg.sew.damping
     start = [np.linalg.norm(c.vertices[s[:, 0]] - c.vertices[s[:, 1]], axis=1) for c, s in zip(clothes, stitches)]
     xs, frames = [c.vertices for c in clothes], 0
     tol = np.array([cfg.sew.weld_tolerance * np.median(c.rest_edges()[1]) for c in clothes])

@@ -151,7 +151,10 @@ def weld_groups(n: int, stitches: np.ndarray) -> np.ndarray:
 def weld(cloth: ClothMesh, stitches: np.ndarray, positions: np.ndarray | None = None) -> ClothMesh:
     """One garment mesh with stitched pairs merged: a welded vertex sits at the mean of its group
     (positions (N, 3), default cloth.vertices); faces are re-indexed, face_uv kept; faces that
-    collapse (two corners merged) are dropped. Returns a ClothMesh with weld_map set."""
+    collapse (two corners merged) are dropped. A welded vertex keeps its group's edge label
+    where the group agrees on one (a skirt's waist corners); one merged from differently labelled
+    edges (a dress's skirt waist sewn to its bodice's hem) lies inside the garment: label -1.
+    Returns a ClothMesh with weld_map set."""
     x = np.asarray(cloth.vertices if positions is None else positions, np.float64)
     wmap = weld_groups(len(x), stitches)
     m = int(wmap.max()) + 1
@@ -162,5 +165,10 @@ def weld(cloth: ClothMesh, stitches: np.ndarray, positions: np.ndarray | None = 
     label = np.full(m, -1, np.int64)
     on_edge = cloth.vertex_label >= 0
     label[wmap[on_edge]] = cloth.vertex_label[on_edge]
+    lo = np.full(m, np.iinfo(np.int64).max)
+    np.minimum.at(lo, wmap, cloth.vertex_label)
+    hi = np.full(m, -1, np.int64)
+    np.maximum.at(hi, wmap, cloth.vertex_label)
+    label[lo != hi] = -1
     return ClothMesh(pos, faces[keep], cloth.face_uv[keep], cloth.face_panel[keep], label,
                      list(cloth.panel_names), list(cloth.label_names), wmap)

@@ -70,7 +70,7 @@ class DrapeStageConfig:
 @register
 class Drape(Stage):
     name = "drape"
-    code_version = "4"
+    code_version = "5"
     Config = DrapeStageConfig
     inputs = ("patterns", "bodies")
     retries = 1

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import Panel
+from .. import curves
+from ..model import Edge, Panel, Wrap
 from ..ops import mirror_panel
-from ..model import Wrap
-from .common import (BACK_ROT, FRONT_ROT, HIP_WRAP, LEG_WRAP, TORSO_WRAP, Body, Outline, Stitches, band_panel,
-                     edge_len, placement, remap)
+from .common import (BACK_ROT, CLOTH_OFFSET, FRONT_ROT, HIP_WRAP, TORSO_WRAP, Body, Outline, Stitches, band_panel,
+                     edge_len, leg_wrap, placement, remap, solve_monotone)
 
 
 def trouser_panels(body: Body, *, leg_length: float, hem_ratio: float, ease: float, waist_ease: float,
@@ -23,8 +23,8 @@ def trouser_panels(body: Body, *, leg_length: float, hem_ratio: float, ease: flo
     crotch. Returns (panels, stitches, waist edge index per panel)."""
     a = body.hips * (1 + ease) / 8                       # half of a quarter hip: crease in the middle
     wf = body.waist * (1 + waist_ease) / 4
-    ce = max(body.hips / 16, 0.04)                         # crotch extension
     cd = body.crotch_depth
+    ce = _crotch_extension(body, a, wf, cd, min(body.hip_depth, 0.8 * cd), back_rise)
     hip_d = min(body.hip_depth, 0.8 * cd)
     leg_girth = 4 * a + 2 * ce
     hw = max(hem_ratio * leg_girth / 4, 0.25 * body.leg_girth(leg_length) * (1 + ease), 0.06)
@@ -46,6 +46,27 @@ def trouser_panels(body: Body, *, leg_length: float, hem_ratio: float, ease: flo
     return [panels[n] for n in order], st, {n: idx[n]["waist"] for n in order}
 
 
+def _crotch_curve(a, ce, cd, rise) -> tuple[tuple, Edge]:
+    """(start point, edge) of a front_l-layout crotch seam: from the waist at (-a, rise) straight
+    down, then curving out to the crotch point (-a - ce, -cd)."""
+    return (-a, rise), Edge("cubic", ((-a, -0.55 * cd), (-a - 0.45 * ce, -cd)), "crotch")
+
+
+def _crotch_extension(body: Body, a, wf, cd, hip_d, back_rise) -> float:
+    """Crotch extension ce (m): the drafted hips / 16 (at least 4 cm), or, where the body's crotch
+    length is measured, the ce at which the front and back crotch seams together pass under the
+    body 7 mm off the skin (the measured length plus half a turn at the cloth's offset)."""
+    if body.crotch_length is None:
+        return max(body.hips / 16, 0.04)
+    target = body.crotch_length + np.pi * CLOTH_OFFSET
+
+    def total(ce):
+        return sum(curves.edge_length(p0, (-a - ce, -cd), e)
+                   for p0, e in (_crotch_curve(a, ce, cd, 0.0), _crotch_curve(a, ce, cd, back_rise)))
+
+    return solve_monotone(total, target, 0.04, max(0.3, body.hips / 4))
+
+
 def _trouser_outline(name, a, wf, ce, cd, hip_d, leg_length, hw, rise, body: Body):
     """One panel in the front_l layout: crotch on the -u side, side seam on +u."""
     bottom = -(cd + leg_length)
@@ -54,14 +75,14 @@ def _trouser_outline(name, a, wf, ce, cd, hip_d, leg_length, hw, rise, body: Bod
     e["side_lo"] = o.line((a, -hip_d), "side")
     e["side_up"] = o.quad((a, -0.35 * hip_d), (wf - a, 0.0), "side")
     e["waist"] = o.line((-a, rise), "waist")
-    crotch = (-a - ce, -cd)
-    e["crotch"] = o.cubic((-a, -0.55 * cd), (-a - 0.45 * ce, -cd), crotch, "crotch")
+    crotch_edge = _crotch_curve(a, ce, cd, rise)[1]
+    e["crotch"] = o.cubic(*crotch_edge.controls, (-a - ce, -cd), "crotch")
     e["inseam"] = o.close_line("inseam")
     back = name.startswith("back")
     frame = "leg_l" if name.endswith("_l") else "leg_r"
     d = 1.1 * body.thigh / (2 * np.pi)
     pl = placement(frame, "waist" + name[-2:], BACK_ROT if back else FRONT_ROT,
-                   (0.0, d if back else -d, 0.0), LEG_WRAP)
+                   (0.0, d if back else -d, 0.0), leg_wrap(cd))
     return o.panel(name, pl, "leg"), e
 
 
@@ -141,9 +162,9 @@ def waistband(body: Body, front: list[float], back: list[float], height: float,
     listed left to right as seen from outside), sewn to each other at the sides."""
     d = body.waist * 1.1 / (2 * np.pi)
     pf, fi = band_panel("band_front", front, height,
-                        placement("torso", "waist", FRONT_ROT, (0.0, -d, 0.0), TORSO_WRAP))
+                        placement("torso", "waist", FRONT_ROT, (0.0, -d, 0.0), HIP_WRAP))
     pb, bi = band_panel("band_back", back, height,
-                        placement("torso", "waist", BACK_ROT, (0.0, d, 0.0), TORSO_WRAP))
+                        placement("torso", "waist", BACK_ROT, (0.0, d, 0.0), HIP_WRAP))
     st.add("band_front", fi["side+"], "band_back", bi["side-"])
     st.add("band_front", fi["side-"], "band_back", bi["side+"])
     return [pf, pb], {"band_front": fi, "band_back": bi}

@@ -25,7 +25,6 @@ TORSO_WRAP = Wrap(kind="revolve", max_angle=2.5)
 HIP_WRAP = Wrap(kind="revolve", max_angle=np.pi, clearance=0.007)
 # Sleeves likewise: wrapped 2 cm off a thin arm, a sleeve's underarm seam stayed 8 cm open after sewing.
 LIMB_WRAP = Wrap(kind="revolve", max_angle=0.92 * 2 * np.pi, clearance=0.007)
-LEG_WRAP = Wrap(kind="revolve", max_angle=0.49 * 2 * np.pi)
 
 
 class Outline:
@@ -73,6 +72,13 @@ plus its contact margin 4 mm): a ring of cloth around a body part of girth g is 
 longer than g when it just touches, so every fitted opening adds that before its ease."""
 
 
+def leg_wrap(crotch_depth: float) -> Wrap:
+    """Wrap of a trouser panel whose crotch point lies `crotch_depth` (m) below its waist: around
+    the pelvis down to the crotch curve's start, around its leg below the crotch, 7 mm off the body
+    (the cloth's offset) like a straight skirt, so the panels start at their rest size."""
+    return Wrap(kind="revolve", max_angle=np.pi, clearance=CLOTH_OFFSET, crotch=(-0.5 * crotch_depth, -crotch_depth))
+
+
 def worn(girth: float) -> float:
     """Length (m) of a cloth ring that just touches a body part of `girth` (m)."""
     return float(girth) + 2 * np.pi * CLOTH_OFFSET
@@ -104,8 +110,13 @@ class Body:
     armhole_depth = property(lambda s: 0.125 * s.height)
     waist_depth = property(lambda s: 0.235 * s.height)
     hip_depth = property(lambda s: 0.11 * s.height)                           # waist to hip line
-    waist_height = property(lambda s: 0.61 * s.height)
-    crotch_depth = property(lambda s: max(0.18, s.waist_height - s.m["inseam"]) + 0.015)
+    waist_height = property(lambda s: s.m.get("waist_height", 0.61 * s.height))   # above the floor
+    # waist to crotch plus 1.5 cm of ease; an estimated waist height gets a floor of 18 cm
+    crotch_depth = property(lambda s: max(0.08 if "waist_height" in s.m else 0.18,
+                                          s.waist_height - s.m["inseam"]) + 0.015)
+    # total rise, waist to waist under the crotch; None where unmeasured (trousers then keep their
+    # drafted crotch extension)
+    crotch_length = property(lambda s: s.m.get("crotch_length"))
     bicep = property(lambda s: 0.34 * s.m["chest"])
     arm_root = property(lambda s: s.m.get("arm_root", s.bicep))   # the arm where a sleeve is set in
     wrist = property(lambda s: 0.175 * s.m["chest"])

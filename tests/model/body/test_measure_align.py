@@ -22,6 +22,10 @@ def test_mean_body_measurements_are_plausible(body64, mean_rest):
     assert 0.28 < m["neck"] < 0.40
     assert 0.35 < m["shoulder_width"] < 0.55 and 0.4 < m["arm_length"] < 0.6
     assert 0.65 < m["inseam"] < 0.85 and m["inseam"] < m["armpit_height"] < m["height"]
+    assert m["inseam"] < m["waist_height"] < m["armpit_height"]
+    # the rise passes down the front, under the crotch and up the back: longer than both drops
+    drop = m["waist_height"] - m["inseam"]
+    assert 2 * drop + 0.1 < m["crotch_length"] < 2 * drop + 0.5
 
 
 def test_height_rises_monotonically_with_the_height_phenotype(body64):

@@ -34,5 +34,6 @@ def anny_bodies():
         j = rest.rest_joints[0].detach().cpu().numpy().astype(np.float64)
         faces = np.asarray(model.shell_faces, np.int64)
         m = measure(v, model.faces, j)
-        out[name] = (v, faces, landmarks_from_joints(model.joint_names, j), {k: m[k] for k in SMALL})
+        keep = [*SMALL, "neck_base", "arm_root", "waist_height", "crotch_length"]  # as the bodies stage measures
+        out[name] = (v, faces, landmarks_from_joints(model.joint_names, j), {k: m[k] for k in keep})
     return out

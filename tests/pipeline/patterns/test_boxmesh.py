@@ -75,3 +75,25 @@ def test_writers_roundtrip(dressed, tmp_path):
     np.testing.assert_allclose(v, mesh.vertices, atol=1e-6)
     assert np.array_equal(f, mesh.faces) and np.array_equal(attrs["panel_id"], mesh.panel_id)
     np.testing.assert_allclose(np.stack([attrs["uv_0"], attrs["uv_1"]], 1), mesh.rest_uv, atol=1e-6)
+
+
+@pytest.mark.parametrize("body", ["mean", "heavy"])
+def test_trouser_seams_start_together(anny_bodies, body):
+    """Trouser panels wrap the pelvis above the crotch and each leg below it at rest size, so the
+    seams the sewing must close start close: the inseams meet, the crotch seams start within a
+    few centimetres (the gap between the thighs), most of the side seams within 2 cm."""
+    v, f, lm, m = anny_bodies[body]
+    pattern = build_pattern({"type": "trousers"}, m)
+    mesh = build_box_mesh(pattern, v, f, lm)
+    gaps = {}
+    for k, st in enumerate(pattern.stitches):
+        if st.a.panel.startswith("band"):
+            continue
+        pairs = mesh.stitch_pairs[mesh.stitch_id == k]
+        gap = np.linalg.norm(mesh.vertices[pairs[:, 0]] - mesh.vertices[pairs[:, 1]], axis=1)
+        label = next(p for p in pattern.panels if p.name == st.a.panel).edges[st.a.edge].label
+        gaps.setdefault(label, []).append(gap)
+    gaps = {k: np.concatenate(g) for k, g in gaps.items()}
+    assert gaps["inseam"].max() < 0.01, gaps["inseam"].max()
+    assert gaps["crotch"].max() < 0.08, gaps["crotch"].max()
+    assert np.median(gaps["side"]) < 0.02, np.median(gaps["side"])

@@ -87,3 +87,29 @@ def test_estimated_openings_without_the_optional_measurements(extreme_bodies):
     _, _, _, _, m = extreme_bodies[0]
     collar, _ = _opening_lengths(build_pattern({"type": "tshirt"}, {k: m[k] for k in MEASUREMENT_KEYS}))
     assert collar >= worn(1.25 * m["neck"]) * 1.05 - 1e-4
+
+
+def _crotch_seam_length(pattern) -> float:
+    """Front + back crotch seam length of one leg (m)."""
+    from pipeline.patterns.programs.common import edge_len
+
+    return sum(edge_len(p, i) for p in pattern.panels if p.name in ("front_l", "back_l")
+               for i, e in enumerate(p.edges) if e.label == "crotch")
+
+
+@pytest.mark.parametrize("garment", ["trousers", "shorts"])
+def test_crotch_seams_pass_under_the_body_at_the_extremes(extreme_bodies, garment):
+    """The front and back crotch seams together are the body's measured crotch length plus half a
+    turn at the cloth's offset (they must pass under the crotch, 7 mm off the skin), and the crotch
+    lies the measured waist-to-crotch drop below the waist."""
+    from pipeline.patterns import build_pattern
+    from pipeline.patterns.programs.common import CLOTH_OFFSET
+
+    for beta, v, faces, joints, m in extreme_bodies:
+        pattern = build_pattern({"type": garment}, m)
+        length = _crotch_seam_length(pattern)
+        assert length == pytest.approx(m["crotch_length"] + np.pi * CLOTH_OFFSET, abs=2e-3), f"body {beta}"
+        front = next(p for p in pattern.panels if p.name == "front_l")
+        depth = m["waist_height"] - m["inseam"] + 0.015      # 1.5 cm of ease below the crotch
+        crotch_v = min(y for _, y in front.vertices if y > -depth - 0.03)  # the crotch point, not the hem
+        assert crotch_v == pytest.approx(-depth, abs=1e-6), f"body {beta}"

@@ -66,3 +66,23 @@ def test_same_inputs_same_result_on_cpu(boxes, small_body):
     a = drape(boxes["skirt"], small_body, cfg)
     b = drape(boxes["skirt"], small_body, cfg)
     assert a.failure is None and np.array_equal(a.garment.vertices, b.garment.vertices)
+
+
+def test_trousers_sew_without_crumpling(body_model, small_body):
+    """A trouser box mesh starts sheared (each leg panel is wrapped around a tapering, bulging
+    leg); the sewing phase's damping lets it relax without springing into crumples, so the
+    welded garment starts untangled (measured: 0.0 intersecting pairs per triangle; 0.047 with
+    SewConfig.damping = 0) and self-contact can be used from there on."""
+    from dataclasses import replace
+
+    from pipeline.sim import drape
+
+    from .conftest import make_box
+
+    box = make_box(body_model, small_body, {"type": "trousers"}, 0.03)
+    cfg = DrapeConfig()
+    cfg = replace(cfg, settle=replace(cfg.settle, max_frames=1))  # the sewing is what is tested
+    result = drape(box, small_body, cfg)
+    assert result.failure is None
+    assert result.metrics["start_tangle"] <= cfg.self_contact.max_start_tangle, result.metrics
+    assert result.metrics["seam_gap"] < 0.03, result.metrics
