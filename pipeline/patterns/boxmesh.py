@@ -188,10 +188,16 @@ def _push_out(X, body_v, body_f, cfg: BoxMeshConfig) -> int:
 
 
 def measured_waist_z(pattern: Pattern, body_v: np.ndarray) -> float | None:
-    """z of the waist the pattern was drafted for, when it was drafted on this body: its
-    measurements hold a measured waist height and the body's height (Z extent) matches theirs to
-    1 cm. Waistbands are cut to the girth measured there, so they are placed there too."""
+    """z of the waist a bifurcated garment (a panel in a leg frame) was drafted for, when it was
+    drafted on this body: its measurements hold a measured waist height and the body's height (Z
+    extent) matches theirs to 1 cm. Trousers are drafted from the drop from that waist to the
+    crotch, so they are placed there too; other garments keep the joint-estimated waist
+    (frames.WAIST_FRACTION: on a short body 4 cm above the narrowest girth, where a skirt's
+    waistband, placed snug in that groove instead, rode up only half as far as the body in
+    tests/pipeline/sim/test_attachments.py)."""
     m = pattern.measurements
+    if not any(p.placement.frame in ("leg_l", "leg_r") for p in pattern.panels):
+        return None
     if "waist_height" not in m or "height" not in m or not np.isfinite(float(m["waist_height"])):
         return None
     floor, top = float(body_v[:, 2].min()), float(body_v[:, 2].max())

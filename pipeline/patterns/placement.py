@@ -8,6 +8,8 @@ normal made perpendicular to d, t = d x n the panel's across direction):
   rest shape is kept across. R(s) per 2 cm row = the farthest relevant body point in the
   panel's angular sector plus the clearance, at least the radius that keeps the panel within
   `max_angle`.
+- trouser (a revolve wrap with `crotch` set, leg frames): around the pelvis above the crotch
+  band, around the panel's own leg below it, blended in between (_trouser_leg).
 - cone: an annular-sector panel (flared skirt) rolls onto an elliptical cone about the axis at
   rest size: every ring keeps its rest length (sin alpha = total_angle / 2 pi), shaped like the
   body's waist section, and each generator keeps its rest length from the waist; a ring grows
@@ -26,10 +28,9 @@ from .model import Panel
 ARM_GROUPS = {"arm_l", "arm_r"}
 RELEVANT = {"torso": {"torso", "head", "leg_l", "leg_r"}, "leg_l": {"torso", "leg_l"},
             "leg_r": {"torso", "leg_r"}, "arm_l": {"arm_l"}, "arm_r": {"arm_r"}}
-# Above the crotch a leg panel wraps the whole pelvis (its rows' ellipses are centred on the
-# body, not the leg), with the panel's crease (w = 0) kept where the ellipse crosses the leg axis.
 MIDLINE_GAP = 0.003  # m: how close a trouser leg may start to the body's midline (the other leg's half)
 LEG_SMOOTH_ROWS = 4  # a trouser leg hangs over the knee and calf: body profile enveloped over +-4 rows
+# (measured on a wide trouser leg: the start's 90th-percentile shear strain 0.34 -> 0.29)
 SIN_MAX = 0.85  # steepest cone flank: a full circle skirt becomes a cone of ~58 deg, not a flat disc
 
 
@@ -162,24 +163,22 @@ def _ellipse_at_arclength(A, B, w, psi0=None, samples: int = 129):
 
 
 def _revolve(P, body, frame, wrap, cfg: PlacementConfig, w_from=None, y_anchor: float = 0.0,
-             max_angle: float | None = None, s_max: float = np.inf, smooth: int = 0):
+             max_angle: float | None = None, smooth: int = 0):
     """Rows of the panel on ellipses about the part axis. The panel's across coordinate w, minus
     `w_from` (per vertex, default 0: the rigid placement's axis), is arc length from where the
-    ellipse crosses the line y = y_anchor (part frame t coordinate) on the panel's side. Rows
-    above height s_max (along the axis) take the ellipse of the row at s_max; `smooth`: see
-    _row_ellipses."""
+    ellipse crosses the line y = y_anchor (part frame t coordinate) on the panel's side (beyond
+    the ellipse: its extreme there). max_angle overrides the wrap's; `smooth`: see _row_ellipses."""
     root, d, n, t = frame
     rel = P - root
     s, w = rel @ d, rel @ t
-    s_row = np.minimum(s, s_max)
     if w_from is not None:
         w = w - w_from
     B_rel = body - root
     clearance = cfg.clearance if wrap.clearance is None else wrap.clearance
-    centres, prm = _row_ellipses(s_row, w, B_rel @ d, B_rel @ n, B_rel @ t, cfg.row_height,
+    centres, prm = _row_ellipses(s, w, B_rel @ d, B_rel @ n, B_rel @ t, cfg.row_height,
                                  wrap.max_angle if max_angle is None else max_angle, clearance, cfg.min_radius,
                                  smooth)
-    cx, cy, A, B = (np.interp(s_row, centres, prm[:, i]) for i in range(4))
+    cx, cy, A, B = (np.interp(s, centres, prm[:, i]) for i in range(4))
     psi0 = np.arcsin(np.clip((y_anchor - cy) / B, -1.0, 1.0))  # the ellipse crossing y = y_anchor (front side)
     psi = _ellipse_at_arclength(A, B, w, psi0)
     x, y = cx + A * np.cos(psi), cy + B * np.sin(psi)
@@ -202,11 +201,11 @@ def _outline_span(panel: Panel, Q, T, root, d, t, s):
 
 
 def _trouser_leg(P, body_lower, frame, wrap, cfg: PlacementConfig, lm, panel):
-    """A trouser panel (wrap.crotch set): below the crotch each row wraps the leg centred on the
-    leg's front or back at rest size (front and back panels meet at the side and inseam); above
-    the crotch band's top it wraps the whole pelvis with its inner edge on the body's midline, so
-    the four panels close around the hips at rest size and the crotch seams start together; in
-    between the two placements blend smoothly (the crotch extension turns under the pelvis)."""
+    """A trouser panel (wrap.crotch set): below the crotch each row wraps its leg from the leg's
+    innermost point, at rest size (front and back panels meet at the inseam and the outer side);
+    above the crotch band's top it wraps the whole pelvis with its inner edge on the body's
+    midline, so the four panels close around the hips at rest size and the crotch seams start
+    together; in between the two placements blend smoothly (the crotch extension turns under)."""
     root, d, n, t = frame
     rel = P - root
     s, w = rel @ d, rel @ t
@@ -221,7 +220,10 @@ def _trouser_leg(P, body_lower, frame, wrap, cfg: PlacementConfig, lm, panel):
     # front and back panels meet there and, at rest size, at the leg's outer side; above it the
     # leg's section is the body's half on the leg's side of the midline (the buttock included)
     y_b = (body_lower - root) @ t
-    half = body_lower[(y_b - y_mid) * np.sign(y_mid) < 0]
+    s_ankle = float((lm["ankle_l" if panel.placement.frame == "leg_l" else "ankle_r"] - root) @ d)
+    # the foot is left out: a hem at the ankle hangs over it (the push-out lifts it off the
+    # instep) instead of opening its seams around the whole foot
+    half = body_lower[((y_b - y_mid) * np.sign(y_mid) < 0) & ((body_lower - root) @ d >= s_ankle)]
     leg = _revolve(P, half, frame, wrap, cfg, w_from=inner, y_anchor=np.sign(y_mid) * 1e3, max_angle=2 * np.pi,
                    smooth=LEG_SMOOTH_ROWS)
     # where the thighs touch, the ellipse reaches past the midline: keep each leg on its own side

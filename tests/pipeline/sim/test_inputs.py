@@ -32,6 +32,29 @@ def test_box_mesh_converts_and_welds():
     assert (g.vertex_label[g.weld_map[[1, 2]]] == 0).all()
 
 
+def test_a_seam_of_two_different_edges_is_unlabelled_and_not_pinned():
+    """Panel a's edge is a 'waist', sewn to panel b's 'hem' (a dress's skirt to its bodice): the
+    welded seam lies inside the garment (label -1), and neither the sewing nor the settling pins
+    it to the skin; a waist sewn to a waist (a skirt's side seam top) keeps its label and its pins."""
+    from pipeline.sim import DrapeConfig
+    from pipeline.sim.draping import _pins
+
+    box = _Box()
+    box.label_names, box.edge_label = ["hem", "waist"], np.array([-1, 1, 1, -1, -1, 0, 0, -1])
+    cloth, stitches = from_box_mesh(box)
+    body_v = np.array([[0, 0, -1.0], [1, 0, -1], [0, 1, -1]])
+    body_f = np.array([[0, 1, 2]])
+    assert len(_pins(cloth, body_v, body_f, DrapeConfig(), stitches)[0]) == 0
+    g = weld(cloth, stitches)
+    assert (g.vertex_label[g.weld_map[[1, 2]]] == -1).all()
+    assert len(_pins(g, body_v, body_f, DrapeConfig())[0]) == 0
+    box.edge_label = np.array([-1, 1, 1, -1, -1, 1, 1, -1])   # waist sewn to waist
+    cloth, stitches = from_box_mesh(box)
+    assert _pins(cloth, body_v, body_f, DrapeConfig(), stitches)[0].tolist() == [1, 2, 5, 6]
+    g = weld(cloth, stitches)
+    assert (g.vertex_label[g.weld_map[[1, 2]]] == 1).all()
+
+
 def test_weld_groups_are_transitive():
     wm = weld_groups(6, np.array([[0, 3], [3, 5], [1, 2]]))
     assert wm[0] == wm[3] == wm[5] and wm[1] == wm[2] and len(set(wm.tolist())) == 3
