@@ -176,7 +176,8 @@ def measure(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray) -> dict
         joints: (J, 3) the body's pose joints (POSE_JOINTS order).
     Returns:
         {height, chest, waist, hips, neck, neck_base, arm_root, shoulder_width, arm_length,
-         inseam, crotch_height, armpit_height, waist_height, crotch_length}; NaN where a section is missing (e.g. a posed body).
+         inseam, crotch_height, armpit_height, waist_height, crotch_length}; NaN where a section
+        is missing (e.g. a posed body).
     """
     v = np.asarray(vertices, dtype=np.float64)
     j = np.asarray(joints, dtype=np.float64)

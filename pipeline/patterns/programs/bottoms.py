@@ -24,7 +24,7 @@ def trouser_panels(body: Body, *, leg_length: float, hem_ratio: float, ease: flo
     a = body.hips * (1 + ease) / 8                       # half of a quarter hip: crease in the middle
     wf = body.waist * (1 + waist_ease) / 4
     cd = body.crotch_depth
-    ce = _crotch_extension(body, a, wf, cd, min(body.hip_depth, 0.8 * cd), back_rise)
+    ce = _crotch_extension(body, a, cd, back_rise)
     hip_d = min(body.hip_depth, 0.8 * cd)
     leg_girth = 4 * a + 2 * ce
     hw = max(hem_ratio * leg_girth / 4, 0.25 * body.leg_girth(leg_length) * (1 + ease), 0.06)
@@ -52,7 +52,7 @@ def _crotch_curve(a, ce, cd, rise) -> tuple[tuple, Edge]:
     return (-a, rise), Edge("cubic", ((-a, -0.55 * cd), (-a - 0.45 * ce, -cd)), "crotch")
 
 
-def _crotch_extension(body: Body, a, wf, cd, hip_d, back_rise) -> float:
+def _crotch_extension(body: Body, a, cd, back_rise) -> float:
     """Crotch extension ce (m): the drafted hips / 16 (at least 4 cm), or, where the body's crotch
     length is measured, the ce at which the front and back crotch seams together pass under the
     body 7 mm off the skin (the measured length plus half a turn at the cloth's offset)."""
