@@ -69,7 +69,7 @@ class Wrap:
     `crotch` (revolve, leg frames only): (v_top, v_crotch), the panel heights between which a
     trouser panel turns from wrapping the pelvis (above v_top: its inner edge on the body's
     midline, the four leg panels closing around the hips at rest size) to wrapping its own leg
-    (below v_crotch: each row centred on the leg's front or back)."""
+    (below v_crotch: each row wrapped from the leg's innermost point)."""
 
     kind: str = "revolve"
     max_angle: float = 2.5

@@ -162,13 +162,10 @@ def weld(cloth: ClothMesh, stitches: np.ndarray, positions: np.ndarray | None = 
     pos = np.stack([np.bincount(wmap, x[:, k], minlength=m) for k in range(3)], 1) / count[:, None]
     faces = wmap[cloth.faces]
     keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
-    label = np.full(m, -1, np.int64)
-    on_edge = cloth.vertex_label >= 0
-    label[wmap[on_edge]] = cloth.vertex_label[on_edge]
     lo = np.full(m, np.iinfo(np.int64).max)
     np.minimum.at(lo, wmap, cloth.vertex_label)
     hi = np.full(m, -1, np.int64)
     np.maximum.at(hi, wmap, cloth.vertex_label)
-    label[lo != hi] = -1
+    label = np.where(lo == hi, hi, -1)
     return ClothMesh(pos, faces[keep], cloth.face_uv[keep], cloth.face_panel[keep], label,
                      list(cloth.panel_names), list(cloth.label_names), wmap)

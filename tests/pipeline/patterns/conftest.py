@@ -25,6 +25,7 @@ def anny_bodies():
     body = pytest.importorskip("model.body")
     from model.body.measure import measure
     from pipeline.patterns import landmarks_from_joints
+    from pipeline.patterns.programs.base import MEASUREMENT_KEYS, OPTIONAL_MEASUREMENT_KEYS
 
     model = body.BodyModel()
     out = {}
@@ -34,6 +35,6 @@ def anny_bodies():
         j = rest.rest_joints[0].detach().cpu().numpy().astype(np.float64)
         faces = np.asarray(model.shell_faces, np.int64)
         m = measure(v, model.faces, j)
-        keep = [*SMALL, "neck_base", "arm_root", "waist_height", "crotch_length"]  # as the bodies stage measures
+        keep = (*MEASUREMENT_KEYS, *OPTIONAL_MEASUREMENT_KEYS)  # what drafting reads, as the bodies stage measures
         out[name] = (v, faces, landmarks_from_joints(model.joint_names, j), {k: m[k] for k in keep})
     return out
