@@ -59,8 +59,10 @@ class SelfContactConfig:
                               "posing)", False)
     margin: float = doc_field("interaction distance (m): cloth layers rest about this far apart (a cloth "
                               "thickness of a few mm)", 0.003)
-    gap: float = doc_field("extra detection distance (m) beyond the margin; each step may move a vertex "
-                           "at most ~0.4 (margin + gap), so this also bounds the speed of the cloth", 0.002)
+    gap: float = doc_field("extra detection distance (m) beyond the margin. Each step may move a vertex at "
+                           "most ~0.4 (margin + gap), so this bounds the cloth's speed: at 2 mm (0.24 m/s at "
+                           "dt = 1/120 s) raised arms outran a T-shirt's shoulders (14 vertices 15 mm inside); "
+                           "at 10 mm (0.62 m/s) the cloth keeps up, at no extra cost", 0.010)
     detect_every: int = doc_field("re-detect contacts before every k-th VBD iteration (0: once per step, "
                                   "before and after the solver's initial guess)", 0)
     max_start_tangle: float = doc_field("self-contact is used only if every welded garment of the batch starts with at "

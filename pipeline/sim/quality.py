@@ -2,7 +2,11 @@
 
 Methods (float64 geometry):
   penetration       a cloth vertex penetrates if its winding number w.r.t. the closed skin is
-                    > 0.5 (igl.fast_winding_number); depth = -signed distance (igl.signed_distance).
+                    in (0.5, 1.5] (igl.fast_winding_number); depth = -signed distance
+                    (igl.signed_distance). Above 1.5 it lies inside two overlapping parts of the
+                    posed body (the skin's own self-intersection, e.g. thigh and belly when
+                    sitting): counted as in_body_overlap, reported and not gated, since no cloth
+                    position there is outside the body.
   crossing edges    a cloth edge with both ends outside the body whose segment runs inside the skin
                     (exact segment-triangle test: one ray per edge, direction = the edge vector,
                     through igl's AABB tree; hits at parameter t in [0, 1] lie on the segment and
@@ -23,17 +27,23 @@ from .config import QualityThresholds, with_self_contact
 from .garment import ClothMesh
 
 
-def penetration(body_v: np.ndarray, body_f: np.ndarray, x: np.ndarray) -> tuple[int, float]:
-    """(count, max depth m) of points x (N, 3) inside the closed mesh (body_v, body_f)."""
+def penetration(body_v: np.ndarray, body_f: np.ndarray, x: np.ndarray,
+                winding: np.ndarray | None = None) -> tuple[int, float, int]:
+    """(count, max depth m, in_overlap) of points x (N, 3) inside the closed mesh (body_v,
+    body_f). A point whose winding number exceeds 1.5 lies where two parts of the body occupy the
+    same space (an LBS-posed body's thigh sunk into its belly when sitting): no position there is
+    outside the body, so such points are counted apart (in_overlap) and not in count or depth.
+    `winding` (N,): the points' winding numbers if already computed."""
     import igl
 
     bv, bf = np.asarray(body_v, np.float64), np.asarray(body_f, np.int64)
     x = np.asarray(x, np.float64)
-    inside = igl.fast_winding_number(bv, bf, x) > 0.5
+    w = igl.fast_winding_number(bv, bf, x) if winding is None else winding
+    inside, overlap = (w > 0.5) & (w <= 1.5), int((w > 1.5).sum())
     if not inside.any():
-        return 0, 0.0
+        return 0, 0.0, overlap
     d = igl.signed_distance(x[inside], bv, bf, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)[0]
-    return int(inside.sum()), float(np.abs(d).max())
+    return int(inside.sum()), float(np.abs(d).max()), overlap
 
 
 def crossing_edges(body_v: np.ndarray, body_f: np.ndarray, x: np.ndarray, edges: np.ndarray,
@@ -121,11 +131,12 @@ def garment_metrics(cloth: ClothMesh, body_v: np.ndarray, body_f: np.ndarray,
 
     x = cloth.vertices if x is None else np.asarray(x, np.float64)
     bv, bf = np.asarray(body_v, np.float64), np.asarray(body_f, np.int64)
-    outside = igl.fast_winding_number(bv, bf, x) <= 0.5
-    count, depth = penetration(bv, bf, x)
+    winding = igl.fast_winding_number(bv, bf, x)
+    outside = winding <= 0.5
+    count, depth, overlap = penetration(bv, bf, x, winding)
     s_max, s_mean = stretch(cloth, x)
     pairs = self_intersections(x, cloth.faces)
-    return {"penetrating": count, "max_depth": depth,
+    return {"penetrating": count, "max_depth": depth, "in_body_overlap": overlap,
             "crossing_edges": crossing_edges(bv, bf, x, cloth.rest_edges()[0], outside, crossing_min_inside),
             "self_intersections": pairs, "self_intersection_ratio": pairs / len(cloth.faces),
             "max_stretch": s_max, "mean_stretch": s_mean}
@@ -179,8 +190,8 @@ def judge_pose(garment: ClothMesh, frame, body_f: np.ndarray, t: QualityThreshol
 def _pose_retry(entry: dict, cfg, t: QualityThresholds):
     """The PoseConfig to pose a failed pose with once more, or None: cloth self-contact where its
     folds passed through each other (and it was off), 1.5x the settling budget where it did not
-    settle; other failures (penetration, stretch, explosions) are not retried, since self-contact
-    makes penetration worse (its truncated steps let a moving limb outrun the cloth)."""
+    settle; other failures (penetration, stretch, explosions) are not retried: self-contact does not
+    cure them (measured on sit: cloth held between folds is pressed into the hip crease)."""
     import dataclasses
 
     q = entry.get("quality") or {}

@@ -18,9 +18,20 @@ CUBE_F = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5,
 
 def test_penetration_counts_and_depth():
     pts = np.array([[0.5, 0.5, 0.5], [0.5, 0.5, 0.9], [2, 2, 2]])
-    count, depth = penetration(CUBE_V, CUBE_F, pts)
-    assert count == 2 and depth == pytest.approx(0.5, abs=1e-9)
-    assert penetration(CUBE_V, CUBE_F, pts[2:]) == (0, 0.0)
+    count, depth, overlap = penetration(CUBE_V, CUBE_F, pts)
+    assert count == 2 and depth == pytest.approx(0.5, abs=1e-9) and overlap == 0
+    assert penetration(CUBE_V, CUBE_F, pts[2:]) == (0, 0.0, 0)
+
+
+def test_penetration_inside_two_overlapping_parts_is_counted_apart():
+    # one mesh of two unit cubes overlapping in x in [0.5, 1] (a self-intersecting body): a point
+    # in the shared region is inside both parts (winding 2), one in a single part is penetrating
+    v = np.concatenate([CUBE_V, CUBE_V + [0.5, 0, 0]])
+    f = np.concatenate([CUBE_F, CUBE_F + 8])
+    pts = np.array([[0.75, 0.5, 0.5], [0.2, 0.5, 0.5], [1.4, 0.5, 0.5], [3, 3, 3]])
+    count, depth, overlap = penetration(v, f, pts)
+    assert (count, overlap) == (2, 1)
+    assert depth == pytest.approx(0.2, abs=1e-9)  # the overlap point's depth is not the deepest
 
 
 def test_crossing_edges_need_both_ends_outside_and_length_inside():
