@@ -160,11 +160,11 @@ def make_body(name: str) -> dict:
 
     from model.body.measure import measure
     from model.body.spaces import POSE_JOINTS
-    from pipeline.bodies.stage import body_model
+    from pipeline.bodies.artifact import body_model
     from pipeline.patterns import landmarks_from_joints
     from pipeline.sim import SimBody
 
-    model = body_model("", "cpu")
+    model = body_model()
     beta = np.array(beta_of(name), np.float64)
     with torch.no_grad():
         out = model.rest(beta[None])
@@ -383,9 +383,9 @@ def view_bounds(poses: list[str]) -> tuple[list, dict]:
     import torch
 
     from model.body.poses import named_pose
-    from pipeline.bodies.stage import body_model
+    from pipeline.bodies.artifact import body_model
 
-    model = body_model("", "cpu")
+    model = body_model()
     betas = np.array([beta_of(n) for n in BODIES])
     names = ["canonical"] + sorted(set(FULL["poses"].split(",")) | set(poses))
     pad = np.array([0.06, 0.06, 0.04])

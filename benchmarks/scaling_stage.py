@@ -14,7 +14,8 @@ import functools
 import os
 from dataclasses import replace
 
-from pipeline.dag import Sample, Stage, doc_field, register
+from core.config import doc_field
+from pipeline.dag.stage import Sample, Stage, register
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

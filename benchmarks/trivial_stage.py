@@ -3,7 +3,8 @@ import dataclasses
 import json
 from pathlib import Path
 
-from pipeline.dag import Sample, Stage, doc_field, register
+from core.config import doc_field
+from pipeline.dag.stage import Sample, Stage, register
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -69,7 +69,7 @@ def train(
     rank 0 writes)."""
     import json
 
-    from model.nets.configio import from_dict
+    from core.config import build_config
     from model.train.checkpoint import CheckpointError
     from model.train.config import TrainConfig
     from model.train.data import DataError, load_npz_folder
@@ -77,7 +77,7 @@ def train(
     from model.train.trainer import train as run
 
     try:
-        cfg = from_dict(TrainConfig, json.loads(config.read_text())) if config else small_train_config()
+        cfg = build_config(TrainConfig, json.loads(config.read_text())) if config else small_train_config()
         if str(data) == "demo":
             from model.train.demo_data import make_demo_data
 

@@ -115,7 +115,8 @@ def data_verify(
 def _datasets_of(workflow: Path, root: Optional[Path]) -> list[Path]:
     """The dataset folders of a workflow's finished `shards` stages (an error if there are none)."""
     from .dag.report import stage_outputs
-    from .shards.stage import Shards, dataset_path
+    from .shards.artifact import dataset_path
+    from .shards.stage import Shards
 
     wf = _load(workflow, root)
     names = [n for n, spec in wf.stages.items() if spec.kind is Shards]

@@ -6,11 +6,11 @@ plain ASCII/binary triangle PLYs from other tools, with errors that name the fil
 """
 from __future__ import annotations
 
-import os
-import uuid
 from pathlib import Path
 
 import numpy as np
+
+from core.files import atomic_writer
 
 _PLY_TYPES = {"float": "<f4", "float32": "<f4", "double": "<f8", "float64": "<f8", "uchar": "u1", "uint8": "u1",
               "char": "i1", "int8": "i1", "short": "<i2", "int16": "<i2", "ushort": "<u2", "uint16": "<u2",
@@ -45,13 +45,10 @@ def write_ply(path: Path | str, vertices: np.ndarray, faces: np.ndarray,
     face_block = np.empty(len(f), dtype=[("n", "u1"), ("i", "<i4", 3)])
     face_block["n"] = 3
     face_block["i"] = f
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    with open(tmp, "wb") as fh:
+    with atomic_writer(path) as fh:
         fh.write(("\n".join(header) + "\n").encode("ascii"))
         fh.write(vert_block.astype("<f4").tobytes())
         fh.write(face_block.tobytes())
-    os.replace(tmp, path)
 
 
 def _parse_header(path: Path, fh) -> tuple[str, list[tuple[str, int, list]]]:

@@ -5,7 +5,7 @@ Modules (one job each): ``spaces`` (labels, joints, validation), ``limits`` (joi
 ``anny_data`` (the only anny adapter: build/cache/extract), ``anny_model`` (``BodyModel``),
 ``lbs`` (kinematics and skinning math), ``skin_weights``, ``mesh`` (topology, closest points),
 ``slicing`` (plane sections), ``align`` (rigid alignment to the mean body), ``measure`` (girths
-and lengths), ``poses`` (named and random poses), ``rotations`` (numpy conversions), ``bvh`` +
+and lengths), ``poses`` (named and random poses), ``bvh`` +
 ``retarget`` (motion capture), ``preview`` (PNG renders).
 
 Mesh facts: 13,718 vertices, 27,420 triangles in four closed components (skin 13,348 vertices,

@@ -14,7 +14,7 @@ from typing import Mapping
 
 import numpy as np
 
-from model.body import rotations as rot
+from core import rotations as rot
 
 
 @dataclass

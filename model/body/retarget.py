@@ -28,7 +28,7 @@ from typing import Mapping
 
 import numpy as np
 
-from model.body import rotations as rot
+from core import rotations as rot
 from model.body.bvh import BvhClip
 from model.body.spaces import JOINT_PARENTS, MEAN_REST_JOINTS, POSE_JOINTS
 

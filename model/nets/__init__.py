@@ -3,7 +3,7 @@
 Modules: ``encoding`` (unit box + positional encoding), ``layers`` (activations, inits),
 ``siren`` (identity SDF, FiLM SIREN), ``clothing`` (clothing UDF, FiLM residual MLP), ``mlp``
 (skip MLP), ``fields`` (shape, pose and skinning fields), ``kinematics`` (Rodrigues, forward
-kinematics, LBS), ``model`` (``FourSpaceModel`` + latent tables), ``configio`` (configs <-> JSON).
+kinematics, LBS), ``model`` (``FourSpaceModel`` + latent tables), configs <-> JSON in ``core.config``.
 Saving and loading models: ``model.train.checkpoint`` (safetensors + JSON).
 """
 from model.nets.clothing import ClothingConfig, ClothingUDF

@@ -2,7 +2,7 @@
 
 Layout of a training directory ``out/``:
 
-    out/train_config.json                 TrainConfig (configio JSON)
+    out/train_config.json                 TrainConfig (core.config JSON)
     out/model.safetensors, out/model.json the latest model (weights + codes; config and names)
     out/checkpoints/latest.json           {"name": "<checkpoint dir>"}  (written last)
     out/checkpoints/<stage>-<step>/
@@ -17,7 +17,6 @@ the recorded sha256s, and any unreadable or corrupt file raises ``CheckpointErro
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -27,7 +26,8 @@ from typing import Any
 
 import torch
 
-from model.nets.configio import from_dict, to_dict, write_json
+from core.files import file_sha256, temp_path, write_json_atomic
+from core.config import build_config, config_to_data
 from model.nets.model import FourSpaceModel, ModelConfig
 
 FORMAT = "neural-abc-four-space/1"
@@ -37,18 +37,10 @@ class CheckpointError(RuntimeError):
     """A checkpoint or model file is missing, unreadable or corrupt (the message names it)."""
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _save_tensors(tensors: dict[str, torch.Tensor], path: Path, metadata: dict[str, str] | None = None) -> None:
     from safetensors.torch import save_file
 
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    tmp = temp_path(path)
     save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, str(tmp), metadata=metadata)
     os.replace(tmp, path)
 
@@ -79,7 +71,7 @@ def save_model(model: FourSpaceModel, folder: str | Path) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     _save_tensors(model.state_dict(), folder / "model.safetensors", {"format": FORMAT})
-    write_json(folder / "model.json", {"format": FORMAT, "config": to_dict(model.cfg),
+    write_json_atomic(folder / "model.json", {"format": FORMAT, "config": config_to_data(model.cfg),
                                        "identities": model.identity_codes.names,
                                        "garments": model.garment_codes.names})
     return folder
@@ -92,7 +84,7 @@ def load_model(folder: str | Path, device: str | torch.device = "cpu") -> FourSp
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise CheckpointError(f"{folder / 'model.json'}: not a {FORMAT} model description")
     try:
-        cfg = from_dict(ModelConfig, meta["config"])
+        cfg = build_config(ModelConfig, meta["config"])
     except (KeyError, ValueError, TypeError) as exc:
         raise CheckpointError(f"{folder / 'model.json'}: bad model config ({exc})") from None
     model = FourSpaceModel(cfg, meta["identities"], meta["garments"])
@@ -145,13 +137,13 @@ def save_checkpoint(out_dir: str | Path, model: FourSpaceModel, opt: torch.optim
         tensors, data = optimizer_tensors(opt)
         _save_tensors(tensors, tmp / "optimizer.safetensors")
         state["optimizer"] = data
-    state["files"] = {p.name: _sha256(p) for p in sorted(tmp.iterdir())}
-    write_json(tmp / "state.json", state)
+    state["files"] = {p.name: file_sha256(p) for p in sorted(tmp.iterdir())}
+    write_json_atomic(tmp / "state.json", state, allow_nan=True)  # a diverged loss stays NaN
     final = root / name
     if final.exists():
         shutil.rmtree(final)
     os.replace(tmp, final)
-    write_json(root / "latest.json", {"name": name})
+    write_json_atomic(root / "latest.json", {"name": name})
     done = sorted((p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")),
                   key=lambda p: p.stat().st_mtime)
     for old in done[:-keep] if keep > 0 else []:
@@ -181,7 +173,7 @@ def load_checkpoint(folder: str | Path, device: str | torch.device = "cpu"
         path = folder / fname
         if not path.is_file():
             raise CheckpointError(f"{path}: missing")
-        if _sha256(path) != digest:
+        if file_sha256(path) != digest:
             raise CheckpointError(f"{path}: corrupt (sha256 differs from {folder / 'state.json'})")
     model = load_model(folder, device)
     opt = None

@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from model.nets.clothing import ClothingConfig
 from model.nets.encoding import EncodingConfig

@@ -23,10 +23,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
-import numpy as np
 import torch
 
-from model.nets.configio import from_dict, to_dict, write_json
+from core.files import write_json_atomic
+from core.config import build_config, config_to_data
 from model.nets.model import FourSpaceModel
 from model.train import checkpoint as ckpt
 from model.train import distributed as ddp
@@ -243,12 +243,12 @@ def _prepare_out_dir(cfg: TrainConfig, out_dir: Path, resume: bool, write: bool 
     cfg_file = out_dir / "train_config.json"
     latest = ckpt.latest_checkpoint(out_dir) if resume else None
     if latest is not None and cfg_file.exists():
-        old = from_dict(TrainConfig, ckpt._load_json(cfg_file))
-        if to_dict(old.model) != to_dict(cfg.model):
+        old = build_config(TrainConfig, ckpt._load_json(cfg_file))
+        if config_to_data(old.model) != config_to_data(cfg.model):
             raise ckpt.CheckpointError(f"{cfg_file}: the model config differs from the one to resume with; "
                                        "use a new out_dir or --no-resume")
     if write:
-        write_json(cfg_file, to_dict(cfg))
+        write_json_atomic(cfg_file, config_to_data(cfg))
     return latest
 
 
@@ -308,8 +308,9 @@ def train(cfg: TrainConfig, data: TrainingData, out_dir: str | Path, *, stages: 
 def _write_results(model: FourSpaceModel, out_dir: Path, state: dict) -> None:
     """The final model, history.json and curves.png."""
     ckpt.save_model(model, out_dir)
-    write_json(out_dir / "history.json", {"columns": _columns(state), "history": state["history"],
-                                          "summary": state["summary"]})
+    # allow_nan: a diverged loss is recorded as it was (NaN), not hidden by a failed write
+    write_json_atomic(out_dir / "history.json", {"columns": _columns(state), "history": state["history"],
+                                                 "summary": state["summary"]}, allow_nan=True)
     try:
         from model.train.plot import training_curves_png
 

@@ -16,7 +16,8 @@ from typing import Literal
 import numpy as np
 
 from model.body import spaces
-from pipeline.dag import Sample, doc_field
+from core.config import doc_field
+from pipeline.dag.stage import Sample
 
 #: Adult bodies by default (Anny's age: 0 baby, 1/3 child, 2/3 young adult, 1 old); the other
 #: phenotypes stay off their extremes, where Anny's blendshapes grow implausible. Height 0.25-0.6
@@ -98,17 +99,17 @@ def _draw_shape(cfg: BodySampling, rng: np.random.Generator, n: int) -> np.ndarr
 
 
 def draw_parameters(cfg: BodySampling, params: dict, rng: np.random.Generator,
-                    named_rng) -> tuple[np.ndarray, np.ndarray]:
+                    shared_rng) -> tuple[np.ndarray, np.ndarray]:
     """(beta_s (6,), beta_i (K,)) of one body.
 
-    rng: the sample's own generator; named_rng(stream): a generator shared across samples, used
+    rng: the sample's own generator; shared_rng(stream): a generator shared across samples, used
     in grid mode so that identity k and shape m are the same wherever they appear.
     """
     if cfg.mode == "explicit":
         b = cfg.bodies[params["n"]]
         return spaces.shape_vector(b.shape), spaces.identity_vector(b.identity)
     if cfg.mode == "grid":
-        shape_rng, id_rng = named_rng(f"shape/{params['shape_id']}"), named_rng(f"identity/{params['identity_id']}")
+        shape_rng, id_rng = shared_rng(f"shape/{params['shape_id']}"), shared_rng(f"identity/{params['identity_id']}")
     else:
         shape_rng = id_rng = rng
     beta_s = _draw_shape(cfg, shape_rng, params["shape_id"])

@@ -10,17 +10,17 @@ normals), ``sample`` (all of it for one sample, with a quality gate).
 numpy/scipy in float64; closest points through ``pipeline.fields.query``; LBS through
 ``model.body.lbs`` (torch, float64).
 """
-from .align import SampleAlignment, alignment_to_mean
-from .sample import Body, CanonConfig, CanonSample, Garment, canonicalise_sample, unpose_body
-from .shape_transfer import ShapeTransfer, ShapeTransferConfig, SurfaceBinding, bind, transfer_to_mean, unbind
-from .unpose import CanonMetrics, Canonicalised, canon_metrics, canonicalise, pose_points, unpose_points
-from .weights import (TransferredWeights, WeightTransferConfig, closest_point_weights, nearest_vertex_weights,
-                      transfer_weights)
+from core.lazy import lazy_exports
 
-__all__ = [
-    "Body", "CanonConfig", "CanonMetrics", "CanonSample", "Canonicalised", "Garment", "SampleAlignment",
-    "ShapeTransfer", "ShapeTransferConfig", "SurfaceBinding", "TransferredWeights", "WeightTransferConfig",
-    "alignment_to_mean", "bind", "canon_metrics", "canonicalise", "canonicalise_sample", "closest_point_weights",
-    "nearest_vertex_weights", "pose_points", "transfer_to_mean", "transfer_weights", "unbind", "unpose_body",
-    "unpose_points",
-]
+__all__, __getattr__, __dir__ = lazy_exports(__name__, {
+    "SampleAlignment": "align", "alignment_to_mean": "align",
+    "Body": "sample", "CanonConfig": "config", "CanonSample": "sample", "Garment": "sample",
+    "canonicalise_sample": "sample", "unpose_body": "sample",
+    "ShapeTransfer": "shape_transfer", "ShapeTransferConfig": "config",
+    "SurfaceBinding": "shape_transfer", "bind": "shape_transfer", "transfer_to_mean": "shape_transfer",
+    "unbind": "shape_transfer",
+    "CanonMetrics": "unpose", "Canonicalised": "unpose", "canon_metrics": "unpose", "canonicalise": "unpose",
+    "pose_points": "unpose", "unpose_points": "unpose",
+    "TransferredWeights": "weights", "WeightTransferConfig": "config", "closest_point_weights": "weights",
+    "nearest_vertex_weights": "weights", "transfer_weights": "weights",
+})

@@ -12,33 +12,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.dag.config import doc_field
+from pipeline.bodies.artifact import RestBody as Body  # a body at rest, as the bodies stage gives it
 
 from .align import SampleAlignment, alignment_to_mean
-from .shape_transfer import ShapeTransfer, ShapeTransferConfig, transfer_to_mean
+from .config import CanonConfig
+from .shape_transfer import ShapeTransfer, transfer_to_mean
 from .unpose import CanonMetrics, canonicalise, unpose_points
-from .weights import TransferredWeights, WeightTransferConfig, lift_leg_weights, transfer_weights
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class CanonConfig:
-    """Settings of `canonicalise_sample`."""
-
-    weights: WeightTransferConfig = doc_field("garment weight transfer", default_factory=WeightTransferConfig)
-    shape: ShapeTransferConfig = doc_field("transfer to the mean shape", default_factory=ShapeTransferConfig)
-    max_round_trip: float = doc_field("largest allowed re-posing error (m) of a canonicalised garment", 1e-4)
-    max_flipped_fraction: float = doc_field("largest allowed fraction of triangles flipped by the unposing", 0.01)
-
-
-@dataclass
-class Body:
-    """A body at rest: vertices (V, 3), faces (F, 3) (the closed skin shell), weights (V, J),
-    joints (J, 3) rest joints (m)."""
-
-    vertices: np.ndarray
-    faces: np.ndarray
-    weights: np.ndarray
-    joints: np.ndarray
+from .weights import TransferredWeights, lift_leg_weights, transfer_weights
 
 
 @dataclass

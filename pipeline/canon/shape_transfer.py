@@ -14,31 +14,12 @@ the mean body) the shape network trains on; `bind` / `unbind` move any point set
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.dag.config import doc_field
-
 from . import meshops
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class ShapeTransferConfig:
-    """Settings of `transfer_to_mean`."""
-
-    smoothing_iterations: int = doc_field("Laplacian smoothing steps of the displacement field", 5)
-    smoothing_step: float = doc_field("step of each smoothing iteration (0..1)", 0.5)
-    min_clearance: float = doc_field("garment vertices nearer the mean body than this (m), or inside, are "
-                                     "pushed out to it", 0.002)
-    push_iterations: int = doc_field("rounds of the push-out", 3)
-
-    def __post_init__(self) -> None:
-        if self.smoothing_iterations < 0 or not 0 <= self.smoothing_step <= 1 or self.min_clearance < 0 \
-                or self.push_iterations < 0:
-            raise ValueError("need smoothing_iterations >= 0, 0 <= smoothing_step <= 1, min_clearance >= 0 "
-                             "and push_iterations >= 0")
+from .config import ShapeTransferConfig
 
 
 @dataclass

@@ -25,9 +25,13 @@ import json
 import numpy as np
 
 from pipeline import ids
-from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+from core.config import doc_field
+from pipeline.dag.stage import Rejected, Sample, Stage, register
 
-from .sample import Body, CanonConfig, Garment, canonicalise_sample
+from pipeline.patterns.artifact import panel_frames
+
+from . import artifact as files
+from .config import CanonConfig
 
 F32 = np.float32
 
@@ -43,47 +47,12 @@ class CanonStageConfig:
     preview: bool = doc_field("write mean_shape.png", True)
 
 
-def sample_body(body_artifact, model) -> tuple[Body, np.ndarray, np.ndarray, dict]:
-    """(Body at rest, beta_s (6,), beta_i (K,), body.json) of a `bodies` artifact; the rest
-    mesh is re-evaluated from the body model (float64), not read back from float32 files."""
-    import torch
-
-    meta = json.loads(body_artifact.file("body.json").read_text())
-    beta_s = np.array([meta["beta_s"][k] for k in model.shape_labels], np.float64)
-    beta_i = np.array(meta["beta_i"], np.float64)
-    with torch.no_grad():
-        rest = model.rest(beta_s[None], beta_i[None])
-    body = Body(vertices=rest.rest_vertices[0].double().cpu().numpy(), faces=np.asarray(model.shell_faces, np.int64),
-                weights=model.skin_weights.double().cpu().numpy(), joints=rest.rest_joints[0].double().cpu().numpy())
-    return body, beta_s, beta_i, meta
-
-
-def mean_body(model) -> Body:
-    """The mean body at rest (mean shape, neutral identity)."""
-    import torch
-
-    with torch.no_grad():
-        out = model.mean_body()
-    return Body(vertices=out.rest_vertices[0].double().cpu().numpy(), faces=np.asarray(model.shell_faces, np.int64),
-                weights=model.skin_weights.double().cpu().numpy(), joints=out.rest_joints[0].double().cpu().numpy())
-
-
-def panel_frames(patterns_artifact, cloth) -> list[str]:
-    """The placement frame of each of the draped garment's panels (cloth.panel_names order), from
-    its pattern ("body" for a panel the pattern does not name)."""
-    from pipeline.patterns.model import Pattern
-
-    pattern = Pattern.from_json(patterns_artifact.file("pattern.json").read_text())
-    frame_of = {p.name: p.placement.frame for p in pattern.panels}
-    return [frame_of.get(name, "body") for name in cloth.panel_names]
-
-
 def vertex_part_mask(patterns_artifact, cloth, joint_names) -> np.ndarray:
     """(N, J) bool joints each vertex of a draped garment may follow, from its pattern's panel
     placement frames (a sleeve follows its arm's chain only; see weights.part_mask)."""
     from .weights import part_mask
 
-    frames = panel_frames(patterns_artifact, cloth)
+    frames = panel_frames(patterns_artifact, cloth.panel_names)
     # A vertex may follow what any panel it belongs to may: seam vertices shared by a sleeve and
     # the torso get the union (the draped mesh is welded, so seams are shared vertices).
     faces = np.asarray(cloth.faces, np.int64)
@@ -97,18 +66,12 @@ def vertex_part_mask(patterns_artifact, cloth, joint_names) -> np.ndarray:
 def torso_only_vertices(patterns_artifact, cloth) -> np.ndarray:
     """(N,) bool vertices of a draped garment that belong to torso-frame panels only (not to a
     sleeve or trouser-leg panel), from its pattern's placement frames."""
-    torso_panel = np.array([f == "torso" for f in panel_frames(patterns_artifact, cloth)], bool)
+    torso_panel = np.array([f == "torso" for f in panel_frames(patterns_artifact, cloth.panel_names)], bool)
     faces = np.asarray(cloth.faces, np.int64)
     out = np.ones(len(cloth.vertices), bool)
     for k in range(3):
         np.logical_and.at(out, faces[:, k], torso_panel[np.asarray(cloth.face_panel, np.int64)])
     return out
-
-
-def ok_poses(pose_artifact) -> list[str]:
-    """Names of the poses of a `pose` artifact that passed its quality gate, in file order."""
-    report = json.loads(pose_artifact.file("poses.json").read_text())
-    return [name for name, entry in report.items() if entry.get("ok")]
 
 
 @register
@@ -126,21 +89,21 @@ class Canon(Stage):
     def run(self, cfg: CanonStageConfig, inputs, ctx):
         import torch
 
-        from pipeline.bodies.stage import body_model
+        from pipeline.bodies.artifact import BodyArtifact, body_model, mean_body
         from pipeline.meshio import write_ply
-        from pipeline.sim import ClothMesh
+        from pipeline.sim.artifact import ok_poses, read_garment, read_poses
+
+        from .sample import Garment, canonicalise_sample
 
         torch.set_num_threads(max(1, int(ctx.resources.get("threads", 1))))
-        model = body_model("", "cpu")
-        body, beta_s, beta_i, _ = sample_body(inputs["bodies"][0], model)
+        model = body_model(ctx)
+        body_art = BodyArtifact(inputs["bodies"][0])
+        body, beta_s, beta_i = body_art.rest(model), body_art.beta_s(model.shape_labels), body_art.beta_i
         mean = mean_body(model)
-        cloth = ClothMesh.read_npz(inputs["drape"][0].file("garment.npz"))
-        pose_art = inputs["pose"][0]
-        names = ok_poses(pose_art)
-        frames = [np.load(pose_art.file(f"pose_{n}.npz")) for n in names]
-        theta = np.stack([f["theta"] for f in frames]).astype(np.float64)
-        posed = np.stack([f["garment_vertices"] for f in frames]).astype(np.float64)
-        posed_body = np.stack([f["body_vertices"] for f in frames]).astype(np.float64)
+        cloth = read_garment(inputs["drape"][0])
+        names = ok_poses(inputs["pose"][0])
+        frames = read_poses(inputs["pose"][0], names)
+        theta, posed, posed_body = frames["theta"], frames["garment_vertices"], frames["body_vertices"]
         with torch.no_grad():
             out = model.forward(beta_s[None], beta_i[None], theta)
         transforms = out.transforms.double().cpu().numpy()
@@ -162,19 +125,19 @@ class Canon(Stage):
         al = res.alignment
         theta_aligned = theta @ al.r  # per joint r^T theta_j (row vectors): the motion in the aligned frame
         b = res.mean_shape.binding
-        np.savez(ctx.out_dir / "canon.npz", faces=garment.faces.astype(np.int32), weights=res.weights.weights.astype(F32),
+        np.savez(ctx.out_dir / files.CANON, faces=garment.faces.astype(np.int32), weights=res.weights.weights.astype(F32),
                  garment=res.aligned["garment"].astype(F32), mean_garment=res.mean_shape.vertices.astype(F32),
                  body=res.aligned["body"].astype(F32), rest_joints=al.points(body.joints).astype(F32),
                  poses=np.array(names), posed=al.points(posed).astype(F32), posed_body=al.points(posed_body).astype(F32),
                  theta=theta_aligned.astype(F32), canonical=res.aligned["canonical"].astype(F32),
                  binding_face=b.face.astype(np.int32), binding_bary=b.bary.astype(F32),
                  binding_offset=b.offset.astype(F32))
-        write_ply(ctx.out_dir / "mean_shape.ply", res.mean_shape.vertices, garment.faces)
-        (ctx.out_dir / "canon.json").write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
+        write_ply(ctx.out_dir / files.MEAN_SHAPE, res.mean_shape.vertices, garment.faces)
+        (ctx.out_dir / files.SUMMARY).write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
         if cfg.preview:
             from pipeline.sim import write_drape_png
 
-            write_drape_png(ctx.out_dir / "mean_shape.png", mean.vertices, mean.faces, res.mean_shape.vertices,
+            write_drape_png(ctx.out_dir / files.PREVIEW, mean.vertices, mean.faces, res.mean_shape.vertices,
                             garment.faces)
         worst = summary["worst_pose"]
         return {"poses": len(names), "round_trip_max_m": worst.get("round_trip_max", 0.0),

@@ -18,39 +18,14 @@ the torso; the normal test rejects those matches and the inpainting blends acros
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from pipeline.dag.config import doc_field
-
 from . import meshops
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class WeightTransferConfig:
-    """Settings of `transfer_weights`."""
-
-    max_distance: float = doc_field("largest garment-to-body distance (m) of a matched vertex, at the "
-                                    "reference height", 0.05)
-    reference_height: float = doc_field("body height (m) at which max_distance applies; it scales with the "
-                                        "body's height (0: no scaling)", 1.7)
-    max_angle_deg: float = doc_field("largest angle between garment and body normals of a matched vertex "
-                                     "(|cos| is used: garment normals may be flipped)", 40.0)
-    order: int = doc_field("1: harmonic inpainting, 2: biharmonic", 1)
-    laplacian: Literal["cotangent", "uniform"] = doc_field("Laplacian of the inpainting", "cotangent")
-    min_allowed_weight: float = doc_field("with a part mask: smallest weight sum on the allowed joints of a "
-                                          "matched body point", 0.5)
-
-    def __post_init__(self) -> None:
-        if self.max_distance <= 0 or not 0 < self.max_angle_deg <= 90 or self.reference_height < 0:
-            raise ValueError("need max_distance > 0, 0 < max_angle_deg <= 90 and reference_height >= 0")
-        if self.order not in (1, 2) or self.laplacian not in ("cotangent", "uniform"):
-            raise ValueError("order must be 1 or 2 and laplacian 'cotangent' or 'uniform'")
+from .config import WeightTransferConfig
 
 
 @dataclass

@@ -1,9 +1,11 @@
 """The DAG engine: stages, content keys, the atomic store, planning and dask execution."""
-from .config import WorkflowError, doc_field
-from .runner import RunError, RunOptions, run_workflow
-from .stage import Context, Rejected, Sample, Stage, TimedOut, register
-from .store import Artifact, Store
-from .workflow import Workflow, load_workflow
+from core.lazy import lazy_exports
 
-__all__ = ["Artifact", "Context", "Rejected", "RunError", "RunOptions", "Sample", "Stage", "Store", "TimedOut",
-           "Workflow", "WorkflowError", "doc_field", "load_workflow", "register", "run_workflow"]
+__all__, __getattr__, __dir__ = lazy_exports(__name__, {
+    "WorkflowError": "config", "doc_field": "config",
+    "RunError": "runner", "RunOptions": "runner", "run_workflow": "runner",
+    "Context": "stage", "Rejected": "stage", "Sample": "stage", "Stage": "stage", "TimedOut": "stage",
+    "register": "stage",
+    "Artifact": "store", "Store": "store",
+    "Workflow": "workflow", "load_workflow": "workflow",
+})

@@ -30,7 +30,6 @@ from pathlib import Path
 from typing import Any
 
 from .config import build_config, config_to_data
-from .keys import rng_for
 from .plan import UpstreamRef, is_current
 from .stage import Context, Rejected, Sample, Stage, TimedOut
 from .store import Artifact, Store
@@ -67,6 +66,7 @@ class TaskSpec:
     force: bool
     modules: tuple[str, ...] = ()
     timeout_s: float | None = None  # wall-clock safety net of one attempt (not in the key)
+    cache_dir: str = ""  # [run] cache_dir (not in the key)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,9 +124,8 @@ def _attempt_in_process(spec: TaskSpec, inputs: dict[str, list[Artifact]], out_d
                         attempt: int, log: logging.Logger, deadline: float | None = None) -> dict[str, Any]:
     """Run the stage once here; returns {'status': ok|rejected|timeout|error, ...}.
     deadline: `time.monotonic()` at which the safety net expires (the stage polls it)."""
-    ctx = Context(stage=spec.stage, sample=spec.sample, rng=rng_for(spec.seed, spec.stage, spec.sample.id),
-                  out_dir=out_dir, log=log, device=spec.device, resources=_granted_resources(), attempt=attempt,
-                  seed=spec.seed, deadline=deadline)
+    ctx = Context(stage=spec.stage, sample=spec.sample, out_dir=out_dir, log=log, device=spec.device, resources=_granted_resources(), attempt=attempt,
+                  seed=spec.seed, deadline=deadline, cache_dir=spec.cache_dir)
     try:
         metrics = spec.kind().run(spec.config, inputs, ctx) or {}
         json.dumps(metrics, allow_nan=False)  # metrics must be JSON data: fail here, not at commit
@@ -156,7 +155,7 @@ def _attempt_isolated(spec: TaskSpec, out_dir: Path, attempt: int, log_file: Pat
         result = Path(tmp) / "result.json"
         job.write_text(json.dumps({
             "root": spec.root, "stage": spec.stage, "kind": spec.kind.name, "kind_module": spec.kind.__module__,
-            "modules": list(spec.modules),
+            "modules": list(spec.modules), "cache_dir": spec.cache_dir,
             "config": config_to_data(spec.config), "sample": dataclasses.asdict(spec.sample),
             "key": spec.key, "upstream": [dataclasses.asdict(r) for r in spec.upstream], "seed": spec.seed,
             "device": spec.device, "out_dir": str(out_dir), "attempt": attempt,
@@ -227,7 +226,7 @@ def isolated_main(job_path: str) -> None:
                     sample=Sample(job["sample"]["id"], {k: tuple(v) for k, v in job["sample"]["inputs"].items()},
                                   job["sample"]["params"]),
                     key=job["key"], upstream=tuple(UpstreamRef(**r) for r in job["upstream"]),
-                    seed=job["seed"], device=job["device"], retries=0, force=False)
+                    seed=job["seed"], device=job["device"], retries=0, force=False, cache_dir=job["cache_dir"])
     inputs, _ = _gather_inputs(Store(spec.root), spec)
     log = _open_log(spec, Path(job["log_file"]))
     outcome = _attempt_in_process(spec, inputs, Path(job["out_dir"]), job["attempt"], log, deadline)

@@ -13,7 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from .plan import Plan, PlannedSample, is_complete, make_plan
-from .store import Artifact, Store, write_json_atomic
+from core.files import write_json_atomic
+
+from .store import Artifact, Store
 from .workflow import Workflow
 
 COLUMNS = ("total", "cached", "ok", "rejected", "failed", "timed_out", "skipped")

@@ -222,7 +222,8 @@ def run_workflow(wf: Workflow, opts: RunOptions = RunOptions(), client: Any = No
                                           sample=p.sample, key=p.key, upstream=p.upstream, seed=wf.run.seed,
                                           device=device if res.get("GPU") else "cpu",
                                           retries=st.retries, force=p.stage in opts.force,
-                                          modules=wf.run.modules, timeout_s=st.timeout_s), res))
+                                          modules=wf.run.modules, timeout_s=st.timeout_s,
+                                          cache_dir=str(Path(wf.run.cache_dir).resolve()) if wf.run.cache_dir else ""), res))
             with contextlib.nullcontext(client) if client is not None else dask_client(opts, device) as c:
                 _check_resources(c, needs)
                 results = _submit_and_wait(c, specs, store, opts.progress)

@@ -70,20 +70,20 @@ class Rejected(Exception):
 class Context:
     """What a stage may use besides its config and inputs (stages never read globals or env).
 
-    rng: the generator of (root seed, stage, sample). out_dir: where outputs go (a temp dir, moved
+    rng(stream) / shared_rng(stream): random generators, see their docs. out_dir: where outputs go (a temp dir, moved
     into the store on success). scratch: a temp dir, made on first use and deleted afterwards (on the
     store's filesystem, so a file can be `os.replace`d from it into out_dir). device: 'cuda' for a
     sample whose `resources` ask for a GPU in a CUDA run (its worker sees one GPU, pinned by
     CUDA_VISIBLE_DEVICES), else 'cpu'. resources: what the worker granted (threads, GPU, ...).
     attempt: 0 for the first try, 1.. for retries, so a stage can retry with safer parameters.
     deadline: `time.monotonic()` at which this attempt's wall-clock safety net (`timeout_s`)
-    expires, or None. A stage's budgets count frames or iterations, never seconds; a long loop
+    expires, or None. cache_dir: the workflow's folder of heavy builds ([run] cache_dir; empty:
+    the project's default). A stage's budgets count frames or iterations, never seconds; a long loop
     calls `check_time()` now and then so the engine can stop it (isolated stages are also killed).
     """
 
     stage: str
     sample: Sample
-    rng: np.random.Generator
     out_dir: Path
     log: logging.Logger
     device: str
@@ -91,6 +91,8 @@ class Context:
     attempt: int
     seed: int = 0
     deadline: float | None = None
+    cache_dir: str = ""
+    _streams: dict = dataclasses.field(default_factory=dict, init=False, repr=False)
 
     def time_left(self) -> float | None:
         """Seconds until the safety net expires (None: no limit). For logging, never for results."""
@@ -101,15 +103,36 @@ class Context:
         if self.deadline is not None and time.monotonic() > self.deadline:
             raise TimedOut("wall-clock safety net expired")
 
-    def named_rng(self, stream: str) -> np.random.Generator:
-        """A generator shared by every sample of this stage that asks for `stream`.
+    def rng(self, stream: str = "") -> np.random.Generator:
+        """This sample's own generator of `stream`: a function of (root seed, stage, stream,
+        sample id), so two samples never share draws and a sample's draws do not depend on which
+        other samples exist or run first. Asking again for a stream continues it (one generator
+        per stream and context), so independent draws of one sample take one stream each
+        (e.g. ``ctx.rng("identity_sdf")``, ``ctx.rng("skinning")``)."""
+        return self._stream(stream, self.sample.id)
 
-        Why: a grid of K identities x M shapes needs identity k drawn the same way in each of its
-        M samples; `named_rng(f"identity/{k}")` gives exactly that, whatever runs where.
+    def shared_rng(self, stream: str) -> np.random.Generator:
+        """A generator of `stream` shared by every sample of this stage that asks for it: the
+        same draws in each (a function of root seed, stage and stream only).
+
+        For draws that must agree across samples, named so at the call: a grid of K identities
+        x M shapes needs identity k drawn the same way in each of its M samples
+        (``shared_rng(f"identity/{k}")``), and a pose set is the same for every garment.
         """
+        if not stream:
+            raise ValueError("shared_rng needs a stream name (what the samples share)")
+        return self._stream(stream, None)
+
+    def _stream(self, stream: str, sample_id: str | None) -> np.random.Generator:
         from .keys import rng_for
 
-        return rng_for(self.seed, f"{self.stage}#{stream}", "")
+        key = (stream, sample_id)
+        if key not in self._streams:
+            # The unnamed per-sample stream is rng_for(seed, stage, sample), the engine's original
+            # per-sample generator, so results drawn from it keep their bytes.
+            name = f"{self.stage}#{stream}" if stream else self.stage
+            self._streams[key] = rng_for(self.seed, name, sample_id if sample_id is not None else "")
+        return self._streams[key]
 
     @property
     def scratch(self) -> Path:
@@ -173,7 +196,7 @@ def register(cls: type[Stage]) -> type[Stage]:
 
 
 def registered() -> dict[str, type[Stage]]:
-    """Stage kinds known in this process (product stages are imported by `pipeline.stages`)."""
+    """Stage kinds known in this process (`workflow.import_stage_modules` imports the installed ones)."""
     return dict(_REGISTRY)
 
 

@@ -9,7 +9,6 @@ temp folder, which never looks complete and is cleared by the next run. Failures
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
 import shutil
@@ -18,24 +17,10 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+from core.files import file_sha256, write_json_atomic
+
 MANIFEST = "manifest.json"
 MANIFEST_SCHEMA = 1
-
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON to `path` via a temp file and `os.replace`, so readers see old or new, never half."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True, allow_nan=False) + "\n")
-    os.replace(tmp, path)
-
-
-def file_sha256(path: Path, chunk: int = 1 << 20) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while block := fh.read(chunk):
-            h.update(block)
-    return h.hexdigest()
 
 
 @dataclasses.dataclass(frozen=True)

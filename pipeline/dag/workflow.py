@@ -38,6 +38,9 @@ class RunSettings:
     seed: int = doc_field("root seed; every sample's rng derives from (seed, stage, sample id)", 0)
     device: Literal["cpu", "cuda", "auto"] = doc_field("device for stages that can use a GPU", "cpu")
     modules: tuple[str, ...] = doc_field("extra Python modules that register stage kinds (plugins)", ())
+    cache_dir: str = doc_field("folder of heavy builds reused across runs (the body model's ~1 GB build goes to "
+                               "<cache_dir>/anny); relative to the working directory; empty: the project's "
+                               ".cache/. Not part of any key", "")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,12 +90,28 @@ class Workflow:
         return [n for n in self.order if n in want]
 
 
+#: Entry-point group through which installed packages contribute stage kinds: each entry names a
+#: module whose import registers them (``@register``). The product's own stages come this way too
+#: (pyproject.toml), so the engine names no stage module and a third-party package adds stages by
+#: declaring ``[project.entry-points."nabc.stages"]`` in its own metadata.
+STAGE_ENTRY_POINTS = "nabc.stages"
+
+
 def import_stage_modules(modules: tuple[str, ...] = ()) -> dict[str, type[Stage]]:
-    """Import the product stages and any plugin modules; return the registry."""
-    importlib.import_module("pipeline.stages")
+    """Import every installed stage module (entry-point group STAGE_ENTRY_POINTS) and the
+    workflow's extra `modules`; return the registry. WorkflowError when none is installed."""
+    from importlib.metadata import entry_points
+
+    found = entry_points(group=STAGE_ENTRY_POINTS)
+    for ep in sorted(found, key=lambda e: e.name):
+        importlib.import_module(ep.module)
     for m in modules:
         importlib.import_module(m)
-    return registered()
+    kinds = registered()
+    if not kinds:
+        raise WorkflowError(f"no stage kinds are installed (entry-point group {STAGE_ENTRY_POINTS!r} is empty): "
+                            f"install the project into this environment (bash dev.sh setup, or pip install -e .)")
+    return kinds
 
 
 def _topological_order(path: Path, stages: dict[str, StageSpec]) -> tuple[str, ...]:

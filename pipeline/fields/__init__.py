@@ -13,16 +13,14 @@ Typical use (a DAG stage):
     rec = identity_sdf_samples(mean_identity_v, shell_faces, rng, SdfMix())
     rec = clothing_udf_samples(mean_garment_v, garment_f, rng, UdfMix())
 """
-from .mixes import UNIFORM, QueryPoints, SdfMix, UdfMix, mix_points
-from .query import Closest, MeshQuery
-from .samples import (PoseSampleConfig, ShapePairConfig, SkinningSampleConfig, clothing_udf_samples,
-                      identity_sdf_samples, pose_samples, shape_pairs, skinning_samples)
-from .sdf import SdfResult, SignConfig, SignedDistanceField, signed_distance
-from .udf import UdfResult, UnsignedDistanceField
+from core.lazy import lazy_exports
 
-__all__ = [
-    "Closest", "MeshQuery", "PoseSampleConfig", "QueryPoints", "SdfMix", "SdfResult", "ShapePairConfig",
-    "SignConfig", "SignedDistanceField", "SkinningSampleConfig", "UNIFORM", "UdfMix", "UdfResult",
-    "UnsignedDistanceField", "clothing_udf_samples", "identity_sdf_samples", "mix_points", "pose_samples",
-    "shape_pairs", "signed_distance", "skinning_samples",
-]
+__all__, __getattr__, __dir__ = lazy_exports(__name__, {
+    "UNIFORM": "config", "QueryPoints": "mixes", "SdfMix": "config", "UdfMix": "config", "mix_points": "mixes",
+    "Closest": "query", "MeshQuery": "query",
+    "PoseSampleConfig": "config", "ShapePairConfig": "config", "SkinningSampleConfig": "config",
+    "clothing_udf_samples": "samples", "identity_sdf_samples": "samples", "pose_samples": "samples",
+    "shape_pairs": "samples", "skinning_samples": "samples",
+    "SdfResult": "sdf", "SignConfig": "config", "SignedDistanceField": "sdf", "signed_distance": "sdf",
+    "UdfResult": "udf", "UnsignedDistanceField": "udf",
+})

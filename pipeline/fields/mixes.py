@@ -10,71 +10,12 @@ sigmas rescaled to metres for a human body: 5 mm resolves facial detail, 3 cm th
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.dag.config import doc_field
-
+from .config import UNIFORM, SdfMix, UdfMix
 from .trigeom import sample_surface
-
-UNIFORM = 255  # group label of uniform points
-BODY_NEAR = 253  # group label of clothing-UDF points near the body skin (UdfMix.body_near_count)
-
-
-def _check_mix(surface: int, near_counts, near_sigmas, uniform: int, padding: float) -> None:
-    if len(near_counts) != len(near_sigmas):
-        raise ValueError(f"near_counts {near_counts} and near_sigmas {near_sigmas} must have the same length")
-    if len(near_counts) > 250:
-        raise ValueError("at most 250 near-surface sigmas")
-    if min((surface, uniform, *near_counts)) < 0 or any(s <= 0 for s in near_sigmas) or padding < 0:
-        raise ValueError("counts must be >= 0, sigmas > 0 and the padding >= 0")
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class SdfMix:
-    """Query points of identity SDF samples (default 250k: 94% near the surface)."""
-
-    surface_count: int = doc_field("points on the surface (sdf 0)", 0)
-    near_counts: tuple[int, ...] = doc_field("near-surface points per sigma", (117_500, 117_500))
-    near_sigmas: tuple[float, ...] = doc_field("standard deviation (m) of the isotropic offset per near group",
-                                               (0.005, 0.03))
-    uniform_count: int = doc_field("points uniform in the padded bounding box", 15_000)
-    bbox_padding: float = doc_field("padding (m) of the bounding box around the mesh", 0.1)
-
-    def __post_init__(self) -> None:
-        _check_mix(self.surface_count, self.near_counts, self.near_sigmas, self.uniform_count, self.bbox_padding)
-
-    @property
-    def total(self) -> int:
-        return self.surface_count + sum(self.near_counts) + self.uniform_count
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class UdfMix:
-    """Query points of clothing UDF samples (default: DrapeNet's 750k)."""
-
-    surface_count: int = doc_field("points on the surface (udf 0, gradient = the triangle normal)", 250_000)
-    near_counts: tuple[int, ...] = doc_field("near-surface points per sigma", (250_000, 200_000, 25_000))
-    near_sigmas: tuple[float, ...] = doc_field("standard deviation (m) of the isotropic offset per near group",
-                                               (0.003, 0.01, 0.1))
-    uniform_count: int = doc_field("points uniform in the padded bounding box", 25_000)
-    bbox_padding: float = doc_field("padding (m) of the bounding box around the mesh", 0.1)
-    clip: float = doc_field("unsigned distances are clipped at this value (m)", 0.1)
-    body_near_count: int = doc_field(
-        "points near the body skin (where other garments lie: without them a shared network lets one "
-        "garment's surface leak into another's code); used when the body is given", 0)
-    body_near_sigma: float = doc_field("standard deviation (m) of the body-near points' offsets", 0.03)
-
-    def __post_init__(self) -> None:
-        _check_mix(self.surface_count, self.near_counts, self.near_sigmas, self.uniform_count, self.bbox_padding)
-        if self.clip <= 0:
-            raise ValueError(f"clip must be > 0, got {self.clip}")
-
-    @property
-    def total(self) -> int:
-        return self.surface_count + sum(self.near_counts) + self.uniform_count + self.body_near_count
 
 
 @dataclass

@@ -11,16 +11,13 @@ Every function takes an explicit numpy Generator; device/backend/threads go to t
 """
 from __future__ import annotations
 
-import dataclasses
-from typing import Literal
-
 import numpy as np
 
-from pipeline.dag.config import doc_field
-
-from .mixes import BODY_NEAR, QueryPoints, SdfMix, UdfMix, mix_points
+from .config import (BODY_NEAR, PoseSampleConfig, SdfMix, ShapePairConfig, SignConfig, SkinningSampleConfig,
+                     UdfMix)
+from .mixes import QueryPoints, mix_points
 from .query import MeshQuery
-from .sdf import SignConfig, SignedDistanceField
+from .sdf import SignedDistanceField
 from .trigeom import sample_surface
 from .udf import UnsignedDistanceField
 
@@ -84,16 +81,6 @@ def clothing_udf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random
     return {"points": qp.points.astype(F32), "udf": udf.astype(F32), "gradient": grad.astype(F32), "group": qp.group}
 
 
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class ShapePairConfig:
-    """Counts of `shape_pairs`."""
-
-    body_surface_count: int = doc_field("points on the body surface", 20_000)
-    body_near_count: int = doc_field("points near the body (moved with the local surface frame)", 20_000)
-    near_sigma: float = doc_field("standard deviation (m) of the near points' offsets", 0.02)
-    garment_surface_count: int = doc_field("points on the garment surface", 20_000)
-
-
 def shape_pairs(mean_body: np.ndarray, shaped_body: np.ndarray, body_faces: np.ndarray, rng: np.random.Generator,
                 cfg: ShapePairConfig = ShapePairConfig(), *, garment_mean: np.ndarray | None = None,
                 garment_shaped: np.ndarray | None = None, garment_faces: np.ndarray | None = None) -> dict:
@@ -122,16 +109,6 @@ def shape_pairs(mean_body: np.ndarray, shaped_body: np.ndarray, body_faces: np.n
         raise ValueError("shape_pairs: no points asked for (body counts 0 and no garment)")
     return {"mean": np.concatenate(mean).astype(F32), "shaped": np.concatenate(shaped).astype(F32),
             "part": np.concatenate(part)}
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class SkinningSampleConfig:
-    """Counts of `skinning_samples`."""
-
-    surface_count: int = doc_field("points on the body surface", 50_000)
-    near_counts: tuple[int, ...] = doc_field("points near the body per sigma", (50_000, 50_000))
-    near_sigmas: tuple[float, ...] = doc_field("standard deviation (m) of each near group", (0.01, 0.05))
-    garment_count: int = doc_field("points on the garment (with its transferred weights)", 20_000)
 
 
 def skinning_samples(vertices: np.ndarray, faces: np.ndarray, weights: np.ndarray, rng: np.random.Generator,
@@ -163,18 +140,6 @@ def skinning_samples(vertices: np.ndarray, faces: np.ndarray, weights: np.ndarra
     w = np.concatenate(out_w)
     w /= w.sum(1, keepdims=True)
     return {"points": np.concatenate(points).astype(F32), "weights": w.astype(F32), "group": np.concatenate(group)}
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class PoseSampleConfig:
-    """Counts of `pose_samples`."""
-
-    body_surface_count: int = doc_field("body surface correspondences", 20_000)
-    garment_surface_count: int = doc_field("garment surface correspondences", 20_000)
-    query_mix: UdfMix = doc_field("UDF query points around the posed surface", default_factory=lambda: UdfMix(
-        surface_count=0, near_counts=(20_000, 20_000, 5_000), near_sigmas=(0.003, 0.01, 0.1), uniform_count=5_000))
-    query_surface: Literal["clothed", "garment"] = doc_field(
-        "the UDF's surface: the posed body and garment together, or the garment alone", "clothed")
 
 
 def pose_samples(canonical_body: np.ndarray, posed_body: np.ndarray, body_faces: np.ndarray,

@@ -22,37 +22,14 @@ so compare its sign, and compare distances with |P - C| or igl.point_mesh_square
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 import torch
 
 from . import trigeom
-from pipeline.dag.config import doc_field
+from .config import SignConfig
 from .query import SURFACE_EPS, Closest, MeshQuery
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class SignConfig:
-    """How the inside/outside sign of a signed distance is decided."""
-
-    method: Literal["hybrid", "pseudonormal", "winding_number"] = doc_field(
-        "hybrid: pseudonormal + winding number near self-intersections; or one of the two alone", "hybrid")
-    winding_threshold: float = doc_field("winding number above which a point is inside", 0.5)
-    winding_accuracy: float = doc_field(
-        "Barnes-Hut accuracy (beta) of the fast winding number: 2 is igl's default; 1 is ~3x faster, "
-        "off by at most ~0.15 on the Anny body (no sign changed among 200k points)", 1.0)
-    probe_offset: float = doc_field("distance (m) of the per-triangle probes from each centroid (hybrid)", 1e-3)
-    rings: int = doc_field("rings of neighbouring triangles added around each buried one (hybrid)", 1)
-
-    def __post_init__(self) -> None:
-        if self.method not in ("hybrid", "pseudonormal", "winding_number"):
-            raise ValueError(f"SignConfig.method must be hybrid, pseudonormal or winding_number, got {self.method!r}")
-        if not 0 < self.winding_threshold < 1 or self.probe_offset <= 0 or self.rings < 0 \
-                or self.winding_accuracy <= 0:
-            raise ValueError("need 0 < winding_threshold < 1, probe_offset > 0, rings >= 0 and winding_accuracy > 0")
 
 
 @dataclass

@@ -26,12 +26,10 @@ import json
 import numpy as np
 
 from pipeline import ids
-from pipeline.dag import Sample, Stage, doc_field, register
+from core.config import doc_field
+from pipeline.dag.stage import Sample, Stage, register
 
-from .mixes import SdfMix, UdfMix
-from .samples import (PoseSampleConfig, ShapePairConfig, SkinningSampleConfig, clothing_udf_samples,
-                      identity_sdf_samples, pose_samples, shape_pairs, skinning_samples)
-from .sdf import SignConfig
+from .config import PoseSampleConfig, SdfMix, ShapePairConfig, SignConfig, SkinningSampleConfig, UdfMix
 
 F32 = np.float32
 
@@ -50,10 +48,10 @@ class FieldsStageConfig:
     backend: str = doc_field("closest-point backend: auto, warp or igl", "auto")
 
 
-def labels_of(body_meta: dict, garment: str | None = None, pose: str | None = None) -> dict[str, str | None]:
-    """Shard labels of a body (its body.json) and optionally a garment design id and a pose."""
-    return {"identity": f"id{int(body_meta['identity_id']):03d}", "shape": f"shape{int(body_meta['shape_id']):03d}",
-            "garment": garment, "pose": pose}
+def labels_of(body, garment: str | None = None, pose: str | None = None) -> dict[str, str | None]:
+    """Shard labels of a record: its body's (a BodyArtifact) identity and shape, and optionally a
+    garment design id and a pose."""
+    return {**body.labels, "garment": garment, "pose": pose}
 
 
 def _save(ctx, name: str, kind: str, arrays: dict, labels: dict, table: dict, **params) -> None:
@@ -67,7 +65,7 @@ def _save(ctx, name: str, kind: str, arrays: dict, labels: dict, table: dict, **
 @register
 class Fields(Stage):
     name = "fields"
-    code_version = "1"
+    code_version = "2"  # 2: every record draws from its own stream (ctx.rng), not one shared by all samples
     Config = FieldsStageConfig
     inputs = ("canon", "bodies")
     dependencies = ("numpy", "torch", "warp-lang", "libigl")
@@ -82,64 +80,69 @@ class Fields(Stage):
     def run(self, cfg: FieldsStageConfig, inputs, ctx):
         import torch
 
-        from pipeline.bodies.stage import body_model
-        from pipeline.canon.stage import mean_body, sample_body
+        from pipeline.bodies.artifact import BodyArtifact, body_model, mean_body
 
         threads = max(1, int(ctx.resources.get("threads", 1)))
         torch.set_num_threads(threads)
-        model = body_model("", "cpu")
-        body, beta_s, beta_i, meta = sample_body(inputs["bodies"][0], model)
+        model = body_model(ctx)
+        body_art = BodyArtifact(inputs["bodies"][0])
+        body, beta_s, beta_i = body_art.rest(model), body_art.beta_s(model.shape_labels), body_art.beta_i
         mean = mean_body(model)
         query = {"device": ctx.device, "backend": cfg.backend, "threads": threads}
         table: dict[str, dict] = {}
         if ctx.sample.params["object"] == "body":
-            self._body(cfg, ctx, model, body, beta_s, beta_i, meta, mean, query, table)
+            self._body(cfg, ctx, model, body, beta_s, beta_i, body_art, mean, query, table)
         else:
-            self._garment(cfg, ctx, inputs["canon"][0], beta_s, meta, mean, query, table)
+            self._garment(cfg, ctx, inputs["canon"][0], beta_s, body_art, mean, query, table)
         (ctx.out_dir / "labels.json").write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
         return {"records": len(table), "rows": int(sum(e["rows"] for e in table.values()))}
 
     @staticmethod
-    def _body(cfg, ctx, model, body, beta_s, beta_i, meta, mean, query, table) -> None:
+    def _body(cfg, ctx, model, body, beta_s, beta_i, body_art, mean, query, table) -> None:
         import torch
 
         from pipeline.canon import alignment_to_mean
 
-        labels = labels_of(meta)
+        from .samples import identity_sdf_samples, shape_pairs, skinning_samples
+
+        labels = labels_of(body_art)
         with torch.no_grad():  # the identity at the mean shape (the identity network's object)
             ident = model.rest(np.full((1, len(beta_s)), 0.5), beta_i[None]).rest_vertices[0].double().cpu().numpy()
-        sdf = identity_sdf_samples(ident, body.faces, ctx.named_rng("identity_sdf"), cfg.sdf, sign=cfg.sign, **query)
+        sdf = identity_sdf_samples(ident, body.faces, ctx.rng("identity_sdf"), cfg.sdf, sign=cfg.sign, **query)
         _save(ctx, "identity_sdf", "identity_sdf", sdf, labels, table)
         aligned = alignment_to_mean(body.joints, mean.joints).points(body.vertices)
-        skin = skinning_samples(aligned, body.faces, body.weights, ctx.named_rng("skinning"),
+        skin = skinning_samples(aligned, body.faces, body.weights, ctx.rng("skinning"),
                                 dataclasses.replace(cfg.skinning, garment_count=0), **query)
         _save(ctx, "skinning", "skinning", skin, labels, table)
-        pairs = shape_pairs(mean.vertices, aligned, body.faces, ctx.named_rng("shape_pairs"), cfg.shape)
+        pairs = shape_pairs(mean.vertices, aligned, body.faces, ctx.rng("shape_pairs"), cfg.shape)
         _save(ctx, "shape_pairs", "shape_pairs", {**pairs, "beta_s": beta_s.astype(F32)}, labels, table)
 
     @staticmethod
-    def _garment(cfg, ctx, canon_artifact, beta_s, meta, mean, query, table) -> None:
+    def _garment(cfg, ctx, canon_artifact, beta_s, body_art, mean, query, table) -> None:
+        from .samples import clothing_udf_samples, pose_samples, shape_pairs, skinning_samples
+
         design = ids.split(ctx.sample.id)[0]
-        labels = labels_of(meta, garment=design)
-        with np.load(canon_artifact.file("canon.npz")) as z:
-            c = {k: z[k] for k in z.files}
+        labels = labels_of(body_art, garment=design)
+        from pipeline.canon.artifact import read_canon
+
+        c = read_canon(canon_artifact)
         gf = c["faces"].astype(np.int64)
         bf = mean.faces
-        udf = clothing_udf_samples(c["mean_garment"], gf, ctx.named_rng("clothing_udf"), cfg.udf,
+        udf = clothing_udf_samples(c["mean_garment"], gf, ctx.rng("clothing_udf"), cfg.udf,
                                    body=(mean.vertices, bf), **query)
         _save(ctx, "clothing_udf", "clothing_udf", udf, labels, table, clip=cfg.udf.clip)
         pair_cfg = dataclasses.replace(cfg.shape, body_surface_count=0, body_near_count=0)
-        pairs = shape_pairs(mean.vertices, c["body"], bf, ctx.named_rng("shape_pairs"), pair_cfg,
+        pairs = shape_pairs(mean.vertices, c["body"], bf, ctx.rng("shape_pairs"), pair_cfg,
                             garment_mean=c["mean_garment"], garment_shaped=c["garment"], garment_faces=gf)
         _save(ctx, "shape_pairs", "shape_pairs", {**pairs, "beta_s": beta_s.astype(F32)}, labels, table)
         # Body counts 0: only garment points, with their transferred weights (the body's own
         # record has the body).
         skin_cfg = dataclasses.replace(cfg.skinning, surface_count=0, near_counts=(), near_sigmas=())
-        skin = skinning_samples(c["body"], bf, mean.weights, ctx.named_rng("skinning"), skin_cfg,
+        skin = skinning_samples(c["body"], bf, mean.weights, ctx.rng("skinning"), skin_cfg,
                                 garment_vertices=c["garment"], garment_faces=gf, garment_weights=c["weights"], **query)
         _save(ctx, "skinning", "skinning", skin, labels, table)
         for p, name in enumerate(c["poses"].tolist()):
-            rec = pose_samples(c["body"], c["posed_body"][p], bf, ctx.named_rng(f"pose_{name}"), cfg.pose,
+            rec = pose_samples(c["body"], c["posed_body"][p], bf, ctx.rng(f"pose_{name}"), cfg.pose,
                                garment_canonical=c["garment"], garment_posed=c["posed"][p], garment_faces=gf,
                                mean_body=mean.vertices, garment_mean=c["mean_garment"], **query)
             rec.update(theta=c["theta"][p].astype(F32), beta_s=beta_s.astype(F32),

@@ -13,23 +13,23 @@ Modules, one job each: model (data classes, JSON), curves (edge geometry), valid
 design dataclasses), sampler, garmentcode + gc_import (interchange), triangulate, placement,
 boxmesh, draw.
 """
-from .boxmesh import BoxMesh, BoxMeshConfig, build_box_mesh, edge_segment_counts, triangulate_pattern
-from .draw import pattern_svg, write_pattern_png, write_pattern_svg
-from .frames import REQUIRED_LANDMARKS, complete_landmarks, landmarks_from_joints, nominal_landmarks
-from .garmentcode import from_garmentcode, read_garmentcode, to_garmentcode, write_garmentcode
-from .model import Edge, EdgeRef, Panel, Pattern, PatternError, Placement, Stitch, Wrap
-from .placement import PlacementConfig
-from .programs import GARMENT_TYPES, GARMENTS, MEASUREMENT_KEYS, Design, build_pattern, design_from_dict
-from .sampler import sample_design, sample_designs
-from .triangulate import TriangulationConfig, TriangulationError, triangulate_polygon
-from .validate import ValidationConfig, pattern_issues, validate_pattern
+from core.lazy import lazy_exports
 
-__all__ = [
-    "BoxMesh", "BoxMeshConfig", "Design", "Edge", "EdgeRef", "GARMENTS", "GARMENT_TYPES", "MEASUREMENT_KEYS",
-    "Panel", "Pattern", "PatternError", "Placement", "PlacementConfig", "REQUIRED_LANDMARKS", "Stitch",
-    "TriangulationConfig", "TriangulationError", "ValidationConfig", "Wrap", "build_box_mesh", "build_pattern",
-    "complete_landmarks", "design_from_dict", "edge_segment_counts", "from_garmentcode", "landmarks_from_joints",
-    "nominal_landmarks", "pattern_issues", "pattern_svg", "read_garmentcode", "sample_design", "sample_designs",
-    "to_garmentcode", "triangulate_pattern", "triangulate_polygon", "validate_pattern", "write_garmentcode", "write_pattern_png",
-    "write_pattern_svg",
-]
+__all__, __getattr__, __dir__ = lazy_exports(__name__, {
+    "BoxMesh": "boxmesh", "BoxMeshConfig": "boxmesh", "build_box_mesh": "boxmesh",
+    "edge_segment_counts": "boxmesh", "triangulate_pattern": "boxmesh",
+    "pattern_svg": "draw", "write_pattern_png": "draw", "write_pattern_svg": "draw",
+    "REQUIRED_LANDMARKS": "frames", "complete_landmarks": "frames", "landmarks_from_joints": "frames",
+    "nominal_landmarks": "frames",
+    "from_garmentcode": "garmentcode", "read_garmentcode": "garmentcode", "to_garmentcode": "garmentcode",
+    "write_garmentcode": "garmentcode",
+    "Edge": "model", "EdgeRef": "model", "Panel": "model", "Pattern": "model", "PatternError": "model",
+    "Placement": "model", "Stitch": "model", "Wrap": "model",
+    "PlacementConfig": "placement",
+    "GARMENT_TYPES": "programs", "GARMENTS": "programs", "MEASUREMENT_KEYS": "programs", "Design": "programs",
+    "build_pattern": "programs", "design_from_dict": "programs",
+    "sample_design": "sampler", "sample_designs": "sampler",
+    "TriangulationConfig": "triangulate", "TriangulationError": "triangulate",
+    "triangulate_polygon": "triangulate",
+    "ValidationConfig": "validate", "pattern_issues": "validate", "validate_pattern": "validate",
+})

@@ -101,7 +101,7 @@ def panel_transform(placement, lm: Mapping[str, np.ndarray] | None) -> tuple[np.
     """World transform of a panel's (u, v, 0) plane: p = T + Q @ (u, v, 0); Q (3, 3), T (3,).
 
     `lm` are completed landmarks; None is allowed only for frame "body" without an anchor."""
-    from .rotations import rotvec_to_matrix
+    from core.rotations import rotvec_to_matrix
 
     if lm is None:
         if placement.frame != "body" or placement.anchor not in (None, "origin"):

@@ -33,9 +33,8 @@ import numpy as np
 
 from .frames import complete_landmarks, nominal_landmarks, panel_transform
 from .model import Panel, Pattern, PatternError
-from .rotations import matrix_to_euler_xyz
 from . import curves
-from .gc_import import M, from_garmentcode, rel_control
+from .gc_import import M, from_garmentcode, matrix_to_gc_rotation, rel_control
 
 __all__ = ["from_garmentcode", "read_garmentcode", "to_garmentcode", "write_garmentcode"]
 
@@ -69,7 +68,7 @@ def to_garmentcode(pattern: Pattern, landmarks: Mapping[str, Any] | None = None,
         except KeyError as e:
             raise PatternError(f"panel '{p.name}': {e.args[0]}", [(p.name, None, str(e))]) from e
         gp: dict[str, Any] = {
-            "translation": (s * (M.T @ T)).tolist(), "rotation": matrix_to_euler_xyz(M.T @ Q).tolist(),
+            "translation": (s * (M.T @ T)).tolist(), "rotation": matrix_to_gc_rotation(M.T @ Q).tolist(),
             "vertices": (s * np.asarray(p.vertices)).tolist(),
             "edges": [_edge_to_gc(p, i, s) for i in range(len(p.edges))]}
         if p.label:

@@ -14,15 +14,27 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from core.rotations import euler_to_matrix, matrix_to_euler, matrix_to_rotvec
+
 from . import curves
 from .gc_fix import merge_tiny_edges, normalise_facing
 from .model import Edge, EdgeRef, Panel, Pattern, PatternError, Placement, Stitch, Wrap
-from .rotations import euler_xyz_to_matrix, matrix_to_rotvec
 
 M = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # GarmentCode (Y up) -> ours (Z up)
 PASS_THROUGH = ("parameters", "parameter_order", "constraints")
 STANDARD_PROPERTIES = ("curvature_coords", "normalize_panel_translation", "normalized_edge_loops", "units_in_meter")
 
+
+
+def gc_rotation_to_matrix(deg) -> np.ndarray:
+    """GarmentCode's panel rotation (degrees a, b, c) -> R = Rz(c) Ry(b) Rx(a): rotations about the
+    fixed x, then y, then z axes, as its loader and box-mesh builder apply them (Maya's xyz order)."""
+    return euler_to_matrix(np.deg2rad(np.asarray(deg, np.float64))[::-1], "ZYX")
+
+
+def matrix_to_gc_rotation(R) -> np.ndarray:
+    """The inverse of gc_rotation_to_matrix (at gimbal lock all of a -+ c goes into a), degrees (3,)."""
+    return np.rad2deg(matrix_to_euler(R, "ZYX"))[::-1]
 
 def rel_control(p0, p1, c) -> list[float]:
     """Absolute control point -> GarmentCode edge-frame coordinates [along, across]."""
@@ -130,7 +142,7 @@ def _placement(ps: Mapping, units: float, name) -> Placement:
     t = np.asarray(ps.get("translation", [0, 0, 0]), float)
     if t.shape != (3,) or rot.size not in (3, 9):
         raise _fail(name, None, "translation must be 3 numbers and rotation 3 Euler angles (deg) or a 3x3 matrix")
-    R = euler_xyz_to_matrix(rot) if rot.size == 3 else rot.reshape(3, 3)
+    R = gc_rotation_to_matrix(rot) if rot.size == 3 else rot.reshape(3, 3)
     return Placement(frame="body", anchor=None, rotation=tuple(matrix_to_rotvec(M @ R)),
                      translation=tuple(M @ t / units))
 

@@ -7,7 +7,7 @@ import numpy as np
 
 from .frames import mirror_name
 from .model import Edge, Panel, Placement
-from .rotations import matrix_to_rotvec, rotvec_to_matrix
+from core.rotations import matrix_to_rotvec, rotvec_to_matrix
 
 MIRROR = np.diag([-1.0, 1.0, 1.0])
 

@@ -27,8 +27,12 @@ from typing import Any
 
 import numpy as np
 
+from core.files import file_sha256
 from pipeline import ids
-from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+from core.config import doc_field
+from pipeline.dag.stage import Rejected, Sample, Stage, register
+
+from . import artifact as files
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -77,17 +81,17 @@ def _design_ids(cfg: PatternsConfig) -> list[tuple[str, dict[str, Any]]]:
     out += [(f"x{i:03d}", {"source": "listed", "index": i}) for i in range(len(cfg.designs))]
     for i, f in enumerate(cfg.garmentcode):
         # the key follows the file's content, never its path
-        digest = hashlib.sha256(Path(f).read_bytes()).hexdigest()
+        digest = file_sha256(f)
         stem = "_".join(p for p in Path(f).stem.split("_") if p)  # ids use '__' as their separator
         out.append((f"gc{i:03d}_{stem}", {"source": "garmentcode", "file": f, "sha256": digest}))
     return out
 
 
-def _design_and_pattern(cfg: PatternsConfig, params: dict, measurements: dict, named_rng):
+def _design_and_pattern(cfg: PatternsConfig, params: dict, measurements: dict, shared_rng):
     from . import build_pattern, design_from_dict, read_garmentcode, sample_designs
 
     if params["source"] == "sampled":
-        design = sample_designs(cfg.design_block(), named_rng("designs"))[params["index"]]
+        design = sample_designs(cfg.design_block(), shared_rng("designs"))[params["index"]]
         return design.to_dict(), build_pattern(design, measurements)
     if params["source"] == "listed":
         design = design_from_dict(cfg.designs[params["index"]])
@@ -121,6 +125,8 @@ class Patterns(Stage):
 
         from model.body.mesh import largest_component_faces
         from model.body.spaces import POSE_JOINTS
+        from pipeline.bodies import artifact as body_files
+        from pipeline.bodies.artifact import BodyArtifact
         from pipeline.meshio import read_ply
 
         from . import (BoxMeshConfig, PatternError, PlacementConfig, ValidationConfig, build_box_mesh,
@@ -129,16 +135,16 @@ class Patterns(Stage):
         from .layout import min_corner_angle
         from .wrapgate import wrap_issues
 
-        body = inputs["bodies"][0]
-        measurements = json.loads(body.file("measurements.json").read_text())
-        design, pattern = _design_and_pattern(cfg, ctx.sample.params, measurements, ctx.named_rng)
+        body = BodyArtifact(inputs["bodies"][0])
+        measurements = body.measurements
+        design, pattern = _design_and_pattern(cfg, ctx.sample.params, measurements, ctx.shared_rng)
         imported = ctx.sample.params["source"] == "garmentcode"
         source = ctx.sample.params.get("file")
         validate_pattern(pattern, ValidationConfig(length_tol=cfg.stitch_tolerance, imported=imported,
                                                    imported_length_tol=cfg.imported_stitch_tolerance), source=source)
-        body_v, body_f, _ = read_ply(body.file("canonical.ply"))
+        body_v, body_f, _ = read_ply(body.path(body_files.CANONICAL))
         shell = largest_component_faces(body_f)  # the skin: eyes and tongue are separate shells
-        landmarks = landmarks_from_joints(POSE_JOINTS, np.load(body.file("joints.npy")))
+        landmarks = landmarks_from_joints(POSE_JOINTS, body.joints())
         frame_info = {}
         if imported:  # the file's panels sit on its own body: move them onto this one
             pattern, frame_info = map_onto_body(pattern, landmarks)
@@ -153,13 +159,13 @@ class Patterns(Stage):
                 raise PatternError(f"GarmentCode file '{source}': {exc}", exc.issues) from None
             raise
         out = ctx.out_dir
-        (out / "design.json").write_text(json.dumps(design, indent=1, sort_keys=True) + "\n")
-        (out / "pattern.json").write_text(pattern.to_json() + "\n")
-        write_garmentcode(pattern, out / "pattern_gc.json", landmarks)
-        write_pattern_svg(pattern, out / "pattern.svg")
-        write_pattern_png(pattern, out / "pattern.png")
-        box.write_npz(out / "box_mesh.npz")
-        box.write_ply(out / "box_mesh.ply")
+        (out / files.DESIGN).write_text(json.dumps(design, indent=1, sort_keys=True) + "\n")
+        (out / files.PATTERN).write_text(pattern.to_json() + "\n")
+        write_garmentcode(pattern, out / files.PATTERN_GC, landmarks)
+        write_pattern_svg(pattern, out / files.PATTERN_SVG)
+        write_pattern_png(pattern, out / files.PATTERN_PNG)
+        box.write_npz(out / files.BOX_MESH)
+        box.write_ply(out / files.BOX_MESH_PLY)
         wn = igl.winding_number(body_v, shell, box.vertices)
         metrics = {"garment_type": design["type"], "vertices": int(len(box.vertices)), "faces": int(len(box.faces)),
                    "panels": len(box.panel_names), "stitch_pairs": int(len(box.stitch_pairs)),

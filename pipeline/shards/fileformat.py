@@ -5,15 +5,13 @@ Layout: an 8-byte little-endian unsigned header length n; n bytes of UTF-8 JSON,
 spaces to a multiple of 8: {"__metadata__": {str: str}, name: {"dtype": "F32", "shape": [...],
 "data_offsets": [begin, end]}, ...}; then the tensors' bytes, row-major little-endian, in offset
 order, back to back (offsets relative to the end of the header).
-Writes are atomic: a temporary file in the same folder, fsync, then os.replace.
+Writes are atomic (core.files.write_bytes_atomic).
 """
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import struct
-import uuid
 from pathlib import Path
 
 import numpy as np
@@ -49,23 +47,6 @@ def encode(tensors: dict[str, np.ndarray], metadata: dict[str, str]) -> bytes:
     text = json.dumps(header, separators=(",", ":")).encode()
     text += b" " * (-len(text) % 8)
     return struct.pack("<Q", len(text)) + text + b"".join(chunks)
-
-
-def write_atomic(path: Path | str, data: bytes) -> str:
-    """Write bytes atomically; returns their sha256 hex digest."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return hashlib.sha256(data).hexdigest()
 
 
 def decode(data: bytes, name: str = "<bytes>") -> tuple[dict[str, np.ndarray], dict[str, str]]:

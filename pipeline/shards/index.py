@@ -15,8 +15,9 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from core.files import write_bytes_atomic
+
 from . import schema
-from .fileformat import write_atomic
 
 INDEX_NAME = "index.json"
 
@@ -94,5 +95,5 @@ def read_index(root: Path | str) -> DatasetIndex:
 
 def write_index(root: Path | str, index: DatasetIndex) -> Path:
     path = Path(root) / INDEX_NAME
-    write_atomic(path, index.to_json().encode())
+    write_bytes_atomic(path, index.to_json().encode())
     return path

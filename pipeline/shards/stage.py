@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from pathlib import Path
 
 import numpy as np
 
-from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+from core.config import doc_field
+from pipeline.dag.stage import Rejected, Sample, Stage, register
 
 from .writer import DatasetWriter, Record, ShardConfig
 
@@ -29,11 +29,6 @@ CLIPPED = ("clothing_udf", "pose")
 class ShardsStageConfig:
     shard: ShardConfig = doc_field("shard sizes", default_factory=ShardConfig)
     one_record_per_identity: bool = doc_field("keep one identity-SDF record per identity label", True)
-
-
-def dataset_path(artifact) -> Path:
-    """The dataset folder of a `shards` artifact."""
-    return artifact.path / "dataset"
 
 
 @register

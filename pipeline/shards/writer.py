@@ -21,10 +21,12 @@ from typing import Iterable
 
 import numpy as np
 
-from pipeline.dag.config import doc_field
+from core.config import doc_field
 
 from . import schema
-from .fileformat import encode, write_atomic
+from core.files import write_bytes_atomic
+
+from .fileformat import encode
 from .index import INDEX_NAME, DatasetIndex, KindIndex, ShardEntry, write_index
 
 
@@ -136,7 +138,7 @@ class DatasetWriter:
                 "records": str(len(items)), "samples": json.dumps(samples)}
         data = encode(tensors, meta)
         rel = f"{kind}/{len(kind_index.shards):05d}.safetensors"
-        digest = write_atomic(self.root / rel, data)
+        digest = write_bytes_atomic(self.root / rel, data)
         kind_index.shards.append(ShardEntry(file=rel, sha256=digest, bytes=len(data), records=len(items),
                                             counts=counts, samples=samples, labels=labels))
 

@@ -6,9 +6,9 @@ split into `substeps` solver steps; budgets and settling are counted in frames.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-from pipeline.dag import doc_field
+from core.config import doc_field
 
 
 @dataclass(frozen=True, kw_only=True)

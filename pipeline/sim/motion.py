@@ -103,7 +103,7 @@ def skin_points(points: np.ndarray, weights: np.ndarray, transforms: np.ndarray)
 def interpolate_poses(theta0: np.ndarray, theta1: np.ndarray, n: int) -> np.ndarray:
     """(n, J, 3) poses from theta0 (J, 3) towards theta1, the last one equal to theta1: per-joint
     quaternion slerp at smoothstep times (the body starts and stops gently)."""
-    from model.body.rotations import quat_to_rotvec, rotvec_to_quat, slerp
+    from core.rotations import quat_to_rotvec, rotvec_to_quat, slerp
 
     s = np.arange(1, n + 1) / n
     t = s * s * (3.0 - 2.0 * s)

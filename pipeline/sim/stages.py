@@ -25,8 +25,10 @@ import json
 import numpy as np
 
 from pipeline import ids
-from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+from core.config import doc_field
+from pipeline.dag.stage import Rejected, Sample, Stage, register
 
+from . import artifact as files
 from .config import DrapeConfig, PoseConfig, QualityThresholds, with_self_contact
 
 
@@ -34,15 +36,14 @@ def _json(path, data) -> None:
     path.write_text(json.dumps(data, indent=1, sort_keys=True, default=float) + "\n")
 
 
-def _posable_body(body_artifact):
-    from pipeline.bodies.stage import body_model
+def _posable_body(body_artifact, ctx):
+    from pipeline.bodies.artifact import BodyArtifact, body_model
 
     from .motion import SimBody
 
-    meta = json.loads(body_artifact.file("body.json").read_text())
-    model = body_model("", "cpu")  # the collider is evaluated on the host; the cloth runs on `device`
-    beta_s = np.array(list(meta["beta_s"][k] for k in model.shape_labels), np.float64)
-    return SimBody.from_model(model, beta_s, np.array(meta["beta_i"], np.float64)), model
+    body = BodyArtifact(body_artifact)
+    model = body_model(ctx)  # the collider is evaluated on the host; the cloth runs on `device`
+    return SimBody.from_model(model, body.beta_s(model.shape_labels), body.beta_i), model
 
 
 def safer(cfg: DrapeConfig) -> DrapeConfig:
@@ -85,12 +86,12 @@ class Drape(Stage):
         return [Sample(id=p, inputs={"patterns": (p,), "bodies": (ids.split(p)[1],)}) for p in upstream["patterns"]]
 
     def run(self, cfg: DrapeStageConfig, inputs, ctx):
-        from pipeline.patterns import BoxMesh
+        from pipeline.patterns.artifact import read_box_mesh
 
         from . import drape, judge_drape, write_drape_png
 
-        body, model = _posable_body(inputs["bodies"][0])
-        box = BoxMesh.read_npz(inputs["patterns"][0].file("box_mesh.npz"))
+        body, model = _posable_body(inputs["bodies"][0], ctx)
+        box = read_box_mesh(inputs["patterns"][0])
         sim_cfg = cfg.sim if ctx.attempt == 0 else safer(cfg.sim)
         res = drape(box, body, sim_cfg, device=ctx.device)
         ok, reason, metrics = judge_drape(res, body.rest_vertices, model.shell_faces, cfg.quality, attempt=ctx.attempt)
@@ -98,12 +99,12 @@ class Drape(Stage):
             if ctx.attempt < 1:
                 raise RuntimeError(reason)  # the retry uses safer settings
             raise Rejected(reason, metrics)
-        res.garment.write_npz(ctx.out_dir / "garment.npz")
+        res.garment.write_npz(ctx.out_dir / files.GARMENT)
         from pipeline.meshio import write_ply
 
-        write_ply(ctx.out_dir / "garment.ply", res.garment.vertices, res.garment.faces)
+        write_ply(ctx.out_dir / files.GARMENT_PLY, res.garment.vertices, res.garment.faces)
         if cfg.preview:
-            write_drape_png(ctx.out_dir / "drape.png", body.rest_vertices, model.shell_faces,
+            write_drape_png(ctx.out_dir / files.DRAPE_PNG, body.rest_vertices, model.shell_faces,
                             res.garment.vertices, res.garment.faces)
         metrics = json.loads(json.dumps(metrics, default=float))
         if not ok:
@@ -131,12 +132,12 @@ class PoseStageConfig:
             raise ValueError("give at least one pose (poses or random_poses)")
 
 
-def _targets(cfg: PoseStageConfig, named_rng) -> dict[str, np.ndarray]:
+def _targets(cfg: PoseStageConfig, shared_rng) -> dict[str, np.ndarray]:
     from model.body.poses import named_pose, random_pose
 
     targets = {p: named_pose(p) for p in cfg.poses}
     if cfg.random_poses:
-        thetas = random_pose(named_rng("poses"), cfg.random_poses, scale=cfg.random_scale)
+        thetas = random_pose(shared_rng("poses"), cfg.random_poses, scale=cfg.random_scale)
         targets.update({f"random{k:03d}": thetas[k] for k in range(cfg.random_poses)})
     return targets
 
@@ -164,24 +165,24 @@ class Pose(Stage):
         return [Sample(id=d, inputs={"drape": (d,), "bodies": (ids.split(d)[1],)}) for d in upstream["drape"]]
 
     def run(self, cfg: PoseStageConfig, inputs, ctx):
-        from . import ClothMesh, write_strip_png
+        from . import write_strip_png
         from .quality import pose_and_judge
 
-        body, model = _posable_body(inputs["bodies"][0])
+        body, model = _posable_body(inputs["bodies"][0], ctx)
         drape = inputs["drape"][0]
-        garment = ClothMesh.read_npz(drape.file("garment.npz"))
-        frames, report = pose_and_judge(garment, body, _targets(cfg, ctx.named_rng),
+        garment = files.read_garment(drape)
+        frames, report = pose_and_judge(garment, body, _targets(cfg, ctx.shared_rng),
                                         with_drape_contact(cfg.sim, drape.metrics), model.shell_faces, cfg.quality,
                                         device=ctx.device)
         for f in frames:
             if not f.failure:
-                np.savez(ctx.out_dir / f"pose_{f.name}.npz", garment_vertices=f.garment_vertices.astype(np.float32),
+                np.savez(ctx.out_dir / files.pose_file(f.name), garment_vertices=f.garment_vertices.astype(np.float32),
                          body_vertices=f.body_vertices.astype(np.float32), theta=f.theta.astype(np.float32))
         report = json.loads(json.dumps(report, default=float))
-        _json(ctx.out_dir / "poses.json", report)
+        _json(ctx.out_dir / files.POSES, report)
         good = [f for f in frames if report[f.name]["ok"]]
         if good:
-            write_strip_png(ctx.out_dir / "strip.png", [(f.body_vertices, f.garment_vertices) for f in good],
+            write_strip_png(ctx.out_dir / files.STRIP_PNG, [(f.body_vertices, f.garment_vertices) for f in good],
                             model.shell_faces, garment.faces)
         metrics = {"poses": len(frames), "ok_poses": len(good)}
         if not good:

@@ -20,9 +20,9 @@ finished samples only. `nabc model train` resumes from checkpoints for longer ru
 from __future__ import annotations
 
 import dataclasses
-import json
 
-from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+from core.config import doc_field
+from pipeline.dag.stage import Rejected, Sample, Stage, register
 
 #: model space (training stage) -> (shard record kind, where those records come from). The same
 #: stages and kinds as model.train.shards.STAGE_KINDS (a test checks), spelled out here so that
@@ -69,22 +69,23 @@ def check_required(require: tuple[str, ...], kinds: set[str], usable: dict[str, 
                    {"missing_spaces": missing})
 
 
-def reference_meshes(data, bodies, canons) -> dict:
+def reference_meshes(data, bodies, canons, ctx=None) -> dict:
     """Training meshes by the train_small keys: identity/<k> (mean-shape identity body, shell
-    faces) and garment/<name> (the canonical garment on the mean shape)."""
-    from pipeline.bodies.stage import body_model
-    from pipeline.fields.stage import labels_of
+    faces) and garment/<name> (the canonical garment on the mean shape). ctx: the stage context
+    (its body-model cache setting), or None for the default."""
+    from pipeline.bodies import artifact as body_files
+    from pipeline.canon import artifact as canon_files
     from pipeline.meshio import read_ply
 
-    shell = body_model("", "cpu").shell_faces
+    shell = body_files.body_model(ctx).shell_faces
     meshes = {}
     for art in bodies:
-        label = labels_of(json.loads(art.file("body.json").read_text()))["identity"]
+        label = body_files.BodyArtifact(art).labels["identity"]
         if label in data.identities and f"identity/{data.identities.index(label)}" not in meshes:
-            meshes[f"identity/{data.identities.index(label)}"] = (read_ply(art.file("mean_shape_identity.ply"))[0], shell)
+            meshes[f"identity/{data.identities.index(label)}"] = (read_ply(art.file(body_files.IDENTITY_ON_MEAN))[0], shell)
     for art in canons:
         if art.sample_id in data.garments:
-            v, f, _ = read_ply(art.file("mean_shape.ply"))
+            v, f, _ = read_ply(art.file(canon_files.MEAN_SHAPE))
             meshes[f"garment/{art.sample_id}"] = (v, f)
     return meshes
 
@@ -106,7 +107,7 @@ class Train(Stage):
     def run(self, cfg: TrainStageConfig, inputs, ctx):
         from model.train.shards import ShardData
         from model.train.small import train_small
-        from pipeline.shards.stage import dataset_path
+        from pipeline.shards.artifact import dataset_path
 
         shards = [a for a in inputs["shards"] if a.ok]
         if len(shards) != 1:
@@ -114,7 +115,7 @@ class Train(Stage):
         data = ShardData(dataset_path(shards[0]), seed=ctx.seed)
         check_required(cfg.require, set(data.index.kinds),
                        {slot: (sum(a.ok for a in inputs[slot]), len(ctx.sample.inputs[slot])) for slot in ("canon", "bodies")})
-        meshes = reference_meshes(data, [a for a in inputs["bodies"] if a.ok], [a for a in inputs["canon"] if a.ok])
+        meshes = reference_meshes(data, [a for a in inputs["bodies"] if a.ok], [a for a in inputs["canon"] if a.ok], ctx)
         summary = train_small(data, ctx.out_dir / "model", budget_s=cfg.budget_s, device=ctx.device,
                               resolution=cfg.resolution, resume=False, progress=False, threads=cfg.threads,
                               scale=cfg.scale, meshes=meshes)

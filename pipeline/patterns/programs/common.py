@@ -11,11 +11,20 @@ from typing import Mapping
 
 import numpy as np
 
+from core.rotations import basis_rotvec as _basis_rotvec
+
 from .. import curves
 from ..model import Edge, EdgeRef, Panel, Placement, Stitch, Wrap
-from ..rotations import basis_rotvec
 
 EX, EY, EZ = np.eye(3)
+
+
+def basis_rotvec(u, v) -> tuple[float, float, float]:
+    """A panel placement's rotation (axis-angle, as Placement stores it) taking the panel's axes
+    to (u, v, u x v)."""
+    return tuple(float(x) for x in _basis_rotvec(u, v))
+
+
 FRONT_ROT = basis_rotvec(EX, EZ)    # u -> left (+x), v -> up, normal -> forward (-y)
 BACK_ROT = basis_rotvec(-EX, EZ)    # seen from behind: u -> the body's right, normal -> backward
 SLEEVE_ROT = basis_rotvec(EY, EZ)   # in frame arm_l: u -> backward, v -> towards the shoulder, normal -> outer side

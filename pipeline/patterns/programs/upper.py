@@ -9,8 +9,7 @@ import numpy as np
 from ..model import Pattern
 from ..ops import mirror_panel
 from .base import Design, check_measurements, choice, param
-from .common import EY, EZ, LIMB_WRAP, Body, Stitches, band_panel, edge_len, placement, remap
-from ..rotations import basis_rotvec
+from .common import EY, EZ, LIMB_WRAP, Body, Stitches, band_panel, basis_rotvec, edge_len, placement, remap
 from .tops import (bodice_panel, bodice_shape, fit_bodice, sew_bodice, sew_sleeves, sleeve_panels,
                    torso_placements)
 

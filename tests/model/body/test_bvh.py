@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from model.body import bvh, poses, retarget, spaces
-from model.body import rotations as rot
+from core import rotations as rot
 from model.body.spaces import POSE_JOINTS, joint_index
 
 ROT = ["Zrotation", "Xrotation", "Yrotation"]

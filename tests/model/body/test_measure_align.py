@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from model.body import align, rotations, spaces
+from core import rotations
+from model.body import align, spaces
 from model.body.measure import measure
 
 

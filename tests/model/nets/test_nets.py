@@ -8,7 +8,7 @@ import torch
 
 from model.nets import (ClothingConfig, EncodingConfig, FourSpaceModel, IdentityConfig, IdentitySDF,
                         MLPConfig, ModelConfig, PoseConfig, ShapeConfig, SkinningConfig)
-from model.nets.configio import from_dict, to_dict
+from core.config import build_config, config_to_data
 from model.nets.encoding import PositionalEncoding
 from model.nets.kinematics import axis_angle_to_matrix, joint_transforms, skin
 
@@ -110,8 +110,8 @@ def test_clothing_code_never_touches_the_body_sdf():
 
 def test_config_json_round_trip_and_typos():
     cfg = tiny_model().cfg
-    assert from_dict(ModelConfig, to_dict(cfg)) == cfg
+    assert build_config(ModelConfig, config_to_data(cfg)) == cfg
     with pytest.raises(ValueError, match="unknown key"):
-        from_dict(ModelConfig, {"identty": {}})
+        build_config(ModelConfig, {"identty": {}})
     with pytest.raises(ValueError, match="identity_code_dim"):
         ModelConfig(clothing=ClothingConfig(identity_code_dim=3))

@@ -101,11 +101,12 @@ def test_only_rank_0_writes_checkpoints(tmp_path):
 
 
 def test_nabc_model_train_under_torchrun_reports_once(tmp_path):
-    from model.nets.configio import to_dict, write_json
+    from core.files import write_json_atomic
+    from core.config import config_to_data
     from model.train.data import save_npz_folder
 
     save_npz_folder(tiny_data(), str(tmp_path / "data"))
-    write_json(tmp_path / "cfg.json", to_dict(tiny_config(("identity", "shape"))))
+    write_json_atomic(tmp_path / "cfg.json", config_to_data(tiny_config(("identity", "shape"))))
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2", "-m",
            "pipeline.cli", "model", "train", str(tmp_path / "data"), str(tmp_path / "out"),
            "--config", str(tmp_path / "cfg.json"), "--no-progress"]

@@ -10,10 +10,9 @@ import threading
 import time
 from pathlib import Path
 
-import pytest
 
 from pipeline.dag import RunOptions, load_workflow, run_workflow
-from pipeline.dag.store import file_sha256
+from core.files import file_sha256
 
 from .conftest import complete_samples, toy_workflow, trace_counts
 

@@ -8,7 +8,7 @@ from distributed import Client, Nanny, Scheduler, SpecCluster
 
 from pipeline.dag import RunError, RunOptions, load_workflow, run_workflow
 
-from .conftest import toy_workflow, trace_counts
+from .conftest import toy_workflow
 
 
 def test_tasks_go_only_to_workers_with_the_resource(tmp_path):

@@ -7,7 +7,6 @@ run produces the same bytes as a run that was never disturbed. `timeout_s` is no
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 

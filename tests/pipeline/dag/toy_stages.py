@@ -16,7 +16,8 @@ import time
 
 import numpy as np
 
-from pipeline.dag import Rejected, Sample, Stage, doc_field, register
+from core.config import doc_field
+from pipeline.dag.stage import Rejected, Sample, Stage, register
 
 
 def _trace(path: str, stage: str, sample_id: str) -> None:
@@ -45,7 +46,7 @@ class Numbers(Stage):
     def run(self, cfg, inputs, ctx):
         _trace(cfg.trace, ctx.stage, ctx.sample.id)
         time.sleep(cfg.sleep_s)
-        np.save(ctx.out_dir / "noise.npy", ctx.rng.standard_normal(8).astype(np.float32))
+        np.save(ctx.out_dir / "noise.npy", ctx.rng().standard_normal(8).astype(np.float32))
         (ctx.out_dir / "value.json").write_text(json.dumps({"value": ctx.sample.params["value"]}))
         return {"value": ctx.sample.params["value"]}
 

@@ -117,7 +117,7 @@ def test_pose_record_at_rest_is_identity(mean_body, skirt):
 def test_clothing_udf_record_around_its_body(mean_body, skirt):
     """With the body: body-near points (group BODY_NEAR) and uniform points over the whole body
     box, not only the garment's (an extraction box covers the body)."""
-    from pipeline.fields.mixes import BODY_NEAR
+    from pipeline.fields.config import BODY_NEAR
 
     mix = UdfMix(surface_count=500, near_counts=(500, 500, 100), uniform_count=2000, body_near_count=700)
     rec = clothing_udf_samples(skirt.vertices, skirt.faces, np.random.default_rng(3), mix,

@@ -8,7 +8,7 @@ import copy
 import numpy as np
 
 from pipeline.patterns import build_pattern, nominal_landmarks, to_garmentcode
-from pipeline.patterns.rotations import euler_xyz_to_matrix, matrix_to_euler_xyz
+from pipeline.patterns.gc_import import gc_rotation_to_matrix, matrix_to_gc_rotation
 
 
 def gc_spec(design, measurements) -> dict:
@@ -28,8 +28,8 @@ def mirror_panel(spec: dict, name: str) -> None:
             c["params"] = [[t, -s] for t, s in c["params"]]  # mirroring flips the across side
         elif c and c["type"] == "circle":
             c["params"][2] = int(not c["params"][2])
-    R = euler_xyz_to_matrix(p["rotation"]) @ np.diag([-1.0, 1.0, -1.0])
-    p["rotation"] = matrix_to_euler_xyz(R).tolist()
+    R = gc_rotation_to_matrix(p["rotation"]) @ np.diag([-1.0, 1.0, -1.0])
+    p["rotation"] = matrix_to_gc_rotation(R).tolist()
 
 
 def reverse_panel(spec: dict, name: str) -> None:

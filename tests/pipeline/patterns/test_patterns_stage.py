@@ -4,7 +4,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from pipeline.dag import RunOptions, WorkflowError, load_workflow, run_workflow

@@ -10,7 +10,8 @@ import pytest
 
 from pipeline.shards import (DatasetWriter, Record, SchemaError, ShardConfig, ShardFileError, read_index,
                              verify_dataset, write_dataset)
-from pipeline.shards.fileformat import encode, write_atomic
+from core.files import write_bytes_atomic
+from pipeline.shards.fileformat import encode
 
 PARAMS = {"clothing_udf": {"clip": 0.1}, "pose": {"clip": 0.1}}
 
@@ -148,7 +149,7 @@ def test_verify_checks_values_and_index(dataset):
     arrays = {k: np.array(v) for k, v in arrays.items()}
     arrays["weights"][0, 0] += 0.5
     data = encode(arrays, meta)
-    digest = write_atomic(root / entry.file, data)
+    digest = write_bytes_atomic(root / entry.file, data)
     raw = json.loads((root / "index.json").read_text())
     shard = raw["kinds"]["skinning"]["shards"][0]
     shard["sha256"], shard["bytes"] = digest, len(data)

@@ -1,5 +1,6 @@
-"""Rotation conversions in numpy (vectorised over leading axes), for the torch-free modules
-(BVH, retargeting, poses). Quaternions are (x, y, z, w)."""
+"""Rotation conversions in numpy (vectorised over leading axes): axis-angles, matrices,
+quaternions (x, y, z, w), Euler angles of any Tait-Bryan order, slerp. The one rotation module of
+the project (BVH, retargeting, poses, posing, sewing-pattern placements, GarmentCode files)."""
 from __future__ import annotations
 
 import numpy as np
@@ -101,15 +102,18 @@ def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
 
 def matrix_to_euler(m: np.ndarray, order: str) -> np.ndarray:
     """The inverse of euler_to_matrix for a Tait-Bryan order (3 distinct axes), radians (..., 3);
-    the middle angle is in [-pi/2, pi/2]."""
+    the middle angle is in [-pi/2, pi/2]. At gimbal lock (middle angle +-90 deg) only one
+    combination of the outer angles is defined: the first is set to 0."""
     i, j, k = (_AXES[c] for c in order)
     if len({i, j, k}) != 3:
         raise ValueError(f"euler order must use three distinct axes, got {order!r}")
     s = 1.0 if (j - i) % 3 == 1 else -1.0  # +1 for cyclic orders (XYZ, YZX, ZXY)
     m = np.asarray(m, np.float64)
-    b = np.arcsin(np.clip(s * m[..., i, k], -1.0, 1.0))
-    a = np.arctan2(-s * m[..., j, k], m[..., k, k])
-    c = np.arctan2(-s * m[..., i, j], m[..., i, i])
+    cb = np.hypot(m[..., i, i], m[..., i, j])  # |cos b|: well conditioned, unlike arcsin near +-90 deg
+    b = np.arctan2(s * m[..., i, k], cb)
+    lock = cb < 1e-6
+    a = np.where(lock, 0.0, np.arctan2(-s * m[..., j, k], m[..., k, k]))
+    c = np.where(lock, np.arctan2(s * m[..., j, i], m[..., j, j]), np.arctan2(-s * m[..., i, j], m[..., i, i]))
     return np.stack([a, b, c], -1)
 
 
@@ -126,3 +130,10 @@ def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
     axis = np.where(s > 1e-9, axis / np.where(s > 1e-9, s, 1.0), normal)
     return rotvec_to_matrix(axis * angle)
+
+
+def basis_rotvec(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(..., 3) axis-angle of the rotation taking the axes (e1, e2, e3) to the orthonormal frame
+    (u, v, u x v), u and v (..., 3)."""
+    u, v = np.asarray(u, np.float64), np.asarray(v, np.float64)
+    return matrix_to_rotvec(np.stack([u, v, np.cross(u, v)], axis=-1))

@@ -1,0 +1,31 @@
+"""The `patterns` stage's artifact, owned here: its file names and readers for the stages that
+consume it (drape reads the box mesh, canon the pattern's panel frames)."""
+from __future__ import annotations
+
+DESIGN = "design.json"          # the design (type and parameters) or the imported file's name
+PATTERN = "pattern.json"        # our pattern (metres), lossless
+PATTERN_GC = "pattern_gc.json"  # the same in GarmentCode's specification format
+PATTERN_SVG = "pattern.svg"
+PATTERN_PNG = "pattern.png"
+BOX_MESH = "box_mesh.npz"       # BoxMesh: vertices, faces, panel_id, rest_uv, stitch_pairs, ...
+BOX_MESH_PLY = "box_mesh.ply"
+
+
+def read_pattern(artifact):
+    """The Pattern of a `patterns` artifact (validated by Pattern.from_json)."""
+    from .model import Pattern
+
+    return Pattern.from_json(artifact.file(PATTERN).read_text())
+
+
+def read_box_mesh(artifact):
+    """The BoxMesh of a `patterns` artifact."""
+    from .boxmesh import BoxMesh
+
+    return BoxMesh.read_npz(artifact.file(BOX_MESH))
+
+
+def panel_frames(artifact, panel_names) -> list[str]:
+    """The placement frame of each named panel ("body" for a panel the pattern does not name)."""
+    frame_of = {p.name: p.placement.frame for p in read_pattern(artifact).panels}
+    return [frame_of.get(name, "body") for name in panel_names]
