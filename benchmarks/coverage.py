@@ -248,7 +248,7 @@ def pose_cells(garment, body: dict, names: list[str], cfg, device: str, seed: in
     """The pose stage on one drape: all poses as worlds of one model, the gate per pose."""
     from pipeline.dag.keys import rng_for
     from pipeline.sim import QualityThresholds
-    from pipeline.sim.quality import pose_and_judge
+    from pipeline.sim.posing import pose_and_judge
     from pipeline.sim.stages import PoseStageConfig, _targets
 
     targets = _targets(PoseStageConfig(poses=tuple(names)), lambda s: rng_for(seed, f"pose#{s}", ""))

@@ -11,12 +11,10 @@ app = typer.Typer(no_args_is_help=True, add_completion=False,
                   help="neural-abc: open clothed-human data synthesis and four-space implicit models.")
 data = typer.Typer(no_args_is_help=True, add_completion=False, help="Dataset DAG: run, inspect and verify.")
 app.add_typer(data, name="data")
-try:  # the model half: `nabc model train | generate | interpolate | edit | animate`
-    from model.cli import app as _model_app
-except ImportError:  # a partial install without the model package
-    _model_app = None
-if _model_app is not None:
-    app.add_typer(_model_app, name="model", help="The four-space implicit model: train, generate, interpolate, edit, animate.")
+# the model half: `nabc model train | generate | interpolate | edit | animate`
+from .model_cli import app as _model_app  # noqa: E402
+
+app.add_typer(_model_app, name="model", help="The four-space implicit model: train, generate, interpolate, edit, animate.")
 
 WorkflowArg = Annotated[Path, typer.Argument(help="workflow TOML file, e.g. workflows/demo.toml")]
 
@@ -99,7 +97,7 @@ def data_verify(
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
 ) -> None:
     """Check a shard dataset: checksums, schema, NaN and range checks; names each bad shard. Exit 1 if bad."""
-    from .shards import verify_dataset
+    from core.shards import verify_dataset
 
     folders = _datasets_of(dataset, root) if dataset.suffix == ".toml" else [dataset]
     reports = [verify_dataset(f) for f in folders]

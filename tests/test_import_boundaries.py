@@ -29,7 +29,7 @@ def _modules_after(code: str) -> set[str]:
     ("import pipeline.patterns; pipeline.patterns.GARMENT_TYPES", ("torch", "warp", "scipy")),
     ("import pipeline.canon, pipeline.canon.config; pipeline.canon.CanonConfig()", ("torch", "scipy", "warp")),
     ("import pipeline.fields; pipeline.fields.UdfMix()", ("torch", "warp")),
-    ("import pipeline.shards", ("torch",)),
+    ("import core.shards, pipeline.shards", ("torch",)),
     ("import model.body.spaces, model.body.poses", ("torch", "anny")),
 ], ids=["load-workflow", "stage-registry", "sim-config", "patterns", "canon-config", "fields-config", "shards",
         "body-spaces"])
@@ -57,3 +57,76 @@ def test_a_lazy_facade_loads_a_name_on_first_use_only():
     with pytest.raises(AttributeError, match="no attribute 'Nope'"):
         import pipeline.fields
         pipeline.fields.Nope  # noqa: B018
+
+
+def _imported_top_packages(folder: str) -> dict[str, set[str]]:
+    """{file: top-level packages it imports anywhere (module level or inside functions)} for the
+    Python files below `folder` (static, so lazy imports count too)."""
+    import ast
+
+    out = {}
+    for path in sorted((REPO / folder).rglob("*.py")):
+        tops = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                tops |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                tops.add(node.module.split(".")[0])
+        out[str(path.relative_to(REPO))] = tops
+    return out
+
+
+@pytest.mark.parametrize("folder, forbidden", [("model", {"pipeline"}), ("core", {"pipeline", "model"})])
+def test_packages_depend_only_downward(folder, forbidden):
+    # core <- model <- pipeline: the model stands alone (it reads shards through core.shards) and
+    # the core below both imports neither
+    bad = {f: sorted(t & forbidden) for f, t in _imported_top_packages(folder).items() if t & forbidden}
+    assert not bad, bad
+
+
+def _project_import_graph() -> dict[str, set[str]]:
+    """{module: project modules it imports, at module level or inside functions}; a package's
+    own facade is not an edge of its submodules (importing pkg.sub initialises pkg first anyway)."""
+    import ast
+
+    files = {}
+    for top in ("core", "model", "pipeline"):
+        for path in (REPO / top).rglob("*.py"):
+            parts = path.relative_to(REPO).with_suffix("").parts
+            files[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {}
+    for name, path in files.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        edges = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join(up + ([node.module] if node.module else []))
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in files else base for a in node.names]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                continue
+            edges |= {t for t in targets if t in files and t != name and not name.startswith(t + ".")}
+        graph[name] = edges
+    return graph
+
+
+def test_the_project_import_graph_has_no_cycle():
+    graph, state, cycles = _project_import_graph(), {}, []
+
+    def visit(node: str, trail: list[str]) -> None:
+        state[node] = "active"
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == "active":
+                cycles.append(trail[trail.index(nxt):] + [nxt])
+            elif nxt not in state:
+                visit(nxt, trail + [nxt])
+        state[node] = "done"
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    assert not cycles, cycles

@@ -1,5 +1,5 @@
 """BVH motion capture: a reader and writer of the HIERARCHY/MOTION text format (our own parser,
-vectorised over frames) and ``load_bvh``, which retargets a clip onto our pose joints.
+vectorised over frames); ``model.body.retarget.load_bvh`` retargets a clip onto our pose joints.
 
 Format conventions followed: each joint's rotation channels compose in the listed order,
 R = R_c1 R_c2 R_c3 (angles in degrees), local translation = OFFSET, plus the position channels
@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -195,24 +194,3 @@ def write_bvh(path: str | Path, clip: BvhClip) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(format_bvh(clip))
     return path
-
-
-def load_bvh(path: str | Path, fps: float | None = None,
-             name_map: Mapping[str, str] | str | Path | None = None,
-             rest_joints: np.ndarray | None = None):
-    """A BVH clip retargeted onto our pose joints (see model.body.retarget).
-
-    Args:
-        path: the .bvh file.
-        fps: resample to this frame rate (slerp of rotations, linear translation); None keeps
-            the clip's rate.
-        name_map: {our joint: BVH joint name} dict, or a TOML file path (see retarget); default
-            ``retarget.CMU_NAME_MAP`` (CMU / Mixamo-style names: Hips, LeftUpLeg, ...).
-        rest_joints: (J, 3) our rest joints to retarget onto; default the mean body's.
-    Returns:
-        retarget.Motion with theta (T, J, 3) radians, transl (T, 3) m, fps.
-    """
-    from model.body import retarget
-
-    return retarget.retarget_clip(read_bvh(path), fps=fps, name_map=name_map,
-                                  rest_joints=rest_joints)

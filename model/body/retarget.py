@@ -29,7 +29,7 @@ from typing import Mapping
 import numpy as np
 
 from core import rotations as rot
-from model.body.bvh import BvhClip
+from model.body.bvh import BvhClip, read_bvh
 from model.body.spaces import JOINT_PARENTS, MEAN_REST_JOINTS, POSE_JOINTS
 
 # BVH (Y up, facing +Z, +X the actor's left) -> ours (Z up, facing -Y, +X the body's left).
@@ -222,3 +222,21 @@ def pose_to_clip(theta: np.ndarray, fps: float, bvh_rest: np.ndarray | None = No
     return BvhClip(names=[names.get(n, n) for n in POSE_JOINTS], parents=list(JOINT_PARENTS),
                    offsets=offsets, channels=channels, end_sites=end_sites, motion=motion,
                    frame_time=1.0 / fps)
+
+
+def load_bvh(path: str | Path, fps: float | None = None,
+             name_map: Mapping[str, str] | str | Path | None = None,
+             rest_joints: np.ndarray | None = None):
+    """A BVH clip retargeted onto our pose joints.
+
+    Args:
+        path: the .bvh file.
+        fps: resample to this frame rate (slerp of rotations, linear translation); None keeps
+            the clip's rate.
+        name_map: {our joint: BVH joint name} dict, or a TOML file path (see retarget); default
+            ``CMU_NAME_MAP`` (CMU / Mixamo-style names: Hips, LeftUpLeg, ...).
+        rest_joints: (J, 3) our rest joints to retarget onto; default the mean body's.
+    Returns:
+        Motion with theta (T, J, 3) radians, transl (T, 3) m, fps.
+    """
+    return retarget_clip(read_bvh(path), fps=fps, name_map=name_map, rest_joints=rest_joints)

@@ -68,8 +68,8 @@ def pose_from_spec(spec: Any) -> np.ndarray:
 
 
 def bvh_poses(path: str | Path, fps: float | None = None) -> np.ndarray:
-    """theta (T, 20, 3) of every frame of a BVH clip (model.body.bvh.load_bvh)."""
-    from model.body.bvh import load_bvh
+    """theta (T, 20, 3) of every frame of a BVH clip (model.body.retarget.load_bvh)."""
+    from model.body.retarget import load_bvh
 
     return np.asarray(load_bvh(path, fps=fps).theta)
 

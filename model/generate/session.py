@@ -92,7 +92,7 @@ class Mesher:
 
 def write_sample(sample: compose.ClothedBody, out: Path, stem: str) -> list[Path]:
     """<stem>_body.ply and <stem>_garment.ply (empty meshes are skipped)."""
-    from pipeline.meshio import write_ply
+    from core.meshio import write_ply
 
     out.mkdir(parents=True, exist_ok=True)
     paths = []

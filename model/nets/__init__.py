@@ -8,8 +8,7 @@ Saving and loading models: ``model.train.checkpoint`` (safetensors + JSON).
 """
 from model.nets.clothing import ClothingConfig, ClothingUDF
 from model.nets.encoding import EncodingConfig, PositionalEncoding
-from model.nets.fields import (PoseConfig, PoseField, ShapeConfig, ShapeField, SkinningConfig,
-                               SkinningField)
+from model.nets.fields import PoseConfig, PoseField, ShapeConfig, ShapeField, SkinningConfig, SkinningField
 from model.nets.mlp import ConditionedMLP, MLPConfig
 from model.nets.model import FourSpaceModel, LatentTable, ModelConfig
 from model.nets.siren import IdentityConfig, IdentitySDF

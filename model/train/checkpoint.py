@@ -26,8 +26,8 @@ from typing import Any
 
 import torch
 
-from core.files import file_sha256, temp_path, write_json_atomic
 from core.config import build_config, config_to_data
+from core.files import file_sha256, temp_path, write_json_atomic
 from model.nets.model import FourSpaceModel, ModelConfig
 
 FORMAT = "neural-abc-four-space/1"

@@ -1,4 +1,4 @@
-"""The training data of a shard dataset (pipeline.shards, as the `shards` stage writes it), as a
+"""The training data of a shard dataset (core.shards, as the `shards` stage writes it), as a
 ``TrainingData`` source for the trainer (see model.train.data for the contract).
 
     data = ShardData("runs/demo/shards/<key>/dataset")
@@ -26,8 +26,8 @@ from typing import Any, Callable, Iterator, Mapping
 import torch
 from torch.utils.data import IterableDataset
 
-from pipeline.shards.index import read_index
-from pipeline.shards.reader import ShardDataset
+from core.shards.index import read_index
+from core.shards.reader import ShardDataset
 
 from .data import POINT_GROUPS, DataError
 

@@ -1,10 +1,10 @@
 """A small model trained on the CPU in minutes, with extracted meshes and pictures: the main job's
 model stage and the quickest end-to-end check.
 
-    summary = train_small(data=None, out_dir="runs/small", budget_s=150)
+    data, meshes = pipeline.training.demo_data.make_demo_data()   # or shards: ShardData(folder)
+    summary = train_small(data, out_dir="runs/small", budget_s=150, meshes=meshes)
 
-``data`` is any ``TrainingData`` (shards, an npz folder, ``make_demo_data()``); None builds the
-demo data from Anny and two box-mesh garments (~20 s).
+``data`` is any ``TrainingData`` (shards, an npz folder, the demo data).
 """
 from __future__ import annotations
 
@@ -13,15 +13,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-
 from model.nets.clothing import ClothingConfig
 from model.nets.encoding import EncodingConfig
 from model.nets.fields import PoseConfig, ShapeConfig, SkinningConfig
 from model.nets.mlp import MLPConfig
 from model.nets.model import ModelConfig
 from model.nets.siren import IdentityConfig
-from model.train.config import (ClothingStage, IdentityStage, PoseStage, ShapeStage, SkinningStage,
-                                TrainConfig)
+from model.train.config import ClothingStage, IdentityStage, PoseStage, ShapeStage, SkinningStage, TrainConfig
 
 
 def small_model_config() -> ModelConfig:
@@ -62,10 +60,10 @@ def small_train_config(scale: float = 1.0) -> TrainConfig:
 
 def _evaluate(model, data, meshes: dict, out: Path, resolution: int) -> dict[str, Any]:
     """Extract every training identity's body and garment; write PLYs, pictures and metrics."""
+    from core.meshio import write_ply
     from model.extract.grid import GridConfig
     from model.extract.meshops import boundary_loops, chamfer
     from model.generate import compose, render
-    from pipeline.meshio import write_ply
 
     grid = GridConfig(resolution=resolution)
     metrics: dict[str, Any] = {}
@@ -88,7 +86,7 @@ def _evaluate(model, data, meshes: dict, out: Path, resolution: int) -> dict[str
     return metrics
 
 
-def train_small(data=None, out_dir: str | Path = "runs/small", budget_s: float = 150.0,
+def train_small(data, out_dir: str | Path = "runs/small", budget_s: float = 150.0,
                 device: str = "cpu", resolution: int = 128, resume: bool = True,
                 progress: bool = False, threads: int | None = 1, scale: float = 1.0,
                 meshes: dict | None = None) -> dict[str, Any]:
@@ -118,9 +116,7 @@ def train_small(data=None, out_dir: str | Path = "runs/small", budget_s: float =
     t0 = time.monotonic()
     meshes = dict(meshes or {})
     if data is None:
-        from model.train.demo_data import DemoDataConfig, make_demo_data
-
-        data, meshes = make_demo_data(DemoDataConfig(sdf_points=40000, udf_points=40000))
+        raise ValueError("train_small needs training data (shards, an npz folder or the demo data)")
     t_data = time.monotonic() - t0
     result = train(small_train_config(scale), data, out, device=device, budget_s=budget_s, resume=resume,
                    progress=progress)

@@ -25,8 +25,8 @@ from typing import Any, Iterator
 
 import torch
 
-from core.files import write_json_atomic
 from core.config import build_config, config_to_data
+from core.files import write_json_atomic
 from model.nets.model import FourSpaceModel
 from model.train import checkpoint as ckpt
 from model.train import distributed as ddp

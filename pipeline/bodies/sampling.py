@@ -15,8 +15,8 @@ from typing import Literal
 
 import numpy as np
 
-from model.body import spaces
 from core.config import doc_field
+from model.body import spaces
 from pipeline.dag.stage import Sample
 
 #: Adult bodies by default (Anny's age: 0 baby, 1/3 child, 2/3 young adult, 1 old); the other

@@ -17,10 +17,10 @@ import json
 
 import numpy as np
 
-from model.body import spaces
 from core.config import doc_field
+from core.meshio import write_ply
+from model.body import spaces
 from pipeline.dag.stage import Sample, Stage, register
-from pipeline.meshio import write_ply
 
 from . import artifact as files
 from .artifact import body_model

@@ -24,10 +24,9 @@ import json
 
 import numpy as np
 
-from pipeline import ids
 from core.config import doc_field
+from pipeline import ids
 from pipeline.dag.stage import Rejected, Sample, Stage, register
-
 from pipeline.patterns.artifact import panel_frames
 
 from . import artifact as files
@@ -89,8 +88,8 @@ class Canon(Stage):
     def run(self, cfg: CanonStageConfig, inputs, ctx):
         import torch
 
+        from core.meshio import write_ply
         from pipeline.bodies.artifact import BodyArtifact, body_model, mean_body
-        from pipeline.meshio import write_ply
         from pipeline.sim.artifact import ok_poses, read_garment, read_poses
 
         from .sample import Garment, canonicalise_sample

@@ -124,10 +124,12 @@ def _attempt_in_process(spec: TaskSpec, inputs: dict[str, list[Artifact]], out_d
                         attempt: int, log: logging.Logger, deadline: float | None = None) -> dict[str, Any]:
     """Run the stage once here; returns {'status': ok|rejected|timeout|error, ...}.
     deadline: `time.monotonic()` at which the safety net expires (the stage polls it)."""
-    ctx = Context(stage=spec.stage, sample=spec.sample, out_dir=out_dir, log=log, device=spec.device, resources=_granted_resources(), attempt=attempt,
-                  seed=spec.seed, deadline=deadline, cache_dir=spec.cache_dir)
+    ctx = Context(stage=spec.stage, sample=spec.sample, out_dir=out_dir, log=log, device=spec.device,
+                  resources=_granted_resources(), attempt=attempt, seed=spec.seed, deadline=deadline,
+                  cache_dir=spec.cache_dir)
     try:
-        metrics = spec.kind().run(spec.config, inputs, ctx) or {}
+        stage = spec.kind()
+        metrics = stage.run(stage.config_for_attempt(spec.config, attempt), inputs, ctx) or {}
         json.dumps(metrics, allow_nan=False)  # metrics must be JSON data: fail here, not at commit
         return {"status": "ok", "metrics": metrics}
     except Rejected as rej:
@@ -276,8 +278,9 @@ def run_task(spec: TaskSpec, *_upstream_results: TaskResult) -> TaskResult:
 
 def _attempts(spec: TaskSpec, store: Store, inputs: dict[str, list[Artifact]], missing: list[UpstreamRef],
               replace: bool, log: logging.Logger, log_file: Path) -> TaskResult:
-    """Try the sample up to 1 + retries times; commit the first ok/rejected outcome, else record a failure.
-    A timed-out attempt ends the tries (see the module docstring)."""
+    """Try the sample up to 1 + retries times; commit the first ok/rejected outcome (a rejection is
+    tried again while tries remain if the stage has `retry_rejected`), else record a failure. A
+    timed-out attempt ends the tries (see the module docstring)."""
     started, outcome, attempts = time.time(), {}, []
     for attempt in range(spec.retries + 1):
         out_dir = store.new_temp_dir(spec.stage, spec.key)
@@ -288,8 +291,10 @@ def _attempts(spec: TaskSpec, store: Store, inputs: dict[str, list[Artifact]], m
         else:
             outcome = _attempt_in_process(spec, inputs, out_dir, attempt, log, deadline)
         seconds = time.perf_counter() - t0
-        if outcome["status"] in ("ok", "rejected"):
-            manifest = _manifest(spec, outcome, attempt + 1, missing, started, seconds)
+        retry_rejection = (outcome["status"] == "rejected" and spec.kind.retry_rejected
+                           and attempt < spec.retries)
+        if outcome["status"] in ("ok", "rejected") and not retry_rejection:
+            manifest = _manifest(spec, outcome, attempt, attempts, missing, started, seconds)
             store.commit(spec.stage, spec.key, out_dir, manifest, replace=replace)
             return TaskResult(spec.stage, spec.sample.id, spec.key, outcome["status"], seconds,
                               outcome.get("reason", ""), outcome["metrics"])
@@ -298,8 +303,10 @@ def _attempts(spec: TaskSpec, store: Store, inputs: dict[str, list[Artifact]], m
         shutil.rmtree(out_dir.with_name(out_dir.name + ".scratch"), ignore_errors=True)
         if outcome["status"] == "timeout":
             outcome = dict(outcome, reason=timeout_reason(seconds, spec.timeout_s))
-        attempts.append({"attempt": attempt, "reason": outcome["reason"], "seconds": round(seconds, 6)})
-        log.error("attempt %d failed: %s\n%s", attempt, outcome["reason"], outcome.get("traceback", ""))
+        attempts.append({"attempt": attempt, "status": outcome["status"], "reason": outcome["reason"],
+                         "seconds": round(seconds, 6)})
+        log.error("attempt %d %s: %s\n%s", attempt, "rejected" if retry_rejection else "failed", outcome["reason"],
+                  outcome.get("traceback", ""))
         if outcome["status"] == "timeout":
             break
     timed_out = outcome["status"] == "timeout"
@@ -312,15 +319,19 @@ def _attempts(spec: TaskSpec, store: Store, inputs: dict[str, list[Artifact]], m
                       timed_out=timed_out)
 
 
-def _manifest(spec: TaskSpec, outcome: dict[str, Any], attempts: int, missing: list[UpstreamRef],
+def _manifest(spec: TaskSpec, outcome: dict[str, Any], attempt: int, earlier: list[dict], missing: list[UpstreamRef],
               started: float, seconds: float) -> dict[str, Any]:
-    """The manifest of a committed sample (the store adds the file list and checksums)."""
+    """The manifest of a committed sample (the store adds the file list and checksums): `attempt`
+    is the committed one (0 first), `earlier` the failed or rejected tries before it."""
+    attempt_config = spec.kind().config_for_attempt(spec.config, attempt)
     return {
         "stage": spec.stage, "kind": spec.kind.name, "code_version": spec.kind.code_version,
         "key": spec.key, "sample_id": spec.sample.id, "params": spec.sample.params,
         "config": config_to_data(spec.config), "seed": spec.seed, "device": spec.device,
         "status": outcome["status"], "reason": outcome.get("reason", ""),
-        "metrics": outcome["metrics"], "attempts": attempts,
+        "metrics": outcome["metrics"], "attempts": attempt + 1, "earlier_attempts": earlier,
+        # the settings the committed attempt ran with, where a retry changed them (the key is the config's)
+        **({"attempt_config": config_to_data(attempt_config)} if attempt_config != spec.config else {}),
         "upstream": [dataclasses.asdict(r) for r in spec.upstream],
         "missing_inputs": [dataclasses.asdict(r) for r in missing],
         "versions": dependency_versions(spec.kind.dependencies),

@@ -12,9 +12,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from .plan import Plan, PlannedSample, is_complete, make_plan
 from core.files import write_json_atomic
 
+from .plan import Plan, PlannedSample, is_complete, make_plan
 from .store import Artifact, Store
 from .workflow import Workflow
 

@@ -119,10 +119,9 @@ def _check_resources(client: Any, needs: dict[str, dict[str, float]]) -> None:
 
 def _submit_and_wait(client: Any, specs: list[tuple[PlannedSample, TaskSpec, dict[str, float]]],
                      store: Store, progress: bool) -> list[TaskResult]:
+    from dask.highlevelgraph import HighLevelGraph, MaterializedLayer
     from distributed import as_completed
     from tqdm import tqdm
-
-    from dask.highlevelgraph import HighLevelGraph, MaterializedLayer
 
     # One graph for the whole run (one scheduler update, not one per task), one layer per stage
     # carrying that stage's resource annotation. Raw task tuples keep dask from walking each spec.

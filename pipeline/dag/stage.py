@@ -148,8 +148,11 @@ class Stage:
     code_version: ClassVar[str]
     Config: ClassVar[type]
     inputs: ClassVar[tuple[str, ...]] = ()
-    #: extra tries of a raising sample within a run (a retry sees ctx.attempt > 0)
+    #: extra tries of a failing sample within a run (a retry sees ctx.attempt > 0 and runs with
+    #: config_for_attempt(cfg, attempt))
     retries: ClassVar[int] = 0
+    #: a rejected sample (a quality failure) also gets the extra tries; the last rejection is kept
+    retry_rejected: ClassVar[bool] = False
     #: wall-clock safety net of one attempt, seconds (None: none); not part of the key. Its expiry
     #: is a retryable failure, never a result: budgets that shape results count frames/iterations
     timeout_s: ClassVar[float | None] = None
@@ -169,6 +172,11 @@ class Stage:
         """Dask worker resources a sample needs, e.g. {'GPU': 1} or {'blender': 1, 'MEMORY': 8}.
         The default: one GPU on a CUDA run if the stage `uses_gpu`, else none."""
         return {"GPU": 1} if self.uses_gpu and device.startswith("cuda") else {}
+
+    def config_for_attempt(self, cfg: Any, attempt: int) -> Any:
+        """The settings attempt `attempt` (0 first) runs with: a retry may take safer ones, as data
+        (the manifest records them). Default: the same config every time."""
+        return cfg
 
     def run(self, cfg: Any, inputs: dict[str, list["Artifact"]], ctx: Context) -> dict[str, Any]:
         raise NotImplementedError

@@ -1,5 +1,5 @@
 """Training samples per body / garment / pose, as dicts of float32 (and uint8) numpy arrays laid
-out as the shard records of `pipeline.shards.schema` (one record each).
+out as the shard records of `core.shards.schema` (one record each).
 
 - `identity_sdf_samples`: SDF of a (mean-shape identity) body; sign by `SignConfig`.
 - `clothing_udf_samples`: clipped UDF and its gradient of a (mean-shape) garment.
@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import (BODY_NEAR, PoseSampleConfig, SdfMix, ShapePairConfig, SignConfig, SkinningSampleConfig,
-                     UdfMix)
+from .config import BODY_NEAR, PoseSampleConfig, SdfMix, ShapePairConfig, SignConfig, SkinningSampleConfig, UdfMix
 from .mixes import QueryPoints, mix_points
 from .query import MeshQuery
 from .sdf import SignedDistanceField

@@ -1,5 +1,5 @@
 """Stage `fields`: the training samples of every body and every canonicalised garment, as shard
-records (one .npz per record kind, laid out as `pipeline.shards.schema`).
+records (one .npz per record kind, laid out as `core.shards.schema`).
 
 Two sample kinds, so that each object contributes its points once:
   body `<body id>` (one per `bodies` sample):
@@ -25,8 +25,8 @@ import json
 
 import numpy as np
 
-from pipeline import ids
 from core.config import doc_field
+from pipeline import ids
 from pipeline.dag.stage import Sample, Stage, register
 
 from .config import PoseSampleConfig, SdfMix, ShapePairConfig, SignConfig, SkinningSampleConfig, UdfMix

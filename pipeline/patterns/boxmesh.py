@@ -86,7 +86,7 @@ class BoxMesh:
     def write_ply(self, path) -> Path:
         """Binary PLY (pipeline.meshio): x y z, then per-vertex float properties panel_id and
         uv_0 uv_1 (the rest coordinates); triangle faces. Panels are named in `panel_names`."""
-        from pipeline.meshio import write_ply
+        from core.meshio import write_ply
 
         path = Path(path)
         write_ply(path, self.vertices, self.faces, {"panel_id": self.panel_id, "uv": self.rest_uv})

@@ -31,10 +31,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .frames import complete_landmarks, nominal_landmarks, panel_transform
-from .model import Panel, Pattern, PatternError
 from . import curves
+from .frames import complete_landmarks, nominal_landmarks, panel_transform
 from .gc_import import M, from_garmentcode, matrix_to_gc_rotation, rel_control
+from .model import Panel, Pattern, PatternError
 
 __all__ = ["from_garmentcode", "read_garmentcode", "to_garmentcode", "write_garmentcode"]
 

@@ -24,11 +24,12 @@ import dataclasses
 
 import numpy as np
 
+from core.rotations import matrix_to_rotvec, rotvec_to_matrix
+
 from . import curves
-from .layout import part_axes, panel_parts, placed_outline
+from .layout import panel_parts, part_axes, placed_outline
 from .model import EdgeRef, Panel, Pattern, Stitch
 from .ops import reversed_loop
-from core.rotations import matrix_to_rotvec, rotvec_to_matrix
 
 FLIP_V = np.diag([-1.0, 1.0, -1.0])  # 180 deg about the panel's v axis
 FACING_TOL = 0.05

@@ -31,10 +31,11 @@ from typing import Mapping
 
 import numpy as np
 
+from core.rotations import matrix_to_rotvec, rotvec_to_matrix
+
 from .frames import complete_landmarks
 from .layout import edge_points_3d, group_axis, panel_parts, placed_outline
 from .model import Pattern
-from core.rotations import matrix_to_rotvec, rotvec_to_matrix
 
 SHOULDER_SEAM = (0.10, 0.8)
 """A seam between a front- and a back-facing torso panel within 0.10 m of the torso top whose

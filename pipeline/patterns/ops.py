@@ -5,9 +5,10 @@ import dataclasses
 
 import numpy as np
 
+from core.rotations import matrix_to_rotvec, rotvec_to_matrix
+
 from .frames import mirror_name
 from .model import Edge, Panel, Placement
-from core.rotations import matrix_to_rotvec, rotvec_to_matrix
 
 MIRROR = np.diag([-1.0, 1.0, 1.0])
 

@@ -27,9 +27,9 @@ from typing import Any
 
 import numpy as np
 
+from core.config import doc_field
 from core.files import file_sha256
 from pipeline import ids
-from core.config import doc_field
 from pipeline.dag.stage import Rejected, Sample, Stage, register
 
 from . import artifact as files
@@ -123,11 +123,11 @@ class Patterns(Stage):
     def run(self, cfg: PatternsConfig, inputs, ctx):
         import igl
 
+        from core.meshio import read_ply
         from model.body.mesh import largest_component_faces
         from model.body.spaces import POSE_JOINTS
         from pipeline.bodies import artifact as body_files
         from pipeline.bodies.artifact import BodyArtifact
-        from pipeline.meshio import read_ply
 
         from . import (BoxMeshConfig, PatternError, PlacementConfig, ValidationConfig, build_box_mesh,
                        landmarks_from_joints, validate_pattern, write_garmentcode, write_pattern_png, write_pattern_svg)

@@ -19,7 +19,7 @@ import numpy as np
 from core.config import doc_field
 from pipeline.dag.stage import Rejected, Sample, Stage, register
 
-from .writer import DatasetWriter, Record, ShardConfig
+from core.shards.writer import DatasetWriter, Record, ShardConfig
 
 #: Record kinds whose rules need the clip distance, and where the fields stage keeps it.
 CLIPPED = ("clothing_udf", "pose")
@@ -44,7 +44,7 @@ class Shards(Stage):
         return [Sample(id="dataset", inputs={"fields": tuple(sorted(upstream["fields"]))})]
 
     def run(self, cfg: ShardsStageConfig, inputs, ctx):
-        from .verify import verify_dataset
+        from core.shards.verify import verify_dataset
 
         arts = sorted((a for a in inputs["fields"] if a.ok), key=lambda a: a.sample_id)
         if not arts:

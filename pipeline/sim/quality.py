@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import QualityThresholds, with_self_contact
+from .config import QualityThresholds
 from .garment import ClothMesh
 
 
@@ -185,45 +185,3 @@ def judge_pose(garment: ClothMesh, frame, body_f: np.ndarray, t: QualityThreshol
         entry["quality"] = garment_metrics(garment, frame.body_vertices, body_f, x=frame.garment_vertices)
         entry["ok"], entry["reason"] = check_quality({**frame.metrics, **entry["quality"]}, t)
     return entry
-
-
-def _pose_retry(entry: dict, cfg, t: QualityThresholds):
-    """The PoseConfig to pose a failed pose with once more, or None: cloth self-contact where its
-    folds passed through each other (and it was off), 1.5x the settling budget where it did not
-    settle; other failures (penetration, stretch, explosions) are not retried: self-contact does not
-    cure them (measured on sit: cloth held between folds is pressed into the hip crease)."""
-    import dataclasses
-
-    q = entry.get("quality") or {}
-    if q.get("self_intersection_ratio", 0.0) > t.max_self_intersection_ratio and not cfg.drape.self_contact.enabled:
-        return dataclasses.replace(cfg, drape=with_self_contact(cfg.drape))
-    if q and t.require_settled and not entry["metrics"].get("settled", True):
-        return dataclasses.replace(cfg, settle_frames=int(cfg.settle_frames * 1.5))
-    return None
-
-
-def pose_and_judge(garment: ClothMesh, body, targets: dict, cfg, body_f: np.ndarray,
-                   t: QualityThresholds = QualityThresholds(), device: str = "cpu", progress=None):
-    """Pose `garment` on `body` at `targets` {name: theta (J, 3)} (`pose_garment` with PoseConfig
-    `cfg`) and judge each pose (`judge_pose`, body faces body_f). A failed pose is posed once more
-    with the settings `_pose_retry` picks for its failure (self-contact for interpenetrating
-    folds, a longer settling budget for an unsettled one), so only those pay for them. Returns
-    (frames, entries): the kept PoseFrame per pose, in order, and per pose its entry with
-    "self_contact" (the setting that produced it) and, for a retried pose, "first_reason"."""
-    from .posing import pose_garment
-
-    frames = pose_garment(garment, body, targets, cfg, device, progress)
-    entries = {f.name: {**judge_pose(garment, f, body_f, t), "self_contact": cfg.drape.self_contact.enabled}
-               for f in frames}
-    by_name = {f.name: f for f in frames}
-    retries: dict = {}
-    for name, e in entries.items():
-        if not e["ok"] and (again := _pose_retry(e, cfg, t)) is not None:
-            retries.setdefault(again, []).append(name)
-    for again, names in retries.items():
-        for f in pose_garment(garment, body, {n: targets[n] for n in names}, again, device, progress):
-            first = entries[f.name]["reason"]
-            entries[f.name] = {**judge_pose(garment, f, body_f, t), "self_contact": again.drape.self_contact.enabled,
-                               "first_reason": first}
-            by_name[f.name] = f
-    return [by_name[n] for n in by_name], entries

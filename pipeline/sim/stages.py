@@ -24,8 +24,8 @@ import json
 
 import numpy as np
 
-from pipeline import ids
 from core.config import doc_field
+from pipeline import ids
 from pipeline.dag.stage import Rejected, Sample, Stage, register
 
 from . import artifact as files
@@ -74,7 +74,8 @@ class Drape(Stage):
     code_version = "5"
     Config = DrapeStageConfig
     inputs = ("patterns", "bodies")
-    retries = 1
+    retries = 1  # ... with `safer` settings (config_for_attempt), also after a rejection
+    retry_rejected = True
     isolate = True  # a simulator crash ends one process, not the worker
     # The wall-clock safety net (not keyed; its expiry is a retryable failure, never a rejection):
     # ~10x a quiet CPU drape of the default T-shirt, so only a hung or starved process hits it.
@@ -85,32 +86,28 @@ class Drape(Stage):
     def samples(self, cfg, upstream):
         return [Sample(id=p, inputs={"patterns": (p,), "bodies": (ids.split(p)[1],)}) for p in upstream["patterns"]]
 
+    def config_for_attempt(self, cfg: DrapeStageConfig, attempt: int) -> DrapeStageConfig:
+        return cfg if attempt == 0 else dataclasses.replace(cfg, sim=safer(cfg.sim))
+
     def run(self, cfg: DrapeStageConfig, inputs, ctx):
+        from core.meshio import write_ply
         from pipeline.patterns.artifact import read_box_mesh
 
         from . import drape, judge_drape, write_drape_png
 
         body, model = _posable_body(inputs["bodies"][0], ctx)
-        box = read_box_mesh(inputs["patterns"][0])
-        sim_cfg = cfg.sim if ctx.attempt == 0 else safer(cfg.sim)
-        res = drape(box, body, sim_cfg, device=ctx.device)
+        res = drape(read_box_mesh(inputs["patterns"][0]), body, cfg.sim, device=ctx.device)
         ok, reason, metrics = judge_drape(res, body.rest_vertices, model.shell_faces, cfg.quality, attempt=ctx.attempt)
+        metrics = json.loads(json.dumps(metrics, default=float))
         if res.failure:
-            if ctx.attempt < 1:
-                raise RuntimeError(reason)  # the retry uses safer settings
-            raise Rejected(reason, metrics)
+            raise Rejected(reason, metrics)  # nothing to keep; the engine retries with safer settings
         res.garment.write_npz(ctx.out_dir / files.GARMENT)
-        from pipeline.meshio import write_ply
-
         write_ply(ctx.out_dir / files.GARMENT_PLY, res.garment.vertices, res.garment.faces)
         if cfg.preview:
             write_drape_png(ctx.out_dir / files.DRAPE_PNG, body.rest_vertices, model.shell_faces,
                             res.garment.vertices, res.garment.faces)
-        metrics = json.loads(json.dumps(metrics, default=float))
         if not ok:
-            if ctx.attempt < 1:
-                raise RuntimeError(reason)
-            raise Rejected(reason, metrics)
+            raise Rejected(reason, metrics)  # kept with its files (the last attempt's) for inspection
         return metrics
 
 
@@ -166,7 +163,7 @@ class Pose(Stage):
 
     def run(self, cfg: PoseStageConfig, inputs, ctx):
         from . import write_strip_png
-        from .quality import pose_and_judge
+        from .posing import pose_and_judge
 
         body, model = _posable_body(inputs["bodies"][0], ctx)
         drape = inputs["drape"][0]

@@ -73,9 +73,9 @@ def reference_meshes(data, bodies, canons, ctx=None) -> dict:
     """Training meshes by the train_small keys: identity/<k> (mean-shape identity body, shell
     faces) and garment/<name> (the canonical garment on the mean shape). ctx: the stage context
     (its body-model cache setting), or None for the default."""
+    from core.meshio import read_ply
     from pipeline.bodies import artifact as body_files
     from pipeline.canon import artifact as canon_files
-    from pipeline.meshio import read_ply
 
     shell = body_files.body_model(ctx).shell_faces
     meshes = {}

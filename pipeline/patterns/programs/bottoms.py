@@ -11,8 +11,8 @@ import numpy as np
 from .. import curves
 from ..model import Edge, Panel, Wrap
 from ..ops import mirror_panel
-from .common import (BACK_ROT, CLOTH_OFFSET, FRONT_ROT, HIP_WRAP, Body, Outline, Stitches, band_panel,
-                     edge_len, leg_wrap, placement, remap, solve_monotone)
+from .common import (BACK_ROT, CLOTH_OFFSET, FRONT_ROT, HIP_WRAP, Body, Outline, Stitches, band_panel, edge_len,
+                     leg_wrap, placement, remap, solve_monotone)
 
 
 def trouser_panels(body: Body, *, leg_length: float, hem_ratio: float, ease: float, waist_ease: float,

@@ -10,8 +10,7 @@ from ..model import Pattern
 from ..ops import mirror_panel
 from .base import Design, check_measurements, choice, param
 from .common import EY, EZ, LIMB_WRAP, Body, Stitches, band_panel, basis_rotvec, edge_len, placement, remap
-from .tops import (bodice_panel, bodice_shape, fit_bodice, sew_bodice, sew_sleeves, sleeve_panels,
-                   torso_placements)
+from .tops import bodice_panel, bodice_shape, fit_bodice, sew_bodice, sew_sleeves, sleeve_panels, torso_placements
 
 NECK_STYLES = ("crew", "scoop", "v")
 CUFF_ROT = basis_rotvec(-EY, -EZ)  # a cuff strip seen from outside, extending towards the hand

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from model.body import bvh, poses, retarget, spaces
 from core import rotations as rot
+from model.body import bvh, poses, retarget, spaces
 from model.body.spaces import POSE_JOINTS, joint_index
 
 ROT = ["Zrotation", "Xrotation", "Yrotation"]
@@ -70,7 +70,7 @@ def fixture_motion(tmp_path):
     path = tmp_path / "tiny.bvh"
     _write_fixture(path, [{}, {"LeftForeArm": (0, 0, 90)},
                           {"LHipJoint": (0, -30, 0), "root": (0, 90, 10)}])
-    return bvh.load_bvh(path)
+    return retarget.load_bvh(path)
 
 
 def test_parser_reads_the_fixture(tmp_path):
@@ -122,7 +122,7 @@ def test_bvh_from_a_known_pose_maps_back_to_it(tmp_path, rng):
     for rest in (None, _t_pose_rest()):  # our own A-pose rest, and a T-pose rest
         path = bvh.write_bvh(tmp_path / "known.bvh",
                              retarget.pose_to_clip(theta, 30.0, bvh_rest=rest, transl=transl))
-        m = bvh.load_bvh(path)
+        m = retarget.load_bvh(path)
         assert np.abs(rot.rotvec_to_matrix(m.theta) - rot.rotvec_to_matrix(theta)).max() < 1e-6
         assert np.abs(m.transl - transl).max() < 1e-6
 
@@ -130,7 +130,7 @@ def test_bvh_from_a_known_pose_maps_back_to_it(tmp_path, rng):
 def test_resampling_slerps_between_frames(tmp_path, rng):
     theta = poses.random_pose(rng, 3, scale=0.5)
     path = bvh.write_bvh(tmp_path / "a.bvh", retarget.pose_to_clip(theta, 30.0))
-    m = bvh.load_bvh(path, fps=60)
+    m = retarget.load_bvh(path, fps=60)
     assert m.fps == 60 and len(m.theta) == 5
     r = rot.rotvec_to_matrix(m.theta)
     assert np.abs(r[::2] - rot.rotvec_to_matrix(theta)).max() < 1e-6
@@ -146,7 +146,7 @@ def test_name_map_from_toml(tmp_path, rng):
     path = bvh.write_bvh(tmp_path / "m.bvh", retarget.pose_to_clip(theta, 24.0, name_map=names))
     toml = tmp_path / "map.toml"
     toml.write_text("[joints]\n" + "".join(f'{k} = "{v}"\n' for k, v in names.items()))
-    m = bvh.load_bvh(path, name_map=toml)
+    m = retarget.load_bvh(path, name_map=toml)
     assert np.abs(rot.rotvec_to_matrix(m.theta) - rot.rotvec_to_matrix(theta)).max() < 1e-6
 
 
@@ -157,8 +157,8 @@ def test_bad_bvh_and_maps_raise(tmp_path):
         bvh.read_bvh(path)
     _write_fixture(path, [{}])
     with pytest.raises(ValueError, match="unknown joint"):
-        bvh.load_bvh(path, name_map={"tail": "Hips"})
+        retarget.load_bvh(path, name_map={"tail": "Hips"})
     with pytest.raises(ValueError, match="pelvis"):
-        bvh.load_bvh(path, name_map={"neck": "Neck"})
+        retarget.load_bvh(path, name_map={"neck": "Neck"})
     with pytest.raises(ValueError, match="fps"):
-        bvh.load_bvh(path, fps=0)
+        retarget.load_bvh(path, fps=0)

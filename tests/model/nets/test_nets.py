@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from model.nets import (ClothingConfig, EncodingConfig, FourSpaceModel, IdentityConfig, IdentitySDF,
-                        MLPConfig, ModelConfig, PoseConfig, ShapeConfig, SkinningConfig)
 from core.config import build_config, config_to_data
+from model.nets import (ClothingConfig, EncodingConfig, FourSpaceModel, IdentityConfig, IdentitySDF, MLPConfig,
+                        ModelConfig, PoseConfig, ShapeConfig, SkinningConfig)
 from model.nets.encoding import PositionalEncoding
 from model.nets.kinematics import axis_angle_to_matrix, joint_transforms, skin
 

@@ -7,7 +7,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from model.cli import app
+from pipeline.model_cli import app
 from model.train.small import small_train_config
 from model.train.trainer import train
 

@@ -101,8 +101,8 @@ def test_only_rank_0_writes_checkpoints(tmp_path):
 
 
 def test_nabc_model_train_under_torchrun_reports_once(tmp_path):
-    from core.files import write_json_atomic
     from core.config import config_to_data
+    from core.files import write_json_atomic
     from model.train.data import save_npz_folder
 
     save_npz_folder(tiny_data(), str(tmp_path / "data"))

@@ -7,8 +7,8 @@ import torch
 
 from model.train.data import DataError, check_sample
 from model.train.shards import ShardData
-from pipeline.shards import Record, ShardConfig, write_dataset
-from tests.pipeline.shards.test_shards import PARAMS, pose_record, skin_record
+from core.shards import Record, ShardConfig, write_dataset
+from tests.core.shards.test_shards import PARAMS, pose_record, skin_record
 
 
 def _identity_record(i: int, rng) -> Record:
@@ -85,7 +85,7 @@ def test_a_pose_of_a_garment_without_udf_is_refused(tmp_path):
 def test_nabc_model_train_reads_a_shard_dataset(shard_root, tmp_path):
     from typer.testing import CliRunner
 
-    from model.cli import app
+    from pipeline.model_cli import app
     from model.train.checkpoint import load_model
 
     res = CliRunner().invoke(app, ["train", str(shard_root), str(tmp_path / "m"), "--budget", "4", "--no-progress",

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from core.meshio import read_ply
 from model.body import spaces
 from pipeline.dag import RunOptions, WorkflowError, load_workflow, run_workflow
-from pipeline.meshio import read_ply
 
 
 def write_wf(folder: Path, body: str, root: str = "store", seed: int = 0) -> Path:

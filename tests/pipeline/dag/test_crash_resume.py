@@ -10,9 +10,8 @@ import threading
 import time
 from pathlib import Path
 
-
-from pipeline.dag import RunOptions, load_workflow, run_workflow
 from core.files import file_sha256
+from pipeline.dag import RunOptions, load_workflow, run_workflow
 
 from .conftest import complete_samples, toy_workflow, trace_counts
 

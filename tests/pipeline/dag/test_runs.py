@@ -4,7 +4,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-
 from pipeline.dag import RunOptions, load_workflow, run_workflow
 from pipeline.dag.report import store_status
 

@@ -114,6 +114,22 @@ class IsolatedSquare(Square):
     isolate = True
 
 
+@register
+class RetriedSquare(Square):
+    """A rejection is retried with other settings, declared as data: the retry drops the
+    rejecting ids unless `offset` is 13 (then the retry is rejected too) and adds 100."""
+
+    name = "retried_square"
+    retries = 1
+    retry_rejected = True
+
+    def config_for_attempt(self, cfg, attempt):
+        if attempt == 0:
+            return cfg
+        return dataclasses.replace(cfg, offset=cfg.offset + 100,
+                                   reject_ids=cfg.reject_ids if cfg.offset == 13 else ())
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class TotalConfig:
     trace: str = doc_field("file that gets one line per execution", "")

@@ -69,7 +69,7 @@ def test_writers_roundtrip(dressed, tmp_path):
     np.testing.assert_allclose(back.vertices, mesh.vertices, atol=1e-6)
     assert np.array_equal(back.faces, mesh.faces) and np.array_equal(back.stitch_pairs, mesh.stitch_pairs)
     assert back.panel_names == mesh.panel_names
-    from pipeline.meshio import read_ply
+    from core.meshio import read_ply
 
     v, f, attrs = read_ply(mesh.write_ply(tmp_path / "m.ply"))
     np.testing.assert_allclose(v, mesh.vertices, atol=1e-6)

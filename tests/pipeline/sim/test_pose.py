@@ -60,7 +60,7 @@ def test_failed_poses_are_posed_again_with_self_contact(drapes, small_body):
     from model.body.poses import named_pose
 
     from pipeline.sim import QualityThresholds
-    from pipeline.sim.quality import pose_and_judge
+    from pipeline.sim.posing import pose_and_judge
 
     garment = drapes["tshirt"][0].garment
     cfg = PoseConfig(frames=4, settle_frames=2, min_settle_frames=1)

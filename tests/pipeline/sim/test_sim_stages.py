@@ -80,7 +80,7 @@ def test_canon_fields_shards_and_train_follow(run):
     assert res.exit_code == 0, res.output
     # body: identity_sdf, skinning, shape_pairs; garment: clothing_udf, skinning, shape_pairs, pose
     assert json.loads(res.output)["records"] == 7
-    from pipeline.shards import read_index
+    from core.shards import read_index
 
     index = read_index(_one(root, "shards") / "dataset")
     assert set(index.kinds) == {"identity_sdf", "clothing_udf", "shape_pairs", "skinning", "pose"}

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.meshio import MeshFileError, read_ply, write_ply
+from core.meshio import MeshFileError, read_ply, write_ply
 
 
 def test_round_trip_with_attributes_is_deterministic(tmp_path):

@@ -22,10 +22,9 @@ from typing import Iterable
 import numpy as np
 
 from core.config import doc_field
-
-from . import schema
 from core.files import write_bytes_atomic
 
+from . import schema
 from .fileformat import encode
 from .index import INDEX_NAME, DatasetIndex, KindIndex, ShardEntry, write_index
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from torch.utils.data import DataLoader
 
-from pipeline.shards import ShardConfig, ShardDataset, write_dataset
+from core.shards import ShardConfig, ShardDataset, write_dataset
 
 from .test_shards import PARAMS, udf_record
 

@@ -79,7 +79,7 @@ def train(
     try:
         cfg = build_config(TrainConfig, json.loads(config.read_text())) if config else small_train_config()
         if str(data) == "demo":
-            from model.train.demo_data import make_demo_data
+            from pipeline.training.demo_data import make_demo_data
 
             source = make_demo_data()[0]
         elif (data / "index.json").is_file():
@@ -106,7 +106,7 @@ def train(
 def make_demo_data_cmd(out: OutArg) -> None:
     """Build small real training data (Anny bodies, box-mesh garments) as an npz folder."""
     from model.train.data import save_npz_folder
-    from model.train.demo_data import make_demo_data
+    from pipeline.training.demo_data import make_demo_data
 
     save_npz_folder(make_demo_data()[0], str(out))
     typer.echo(f"demo data in {out}")

@@ -1,5 +1,6 @@
 """Small real training data made here from the Anny body and sewing-pattern box meshes, for
-tests, the demo and ``train_small`` when no shards are given (CPU only: igl, anny, scipy).
+tests and the model commands' demo data (`nabc model train --data demo`; CPU only: igl, anny, scipy).
+It lives on the data side because it builds garments with the pattern programs.
 
 Every stage of the contract in ``model.train.data`` is filled from real geometry:
 identity SDFs of neutral-shape bodies with random faces (igl signed distance, fast winding

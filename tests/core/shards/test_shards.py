@@ -8,10 +8,10 @@ import re
 import numpy as np
 import pytest
 
-from pipeline.shards import (DatasetWriter, Record, SchemaError, ShardConfig, ShardFileError, read_index,
-                             verify_dataset, write_dataset)
 from core.files import write_bytes_atomic
-from pipeline.shards.fileformat import encode
+from core.shards import (DatasetWriter, Record, SchemaError, ShardConfig, ShardFileError, read_index,
+                             verify_dataset, write_dataset)
+from core.shards.fileformat import encode
 
 PARAMS = {"clothing_udf": {"clip": 0.1}, "pose": {"clip": 0.1}}
 
@@ -57,7 +57,7 @@ def dataset(tmp_path):
 
 
 def test_round_trip(dataset):
-    from pipeline.shards import ShardDataset
+    from core.shards import ShardDataset
 
     root, items, index = dataset
     assert verify_dataset(root).ok, verify_dataset(root).summary()
@@ -122,7 +122,7 @@ def _corrupt(path, how):
 @pytest.mark.parametrize("how, words, unchecked", [("flip", "sha256", None), ("truncate", "bytes", "bytes"),
                                                    ("header", "sha256", "header")])
 def test_corrupt_shard_is_named_and_refused(dataset, how, words, unchecked):
-    from pipeline.shards import ShardDataset
+    from core.shards import ShardDataset
 
     root, _, index = dataset
     bad = index.kinds["clothing_udf"].shards[2].file
@@ -143,7 +143,7 @@ def test_verify_checks_values_and_index(dataset):
     tool) is named with the field and the problem."""
     root, _, index = dataset
     entry = index.kinds["skinning"].shards[0]
-    from pipeline.shards.fileformat import read
+    from core.shards.fileformat import read
 
     arrays, meta = read(root / entry.file)
     arrays = {k: np.array(v) for k, v in arrays.items()}
