@@ -1,12 +1,31 @@
 """Shared test set-up: the repo root on PYTHONPATH so that dask workers and subprocesses import
-the test-only stages, and helpers to write workflow files."""
+the test-only stages, and the session's body models (`body_model`, `body_model64`; the one
+loader is tests/body_models.py). Workflow files: tests/workflows.py."""
 from __future__ import annotations
 
 import os
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 os.environ["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
+
+
+@pytest.fixture(scope="session")
+def body_model():
+    """The body model (Anny, float32, CPU), one per test session."""
+    from tests import body_models
+
+    return body_models.float32()
+
+
+@pytest.fixture(scope="session")
+def body_model64():
+    """The body model evaluated in float64, one per test session."""
+    from tests import body_models
+
+    return body_models.float64()

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from model.body import mesh
+from core.mesh import largest_component_faces
 from model.body.skin_weights import fold_bone_weights
 from model.body.spaces import IDENTITY_ANNY_LABELS, IDENTITY_LABELS, JOINT_ANNY_BONES, POSE_JOINTS
 
@@ -136,7 +136,7 @@ def extract_body_data(anny_model) -> BodyData:
         bone_to_joint=np.asarray(bone_to_joint, dtype=np.int64),
         mean_rest_vertices=mean_vertices.numpy(),
         mean_rest_joints=mean_joints.numpy(),
-        shell_faces=mesh.largest_component_faces(faces),
+        shell_faces=largest_component_faces(faces),
     )
 
 

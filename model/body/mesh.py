@@ -1,81 +1,11 @@
-"""Triangle-mesh utilities: topology checks, connected components, closest surface points.
-
-numpy for topology; torch (CPU, float64, imported lazily) for the closest-point search, the heavy
-part, so that measuring or slicing never imports torch.
-"""
+"""Closest surface points on a triangle mesh (torch, CPU, float64, imported lazily so that
+measuring or slicing never imports torch). Topology, normals, welding and surface sampling are
+numpy and live in ``core.mesh``."""
 from __future__ import annotations
 
 import numpy as np
 
-
-def unique_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Undirected edges (E, 2) (sorted vertex pairs) of triangles (F, 3) and how many faces
-    share each (E,)."""
-    faces = np.asarray(faces, dtype=np.int64)
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    return np.unique(np.sort(e, axis=1), axis=0, return_counts=True)
-
-
-def is_watertight(faces: np.ndarray) -> bool:
-    """Every edge is shared by exactly two triangles (closed 2-manifold edges)."""
-    _, counts = unique_edges(faces)
-    return bool((counts == 2).all())
-
-
-def is_consistently_oriented(faces: np.ndarray) -> bool:
-    """Every directed edge occurs once (neighbouring triangles wind the same way)."""
-    faces = np.asarray(faces, dtype=np.int64)
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    return len(np.unique(e, axis=0)) == len(e)
-
-
-def graph_components(edges: np.ndarray, n_nodes: int) -> np.ndarray:
-    """Component label per node (n,) of an undirected graph with edges (E, 2), labels 0..C-1
-    in order of their smallest node."""
-    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    label = np.arange(int(n_nodes))
-    # Min-label propagation with pointer jumping: converges in O(log diameter) rounds.
-    while len(edges):
-        low = np.minimum(label[edges[:, 0]], label[edges[:, 1]])
-        new = label.copy()
-        np.minimum.at(new, edges[:, 0], low)
-        np.minimum.at(new, edges[:, 1], low)
-        new = new[new]
-        if np.array_equal(new, label):
-            break
-        label = new
-    return np.unique(label, return_inverse=True)[1]
-
-
-def connected_components(faces: np.ndarray, n_vertices: int | None = None) -> np.ndarray:
-    """Component label per vertex (V,) of a triangle mesh (vertices used by no face get their
-    own labels)."""
-    faces = np.asarray(faces, dtype=np.int64)
-    n = int(faces.max()) + 1 if n_vertices is None else int(n_vertices)
-    return graph_components(unique_edges(faces)[0], n)
-
-
-def largest_component_faces(faces: np.ndarray) -> np.ndarray:
-    """The triangles (Fs, 3) of the component with the most faces (same vertex indexing)."""
-    faces = np.asarray(faces, dtype=np.int64)
-    face_label = connected_components(faces)[faces[:, 0]]
-    return faces[face_label == np.bincount(face_label).argmax()]
-
-
-def vertex_faces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
-    """(V, D) the faces around each vertex, padded with -1 (D = the largest valence)."""
-    faces = np.asarray(faces, dtype=np.int64)
-    vert = faces.reshape(-1)
-    face = np.repeat(np.arange(len(faces)), 3)
-    order = np.argsort(vert, kind="stable")
-    vert, face = vert[order], face[order]
-    counts = np.bincount(vert, minlength=n_vertices)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    slot = np.arange(len(vert)) - starts[vert]
-    out = -np.ones((n_vertices, max(int(counts.max()), 1)), dtype=np.int64)
-    out[vert, slot] = face
-    return out
-
+from core.mesh import vertex_faces
 
 _TINY_DENOMINATOR = 1e-300
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from model.body.mesh import graph_components
+from core.mesh import graph_components
 
 
 def plane_basis(normal: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from model.body.mesh import connected_components, unique_edges
+from core.mesh import connected_components, graph_components, sample_surface, surface_points, unique_edges
 
 
 def compact(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -44,21 +44,7 @@ def boundary_loops(faces: np.ndarray) -> int:
     if len(border) == 0:
         return 0
     nodes, inverse = np.unique(border, return_inverse=True)
-    from model.body.mesh import graph_components
-
     return int(graph_components(inverse.reshape(-1, 2), len(nodes)).max() + 1)
-
-
-def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator
-                   ) -> np.ndarray:
-    """(n, 3) points uniformly distributed by area on a triangle mesh."""
-    v = vertices[faces]
-    area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
-    face = rng.choice(len(faces), size=n, p=area / area.sum())
-    r1, r2 = rng.random(n), rng.random(n)
-    s = np.sqrt(r1)
-    w = np.stack([1 - s, s * (1 - r2), s * r2], 1)
-    return np.einsum("nk,nkc->nc", w, v[face])
 
 
 def nearest_distance(a: np.ndarray, b: np.ndarray, chunk: int = 4096) -> np.ndarray:
@@ -74,8 +60,8 @@ def chamfer(a_vertices: np.ndarray, a_faces: np.ndarray, b_vertices: np.ndarray,
     """Symmetric chamfer distance (m) between two meshes from n area samples on each: the mean
     of both one-sided mean nearest-sample distances, and each side's mean and 95th percentile."""
     rng = np.random.default_rng(seed)
-    pa = sample_surface(a_vertices, a_faces, n, rng)
-    pb = sample_surface(b_vertices, b_faces, n, rng)
+    pa = surface_points(a_vertices, a_faces, *sample_surface(a_vertices, a_faces, n, rng))
+    pb = surface_points(b_vertices, b_faces, *sample_surface(b_vertices, b_faces, n, rng))
     ab, ba = nearest_distance(pa, pb), nearest_distance(pb, pa)
     return {"chamfer": float(0.5 * (ab.mean() + ba.mean())), "a_to_b": float(ab.mean()),
             "b_to_a": float(ba.mean()), "a_to_b_p95": float(np.quantile(ab, 0.95)),

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core import mesh as cmesh
+
 from . import meshops
 from .config import ShapeTransferConfig
 
@@ -39,7 +41,7 @@ def local_frames(vertices: np.ndarray, faces: np.ndarray, face: np.ndarray, bary
     projected normal to n, t2 = n x t1."""
     v = np.asarray(vertices, np.float64)
     corners = np.asarray(faces, np.int64)[face]
-    vn = meshops.vertex_normals(v, faces) if vertex_normals is None else vertex_normals
+    vn = cmesh.vertex_normals(v, faces) if vertex_normals is None else vertex_normals
     n = np.einsum("nc,ncd->nd", bary, vn[corners])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     e = v[corners[:, 1]] - v[corners[:, 0]]
@@ -114,7 +116,7 @@ def transfer_to_mean(garment_vertices: np.ndarray, garment_faces: np.ndarray, bo
     binding = bind(gv, body_vertices, body_faces, backend)
     target = unbind(binding, mean_vertices, body_faces)
     # 2. Smooth the displacement over the garment; 3. keep it outside.
-    shift = meshops.smooth(target - gv, meshops.edges(garment_faces, seams), cfg.smoothing_iterations,
+    shift = meshops.smooth(target - gv, cmesh.edges(garment_faces, seams), cfg.smoothing_iterations,
                            cfg.smoothing_step)
     out, pushed, inside_before, sdf = _push_out(gv + shift, mean_vertices, body_faces, cfg, backend)
     change = np.abs(sdf - binding.offset[:, 2])

@@ -13,9 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from core import mesh as cmesh
 from model.body import lbs
-
-from . import meshops
 
 
 def _t(x) -> torch.Tensor:
@@ -77,17 +76,17 @@ def canon_metrics(canonical: np.ndarray, posed: np.ndarray, faces: np.ndarray, w
     f = np.asarray(faces, np.int64)
     err = np.linalg.norm(pose_points(canonical, weights, transforms) - posed, axis=1)
     # Flips vs rest: the expected canonical normal is M^T n_posed (normals map by M^-T).
-    n_c, _ = meshops.face_normals(canonical, f)
-    n_p, _ = meshops.face_normals(posed, f)
+    n_c, _ = cmesh.face_normals(canonical, f)
+    n_p, _ = cmesh.face_normals(posed, f)
     m = blended_linear(np.asarray(weights)[f].mean(1), transforms)
     expected = np.einsum("frc,fr->fc", m, n_p)
     flipped_rest = int(((n_c * expected).sum(1) < 0).sum())
     flipped_ref = -1
-    e = meshops.edges(f)
+    e = cmesh.edges(f)
     ratio = _edge_lengths(canonical, e) / np.maximum(_edge_lengths(posed, e), 1e-12)
     extra = {}
     if reference is not None:
-        n_r, _ = meshops.face_normals(reference, f)
+        n_r, _ = cmesh.face_normals(reference, f)
         flipped_ref = int(((n_c * n_r).sum(1) < 0).sum())
         ref_ratio = _edge_lengths(canonical, e) / np.maximum(_edge_lengths(reference, e), 1e-12)
         extra = {"edge_ratio_ref_min": float(ref_ratio.min()), "edge_ratio_ref_max": float(ref_ratio.max())}

@@ -24,6 +24,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from core import mesh as cmesh
+
 from . import meshops
 from .config import WeightTransferConfig
 
@@ -108,7 +110,7 @@ def _closest_body(points, body_vertices, body_faces, body_weights, backend: str)
     face, bary = c.face.numpy(), c.bary.numpy()
     corners = np.asarray(body_faces, np.int64)[face]
     w = np.einsum("nc,ncj->nj", bary, np.asarray(body_weights, np.float64)[corners])
-    vn = meshops.vertex_normals(body_vertices, body_faces)
+    vn = cmesh.vertex_normals(body_vertices, body_faces)
     n = np.einsum("nc,ncd->nd", bary, vn[corners])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     return w, n, c.distance.numpy()
@@ -132,7 +134,7 @@ def _laplacian(vertices, faces, cfg: WeightTransferConfig) -> sp.csr_matrix:
         off.setdiag(0)
         off.eliminate_zeros()
     else:
-        off = meshops.adjacency(n, meshops.edges(faces))
+        off = meshops.adjacency(n, cmesh.edges(faces))
     deg = np.asarray(off.sum(1)).reshape(-1)
     return (sp.diags(deg) - off).tocsr()
 
@@ -166,7 +168,7 @@ def transfer_weights(garment_vertices: np.ndarray, garment_faces: np.ndarray, bo
         backend: closest-point backend (pipeline.fields.query).
     """
     if seams is not None and len(seams):
-        wv, wf, old_to_new = meshops.weld(garment_vertices, garment_faces, seams)
+        wv, wf, old_to_new, _ = cmesh.weld(garment_vertices, garment_faces, seams)
         mask = None
         if allowed is not None:  # a welded vertex may follow what all its sides may
             mask = np.ones((len(wv), np.shape(allowed)[1]), bool)
@@ -179,14 +181,14 @@ def transfer_weights(garment_vertices: np.ndarray, garment_faces: np.ndarray, bo
     bv = np.asarray(body_vertices, np.float64)
     # 1. Closest body points and the match test.
     w_body, n_body, dist = _closest_body(gv, bv, body_faces, body_weights, backend)
-    cos = np.abs((meshops.vertex_normals(gv, gf) * n_body).sum(1))
+    cos = np.abs((cmesh.vertex_normals(gv, gf) * n_body).sum(1))
     height = float(np.ptp(bv[:, 2]))
     limit = cfg.max_distance * (height / cfg.reference_height if cfg.reference_height > 0 else 1.0)
     matched = (dist < limit) & (cos >= np.cos(np.radians(cfg.max_angle_deg)))
     if allowed is not None:
         matched &= (w_body * np.asarray(allowed, bool)).sum(1) >= cfg.min_allowed_weight
     # 2. Components without a match (and vertices in no triangle) copy their closest point.
-    edge_list = meshops.edges(gf)
+    edge_list = cmesh.edges(gf)
     comp = meshops.components(len(gv), edge_list)
     has_match = np.bincount(comp, weights=matched.astype(float), minlength=comp.max() + 1) > 0
     fallback = ~has_match[comp]

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.mesh import sample_surface, surface_points
+
 from .config import UNIFORM, SdfMix, UdfMix
-from .trigeom import sample_surface
 
 
 @dataclass
@@ -43,7 +44,7 @@ def mix_points(vertices: np.ndarray, faces: np.ndarray, mix: SdfMix | UdfMix, rn
     n_surface = int(sum(counts))
     # 1. One batch of surface samples for the surface and every near group.
     face, bary = sample_surface(v, f, n_surface, rng, face_weights)
-    base = np.einsum("nc,ncd->nd", bary, v[f[face]])
+    base = surface_points(v, f, face, bary)
     group = np.repeat(np.arange(len(counts), dtype=np.uint8), counts)
     sigma = np.concatenate([[0.0], np.asarray(mix.near_sigmas, np.float64)])[group]
     near = base + rng.standard_normal(base.shape) * sigma[:, None]

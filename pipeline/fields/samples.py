@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from core.mesh import sample_surface, surface_points
+
 from .config import BODY_NEAR, PoseSampleConfig, SdfMix, ShapePairConfig, SignConfig, SkinningSampleConfig, UdfMix
 from .mixes import QueryPoints, mix_points
 from .query import MeshQuery
 from .sdf import SignedDistanceField
-from .trigeom import sample_surface
 from .udf import UnsignedDistanceField
 
 F32 = np.float32
@@ -25,10 +26,6 @@ F32 = np.float32
 
 def _np(t) -> np.ndarray:
     return t.detach().cpu().numpy()
-
-
-def _surface_points(vertices, faces, face, bary) -> np.ndarray:
-    return np.einsum("nc,ncd->nd", bary, np.asarray(vertices, np.float64)[np.asarray(faces, np.int64)[face]])
 
 
 def _face_normals(vertices, faces, face) -> np.ndarray:
@@ -65,7 +62,7 @@ def clothing_udf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random
     qp = mix_points(vertices, faces, mix, rng, box=box)
     if body is not None and mix.body_near_count:
         face, bary = sample_surface(body[0], body[1], mix.body_near_count, rng)
-        near = _surface_points(body[0], body[1], face, bary) + rng.standard_normal((len(face), 3)) * mix.body_near_sigma
+        near = surface_points(body[0], body[1], face, bary) + rng.standard_normal((len(face), 3)) * mix.body_near_sigma
         qp = QueryPoints(points=np.concatenate([qp.points, near]),
                          group=np.concatenate([qp.group, np.full(len(near), BODY_NEAR, np.uint8)]),
                          face=np.concatenate([qp.face, np.full(len(near), -1, np.int64)]),
@@ -101,8 +98,8 @@ def shape_pairs(mean_body: np.ndarray, shaped_body: np.ndarray, body_faces: np.n
         part.append(np.repeat(np.array([0, 1], np.uint8), [n_s, n_n]))
     if garment_mean is not None and cfg.garment_surface_count:
         gface, gbary = sample_surface(garment_mean, garment_faces, cfg.garment_surface_count, rng)
-        mean.append(_surface_points(garment_mean, garment_faces, gface, gbary))
-        shaped.append(_surface_points(garment_shaped, garment_faces, gface, gbary))
+        mean.append(surface_points(garment_mean, garment_faces, gface, gbary))
+        shaped.append(surface_points(garment_shaped, garment_faces, gface, gbary))
         part.append(np.full(cfg.garment_surface_count, 2, np.uint8))
     if not mean:
         raise ValueError("shape_pairs: no points asked for (body counts 0 and no garment)")
@@ -131,7 +128,7 @@ def skinning_samples(vertices: np.ndarray, faces: np.ndarray, weights: np.ndarra
     if garment_vertices is not None and cfg.garment_count:
         gface, gbary = sample_surface(garment_vertices, garment_faces, cfg.garment_count, rng)
         gc = np.asarray(garment_faces, np.int64)[gface]
-        points.append(_surface_points(garment_vertices, garment_faces, gface, gbary))
+        points.append(surface_points(garment_vertices, garment_faces, gface, gbary))
         out_w.append(np.einsum("nc,ncj->nj", gbary, np.asarray(garment_weights, np.float64)[gc]))
         group.append(np.full(cfg.garment_count, 254, np.uint8))
     if not points:
@@ -152,16 +149,16 @@ def pose_samples(canonical_body: np.ndarray, posed_body: np.ndarray, body_faces:
     part (N,) uint8 (0 body, 1 garment); and query (M, 3) posed-space points with query_udf
     (M,) (clipped) and query_gradient (M, 3) of the posed surface, query_group (M,) uint8."""
     face, bary = sample_surface(canonical_body, body_faces, cfg.body_surface_count, rng)
-    canon = [_surface_points(canonical_body, body_faces, face, bary)]
-    posed = [_surface_points(posed_body, body_faces, face, bary)]
-    mean = [_surface_points(canonical_body if mean_body is None else mean_body, body_faces, face, bary)]
+    canon = [surface_points(canonical_body, body_faces, face, bary)]
+    posed = [surface_points(posed_body, body_faces, face, bary)]
+    mean = [surface_points(canonical_body if mean_body is None else mean_body, body_faces, face, bary)]
     part = [np.zeros(len(face), np.uint8)]
     surf_v, surf_f = np.asarray(posed_body, np.float64), np.asarray(body_faces, np.int64)
     if garment_canonical is not None:
         gface, gbary = sample_surface(garment_canonical, garment_faces, cfg.garment_surface_count, rng)
-        canon.append(_surface_points(garment_canonical, garment_faces, gface, gbary))
-        posed.append(_surface_points(garment_posed, garment_faces, gface, gbary))
-        mean.append(_surface_points(garment_canonical if garment_mean is None else garment_mean, garment_faces,
+        canon.append(surface_points(garment_canonical, garment_faces, gface, gbary))
+        posed.append(surface_points(garment_posed, garment_faces, gface, gbary))
+        mean.append(surface_points(garment_canonical if garment_mean is None else garment_mean, garment_faces,
                                     gface, gbary))
         part.append(np.ones(len(gface), np.uint8))
         gv, gf = np.asarray(garment_posed, np.float64), np.asarray(garment_faces, np.int64)

@@ -88,7 +88,7 @@ class SignedDistanceField:
         """(F,) bool: the triangles of connected components lying wholly inside another. Such a
         component crosses nothing, so only components without crossing triangles are probed,
         one triangle each."""
-        from model.body.mesh import graph_components  # numpy only
+        from core.mesh import graph_components
 
         f = self.query.faces.cpu().numpy()
         edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])  # duplicates are harmless here

@@ -21,7 +21,6 @@ shape, already aligned). Each record draws from the sample's own rng stream.
 from __future__ import annotations
 
 import dataclasses
-import json
 
 import numpy as np
 
@@ -29,6 +28,7 @@ from core.config import doc_field
 from pipeline import ids
 from pipeline.dag.stage import Sample, Stage, register
 
+from .artifact import write_record, write_table
 from .config import PoseSampleConfig, SdfMix, ShapePairConfig, SignConfig, SkinningSampleConfig, UdfMix
 
 F32 = np.float32
@@ -52,14 +52,6 @@ def labels_of(body, garment: str | None = None, pose: str | None = None) -> dict
     """Shard labels of a record: its body's (a BodyArtifact) identity and shape, and optionally a
     garment design id and a pose."""
     return {**body.labels, "garment": garment, "pose": pose}
-
-
-def _save(ctx, name: str, kind: str, arrays: dict, labels: dict, table: dict, **params) -> None:
-    """Write one record as <name>.npz and list it in `table` (labels.json) with the parameters
-    its shard rules need (clip)."""
-    np.savez(ctx.out_dir / f"{name}.npz", **arrays)
-    rows = len(next(iter(arrays.values())))
-    table[name] = {"kind": kind, "labels": labels, "rows": rows, **params}
 
 
 @register
@@ -94,7 +86,7 @@ class Fields(Stage):
             self._body(cfg, ctx, model, body, beta_s, beta_i, body_art, mean, query, table)
         else:
             self._garment(cfg, ctx, inputs["canon"][0], beta_s, body_art, mean, query, table)
-        (ctx.out_dir / "labels.json").write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
+        write_table(ctx.out_dir, table)
         return {"records": len(table), "rows": int(sum(e["rows"] for e in table.values()))}
 
     @staticmethod
@@ -109,13 +101,13 @@ class Fields(Stage):
         with torch.no_grad():  # the identity at the mean shape (the identity network's object)
             ident = model.rest(np.full((1, len(beta_s)), 0.5), beta_i[None]).rest_vertices[0].double().cpu().numpy()
         sdf = identity_sdf_samples(ident, body.faces, ctx.rng("identity_sdf"), cfg.sdf, sign=cfg.sign, **query)
-        _save(ctx, "identity_sdf", "identity_sdf", sdf, labels, table)
+        write_record(ctx.out_dir, "identity_sdf", "identity_sdf", sdf, labels, table)
         aligned = alignment_to_mean(body.joints, mean.joints).points(body.vertices)
         skin = skinning_samples(aligned, body.faces, body.weights, ctx.rng("skinning"),
                                 dataclasses.replace(cfg.skinning, garment_count=0), **query)
-        _save(ctx, "skinning", "skinning", skin, labels, table)
+        write_record(ctx.out_dir, "skinning", "skinning", skin, labels, table)
         pairs = shape_pairs(mean.vertices, aligned, body.faces, ctx.rng("shape_pairs"), cfg.shape)
-        _save(ctx, "shape_pairs", "shape_pairs", {**pairs, "beta_s": beta_s.astype(F32)}, labels, table)
+        write_record(ctx.out_dir, "shape_pairs", "shape_pairs", {**pairs, "beta_s": beta_s.astype(F32)}, labels, table)
 
     @staticmethod
     def _garment(cfg, ctx, canon_artifact, beta_s, body_art, mean, query, table) -> None:
@@ -130,21 +122,22 @@ class Fields(Stage):
         bf = mean.faces
         udf = clothing_udf_samples(c["mean_garment"], gf, ctx.rng("clothing_udf"), cfg.udf,
                                    body=(mean.vertices, bf), **query)
-        _save(ctx, "clothing_udf", "clothing_udf", udf, labels, table, clip=cfg.udf.clip)
+        write_record(ctx.out_dir, "clothing_udf", "clothing_udf", udf, labels, table, clip=cfg.udf.clip)
         pair_cfg = dataclasses.replace(cfg.shape, body_surface_count=0, body_near_count=0)
         pairs = shape_pairs(mean.vertices, c["body"], bf, ctx.rng("shape_pairs"), pair_cfg,
                             garment_mean=c["mean_garment"], garment_shaped=c["garment"], garment_faces=gf)
-        _save(ctx, "shape_pairs", "shape_pairs", {**pairs, "beta_s": beta_s.astype(F32)}, labels, table)
+        write_record(ctx.out_dir, "shape_pairs", "shape_pairs", {**pairs, "beta_s": beta_s.astype(F32)}, labels, table)
         # Body counts 0: only garment points, with their transferred weights (the body's own
         # record has the body).
         skin_cfg = dataclasses.replace(cfg.skinning, surface_count=0, near_counts=(), near_sigmas=())
         skin = skinning_samples(c["body"], bf, mean.weights, ctx.rng("skinning"), skin_cfg,
                                 garment_vertices=c["garment"], garment_faces=gf, garment_weights=c["weights"], **query)
-        _save(ctx, "skinning", "skinning", skin, labels, table)
+        write_record(ctx.out_dir, "skinning", "skinning", skin, labels, table)
         for p, name in enumerate(c["poses"].tolist()):
             rec = pose_samples(c["body"], c["posed_body"][p], bf, ctx.rng(f"pose_{name}"), cfg.pose,
                                garment_canonical=c["garment"], garment_posed=c["posed"][p], garment_faces=gf,
                                mean_body=mean.vertices, garment_mean=c["mean_garment"], **query)
             rec.update(theta=c["theta"][p].astype(F32), beta_s=beta_s.astype(F32),
                        rest_joints=c["rest_joints"].astype(F32))
-            _save(ctx, f"pose_{name}", "pose", rec, {**labels, "pose": name}, table, clip=cfg.pose.query_mix.clip)
+            write_record(ctx.out_dir, f"pose_{name}", "pose", rec, {**labels, "pose": name}, table,
+                         clip=cfg.pose.query_mix.clip)

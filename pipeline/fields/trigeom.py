@@ -127,26 +127,3 @@ def triangle_frames(vertices: torch.Tensor, faces: torch.Tensor, face: torch.Ten
     t1 = t1 / t1.norm(dim=-1, keepdim=True).clamp_min(_TINY)
     t2 = torch.linalg.cross(normal, t1)
     return torch.stack([t1, t2, normal], dim=1)
-
-
-def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator,
-                   face_weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """n area-weighted uniform surface samples: face (n,) int64 and barycentrics (n, 3) float64.
-
-    Args:
-        vertices (V, 3), faces (F, 3); face_weights: optional (F,) extra density per face (e.g.
-        to oversample the head), multiplied with the area.
-    """
-    v = np.asarray(vertices, np.float64)
-    f = np.asarray(faces, np.int64)
-    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
-    if face_weights is not None:
-        area = area * np.asarray(face_weights, np.float64)
-    cdf = np.cumsum(area)
-    face = np.minimum(np.searchsorted(cdf, rng.random(int(n)) * cdf[-1], side="right"), len(f) - 1)
-    # Uniform on a triangle: fold the unit square's upper half back (no rejection, no sqrt bias).
-    r = rng.random((int(n), 2))
-    flip = r.sum(1) > 1
-    r[flip] = 1 - r[flip]
-    bary = np.stack([1 - r[:, 0] - r[:, 1], r[:, 0], r[:, 1]], 1)
-    return face, bary

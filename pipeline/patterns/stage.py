@@ -123,8 +123,8 @@ class Patterns(Stage):
     def run(self, cfg: PatternsConfig, inputs, ctx):
         import igl
 
+        from core.mesh import largest_component_faces
         from core.meshio import read_ply
-        from model.body.mesh import largest_component_faces
         from model.body.spaces import POSE_JOINTS
         from pipeline.bodies import artifact as body_files
         from pipeline.bodies.artifact import BodyArtifact

@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import json
 
-import numpy as np
 
 from core.config import doc_field
 from pipeline.dag.stage import Rejected, Sample, Stage, register
@@ -45,11 +44,12 @@ class Shards(Stage):
 
     def run(self, cfg: ShardsStageConfig, inputs, ctx):
         from core.shards.verify import verify_dataset
+        from pipeline.fields.artifact import read_record, read_table
 
         arts = sorted((a for a in inputs["fields"] if a.ok), key=lambda a: a.sample_id)
         if not arts:
             raise Rejected("no fields samples to pack (every upstream sample failed)")
-        tables = [json.loads(a.file("labels.json").read_text()) for a in arts]
+        tables = [read_table(a) for a in arts]
         clip = self._clip(tables)
         seen_identities: set[str] = set()
         with DatasetWriter(ctx.out_dir / "dataset", cfg.shard, params={k: {"clip": clip} for k in CLIPPED}) as w:
@@ -60,9 +60,7 @@ class Shards(Stage):
                         if entry["labels"]["identity"] in seen_identities:
                             continue
                         seen_identities.add(entry["labels"]["identity"])
-                    with np.load(art.file(f"{name}.npz")) as z:
-                        arrays = {k: z[k] for k in z.files}
-                    w.add(entry["kind"], Record(arrays=arrays, sample_id=f"{art.sample_id}/{name}",
+                    w.add(entry["kind"], Record(arrays=read_record(art, name), sample_id=f"{art.sample_id}/{name}",
                                                 labels=entry["labels"]))
         report = verify_dataset(ctx.out_dir / "dataset")
         report.root = "dataset"  # relative: the folder is moved into the store after this

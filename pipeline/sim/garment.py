@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model.body.mesh import graph_components
+from core import mesh as cmesh
 
 
 @dataclass
@@ -145,7 +145,7 @@ def weld_groups(n: int, stitches: np.ndarray) -> np.ndarray:
     """(n,) int64 weld map: vertex -> welded index, merging every stitched pair (transitively:
     a seam corner can be in several seams). Indices follow the first vertex of each group, so
     an unstitched mesh maps to itself."""
-    return graph_components(stitches, n).astype(np.int64)
+    return cmesh.graph_components(stitches, n).astype(np.int64)
 
 
 def weld(cloth: ClothMesh, stitches: np.ndarray, positions: np.ndarray | None = None) -> ClothMesh:
@@ -155,17 +155,13 @@ def weld(cloth: ClothMesh, stitches: np.ndarray, positions: np.ndarray | None = 
     where the group agrees on one (a skirt's waist corners); one merged from differently labelled
     edges (a dress's skirt waist sewn to its bodice's hem) lies inside the garment: label -1.
     Returns a ClothMesh with weld_map set."""
-    x = np.asarray(cloth.vertices if positions is None else positions, np.float64)
-    wmap = weld_groups(len(x), stitches)
-    m = int(wmap.max()) + 1
-    count = np.bincount(wmap, minlength=m).astype(np.float64)
-    pos = np.stack([np.bincount(wmap, x[:, k], minlength=m) for k in range(3)], 1) / count[:, None]
-    faces = wmap[cloth.faces]
-    keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
+    x = cloth.vertices if positions is None else positions
+    pos, faces, wmap, keep = cmesh.weld(x, cloth.faces, stitches)
+    m = len(pos)
     lo = np.full(m, np.iinfo(np.int64).max)
     np.minimum.at(lo, wmap, cloth.vertex_label)
     hi = np.full(m, -1, np.int64)
     np.maximum.at(hi, wmap, cloth.vertex_label)
     label = np.where(lo == hi, hi, -1)
-    return ClothMesh(pos, faces[keep], cloth.face_uv[keep], cloth.face_panel[keep], label,
+    return ClothMesh(pos, faces, cloth.face_uv[keep], cloth.face_panel[keep], label,
                      list(cloth.panel_names), list(cloth.label_names), wmap)

@@ -59,13 +59,13 @@ def _unit(v: np.ndarray) -> np.ndarray:
 def _near_samples(rng, verts, faces, n: int, sigmas: tuple[float, ...], uniform: float,
                   lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Surface points jittered by each sigma (equal shares) plus a uniform share in the box."""
-    from model.extract.meshops import sample_surface
+    from core.mesh import sample_surface, surface_points
 
     n_uni = int(n * uniform)
     per = (n - n_uni) // (len(sigmas) + 1)
-    parts = [sample_surface(verts, faces, per, rng)]
+    parts = [surface_points(verts, faces, *sample_surface(verts, faces, per, rng))]
     for s in sigmas:
-        parts.append(sample_surface(verts, faces, per, rng) + rng.normal(0, s, (per, 3)))
+        parts.append(surface_points(verts, faces, *sample_surface(verts, faces, per, rng)) + rng.normal(0, s, (per, 3)))
     parts.append(rng.uniform(lo, hi, (n - per * (len(sigmas) + 1), 3)))
     return np.concatenate(parts)
 
@@ -102,13 +102,13 @@ def udf_record(rng, verts: np.ndarray, faces: np.ndarray, n: int, index: int, cl
     (with ``body``) a quarter of the points 0-6 cm around the body skin: that is where every
     other garment lies, and without them a shared network lets one garment's surface leak into
     another's code (measured: a skirt code also drew the t-shirt)."""
-    from model.extract.meshops import sample_surface
+    from core.mesh import sample_surface, surface_points
 
     lo, hi = np.minimum(verts.min(0) - 0.15, BOX_LO), np.maximum(verts.max(0) + 0.15, BOX_HI)
     n_body = n // 4 if body is not None else 0
     pts = _near_samples(rng, verts, faces, n - n_body, (0.003, 0.01, 0.1), 0.1, lo, hi)
     if n_body:
-        skin = sample_surface(body[0], body[1], n_body, rng)
+        skin = surface_points(body[0], body[1], *sample_surface(body[0], body[1], n_body, rng))
         pts = np.concatenate([pts, skin + rng.normal(0, 0.03, (n_body, 3))])
     d, _, closest = _closest(pts, verts, faces)
     grad = np.where(d[:, None] > 1e-7, _unit(pts - closest), 0.0)
@@ -119,8 +119,8 @@ def udf_record(rng, verts: np.ndarray, faces: np.ndarray, n: int, index: int, cl
 def garment_mesh(kind: str, body_v: np.ndarray, body_f: np.ndarray, joints: np.ndarray):
     """A box mesh (vertices (V, 3), faces (F, 3)) of a garment type made to measure and placed
     2 cm around a body; the panels are not stitched (open seams)."""
+    from core.mesh import largest_component_faces
     from model.body import measure
-    from model.body.mesh import largest_component_faces
     from pipeline.patterns import build_box_mesh, build_pattern, design_from_dict, landmarks_from_joints
 
     shell = largest_component_faces(body_f)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from core.files import write_bytes_atomic
-from core.shards import (DatasetWriter, Record, SchemaError, ShardConfig, ShardFileError, read_index,
-                             verify_dataset, write_dataset)
+from core.shards import (DatasetWriter, Record, SchemaError, ShardConfig, ShardFileError, read_index, verify_dataset,
+                         write_dataset)
 from core.shards.fileformat import encode
 
 PARAMS = {"clothing_udf": {"clip": 0.1}, "pose": {"clip": 0.1}}

@@ -1,5 +1,5 @@
-"""Shared fixtures: one body model per session (the Anny cache is built once, ~1.5 min, on the
-first run and reused from <repo>/.cache/anny afterwards)."""
+"""Shared fixtures of the body tests: `body` and `body64` are the root conftest's session body
+models under the names these tests use."""
 from __future__ import annotations
 
 import numpy as np
@@ -9,18 +9,14 @@ torch = pytest.importorskip("torch")
 
 
 @pytest.fixture(scope="session")
-def body():
-    from model.body import BodyModel
-
-    return BodyModel()
+def body(body_model):
+    return body_model
 
 
 @pytest.fixture(scope="session")
-def body64():
+def body64(body_model64):
     """float64 evaluation, for round-trip precision checks."""
-    from model.body import BodyModel
-
-    return BodyModel(dtype=torch.float64)
+    return body_model64
 
 
 @pytest.fixture(scope="session")

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from model.body import mesh
+from core import mesh
+from model.body.mesh import closest_points
 
 
 def test_full_mesh_is_watertight_in_four_closed_components(body):
@@ -32,7 +33,7 @@ def test_closest_points_match_brute_force(mean_rest, body, rng):
     v, _ = mean_rest
     f = body.shell_faces
     pts = v[rng.choice(np.unique(f), 50)] + rng.normal(0, 0.01, (50, 3))
-    face, bary, dist = mesh.closest_points(pts, v, f)
+    face, bary, dist = closest_points(pts, v, f)
     assert np.allclose(bary.sum(1), 1) and (bary >= -1e-12).all()
     foot = np.einsum("nc,ncd->nd", bary, v[f[face]])
     assert np.allclose(np.linalg.norm(foot - pts, axis=1), dist)

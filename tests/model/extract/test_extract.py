@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from model.body.mesh import is_consistently_oriented, is_watertight, unique_edges
+from core.mesh import is_consistently_oriented, is_watertight, unique_edges
 from model.extract.grid import GridConfig
 from model.extract.marching import marching_cubes
 from model.extract.meshops import boundary_loops

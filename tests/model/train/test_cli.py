@@ -7,9 +7,9 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from pipeline.model_cli import app
 from model.train.small import small_train_config
 from model.train.trainer import train
+from pipeline.model_cli import app
 
 runner = CliRunner()
 

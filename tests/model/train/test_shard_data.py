@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import torch
 
+from core.shards import Record, ShardConfig, write_dataset
 from model.train.data import DataError, check_sample
 from model.train.shards import ShardData
-from core.shards import Record, ShardConfig, write_dataset
 from tests.core.shards.test_shards import PARAMS, pose_record, skin_record
 
 
@@ -85,8 +85,8 @@ def test_a_pose_of_a_garment_without_udf_is_refused(tmp_path):
 def test_nabc_model_train_reads_a_shard_dataset(shard_root, tmp_path):
     from typer.testing import CliRunner
 
-    from pipeline.model_cli import app
     from model.train.checkpoint import load_model
+    from pipeline.model_cli import app
 
     res = CliRunner().invoke(app, ["train", str(shard_root), str(tmp_path / "m"), "--budget", "4", "--no-progress",
                                    "--stage", "identity", "--stage", "skinning"])

@@ -10,12 +10,11 @@ import pytest
 from core.meshio import read_ply
 from model.body import spaces
 from pipeline.dag import RunOptions, WorkflowError, load_workflow, run_workflow
+from tests.workflows import write_workflow
 
 
 def write_wf(folder: Path, body: str, root: str = "store", seed: int = 0) -> Path:
-    path = folder / f"{root}.toml"
-    path.write_text(f'[run]\nname = "t"\nroot = "{folder / root}"\nseed = {seed}\n\n[stages.bodies]\n{body}')
-    return path
+    return write_workflow(folder, f"[stages.bodies]\n{body}", name=f"{root}.toml", root=root, seed=seed)
 
 
 def artifacts(root: Path) -> dict[str, Path]:

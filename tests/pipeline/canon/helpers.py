@@ -31,13 +31,10 @@ class TestGarment:
     seam: np.ndarray      # (N,) bool vertices where panels are sewn together (welded from several)
 
 
-@functools.lru_cache(maxsize=1)
 def body_model():
-    import torch
+    from tests import body_models
 
-    from model.body import BodyModel
-
-    return BodyModel(dtype=torch.float64)
+    return body_models.float64()
 
 
 @functools.lru_cache(maxsize=4)
@@ -66,10 +63,10 @@ def box_mesh(design: tuple, shape: tuple = tuple(MEAN), edge_length: float = 0.0
 @functools.lru_cache(maxsize=8)
 def garment(design: tuple, shape: tuple = tuple(MEAN), edge_length: float = 0.02) -> TestGarment:
     """A welded box-mesh garment of design (tuple of (key, value) pairs) on the body of shape."""
-    from pipeline.canon.meshops import weld
+    from core.mesh import weld
 
     box, pattern = box_mesh(design, shape, edge_length)
-    v, f, mapping = weld(box.vertices, box.faces, box.stitch_pairs)
+    v, f, mapping, _ = weld(box.vertices, box.faces, box.stitch_pairs)
     panel = np.zeros(len(v), np.int64)
     panel[mapping] = box.panel_id
     hem = np.zeros(len(v), bool)

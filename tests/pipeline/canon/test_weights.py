@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from model.body.spaces import POSE_JOINTS
-from pipeline.canon import (WeightTransferConfig, closest_point_weights, nearest_vertex_weights,
-                            transfer_weights)
+from pipeline.canon import WeightTransferConfig, closest_point_weights, nearest_vertex_weights, transfer_weights
 from pipeline.canon.weights import part_mask
 
 from .helpers import body, garment, joint_ids

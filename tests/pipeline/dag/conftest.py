@@ -5,14 +5,14 @@ from pathlib import Path
 
 import pytest
 
+from tests.workflows import write_workflow
+
 TOY = "tests.pipeline.dag.toy_stages"
 
 
 def toy_workflow(folder: Path, body: str, *, seed: int = 0, name: str = "wf.toml", root: str = "store") -> Path:
     """Write a workflow using the toy stages; `body` holds the [stages.*] tables."""
-    path = folder / name
-    path.write_text(f'[run]\nname = "toy"\nroot = "{folder / root}"\nseed = {seed}\nmodules = ["{TOY}"]\n\n{body}')
-    return path
+    return write_workflow(folder, body, name=name, root=root, seed=seed, modules=(TOY,))
 
 
 def trace_counts(path: Path) -> dict[tuple[str, str], int]:

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core.shards import schema
 from pipeline.fields import (UNIFORM, PoseSampleConfig, SdfMix, ShapePairConfig, SkinningSampleConfig, UdfMix,
                              clothing_udf_samples, identity_sdf_samples, mix_points, pose_samples, shape_pairs,
                              skinning_samples)
-from core.shards import schema
 
 SMALL_UDF = UdfMix(surface_count=2000, near_counts=(2000, 1500, 300), uniform_count=300)
 

@@ -19,15 +19,14 @@ def measurements(request):
 
 
 @pytest.fixture(scope="session")
-def anny_bodies():
+def anny_bodies(body_model):
     """name -> (vertices (V, 3), skin faces (F, 3), landmarks, measurements) of real Anny bodies.
     Builds the Anny cache the first time (~46 s); later runs load it in ~2 s."""
-    body = pytest.importorskip("model.body")
     from model.body.measure import measure
     from pipeline.patterns import landmarks_from_joints
     from pipeline.patterns.programs.base import MEASUREMENT_KEYS, OPTIONAL_MEASUREMENT_KEYS
 
-    model = body.BodyModel()
+    model = body_model
     out = {}
     for name, beta in BODY_SHAPES.items():
         rest = model.rest(np.array([beta]))

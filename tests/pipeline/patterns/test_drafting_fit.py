@@ -12,11 +12,10 @@ EXTREMES = [[g, 0.5, 0.5, w, h, 0.5] for g in (0.0, 1.0) for w in (0.1, 0.9) for
 
 
 @pytest.fixture(scope="module")
-def extreme_bodies():
-    from model.body import BodyModel
+def extreme_bodies(body_model):
     from model.body.measure import measure
 
-    model = BodyModel()
+    model = body_model
     index = {n: i for i, n in enumerate(model.joint_names)}
     out = []
     for beta in EXTREMES:

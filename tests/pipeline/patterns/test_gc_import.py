@@ -12,9 +12,18 @@ import pytest
 
 igl = pytest.importorskip("igl")
 
-from pipeline.patterns import (GARMENT_TYPES, PatternError, ValidationConfig, build_box_mesh, build_pattern,  # noqa: E402
-                               complete_landmarks, nominal_landmarks, read_garmentcode, sample_designs,
-                               validate_pattern)
+from pipeline.patterns import (  # noqa: E402
+    GARMENT_TYPES,
+    PatternError,
+    ValidationConfig,
+    build_box_mesh,
+    build_pattern,
+    complete_landmarks,
+    nominal_landmarks,
+    read_garmentcode,
+    sample_designs,
+    validate_pattern,
+)
 from pipeline.patterns.curves import panel_area  # noqa: E402
 from pipeline.patterns.frames import panel_transform  # noqa: E402
 from pipeline.patterns.gc_frame import map_onto_body  # noqa: E402

@@ -13,6 +13,7 @@ from .test_patterns_stage import by_sample, write_wf
 
 def test_pure_garmentcode_file_is_mapped_and_gated(tmp_path):
     from pipeline.patterns import nominal_landmarks, to_garmentcode
+
     from .conftest import SMALL
 
     spec = to_garmentcode(build_pattern({"type": "skirt", "style": "pencil"}, SMALL), nominal_landmarks(SMALL),

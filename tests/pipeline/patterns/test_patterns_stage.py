@@ -9,6 +9,7 @@ import pytest
 from pipeline.dag import RunOptions, WorkflowError, load_workflow, run_workflow
 from pipeline.patterns import BoxMesh, Pattern, write_garmentcode
 from pipeline.patterns.curves import edge_length
+from tests.workflows import write_workflow
 
 BODIES = 'mode = "explicit"\npreview = false\n' \
          '[[stages.bodies.bodies]]\nshape = { height = 0.3, weight = 0.3, age = 0.7 }\n' \
@@ -16,10 +17,7 @@ BODIES = 'mode = "explicit"\npreview = false\n' \
 
 
 def write_wf(folder: Path, patterns: str) -> Path:
-    path = folder / "wf.toml"
-    path.write_text(f'[run]\nname = "t"\nroot = "{folder / "store"}"\n\n[stages.bodies]\n{BODIES}\n'
-                    f'[stages.patterns]\n{patterns}')
-    return path
+    return write_workflow(folder, f"[stages.bodies]\n{BODIES}\n[stages.patterns]\n{patterns}")
 
 
 def by_sample(root: Path, stage: str) -> dict[str, Path]:

@@ -7,8 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pipeline.patterns import (GARMENT_TYPES, GARMENTS, build_pattern, design_from_dict, sample_designs,
-                               validate_pattern)
+from pipeline.patterns import GARMENT_TYPES, GARMENTS, build_pattern, design_from_dict, sample_designs, validate_pattern
 from pipeline.patterns.curves import panel_edge_lengths
 
 from .conftest import LARGE, SMALL

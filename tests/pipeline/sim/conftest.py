@@ -25,13 +25,6 @@ DESIGNS = {"tshirt": ({"type": "tshirt", "ease": 0.3, "neck_style": "scoop"}, 0.
 
 
 @pytest.fixture(scope="session")
-def body_model():
-    from model.body import BodyModel
-
-    return BodyModel()
-
-
-@pytest.fixture(scope="session")
 def small_body(body_model):
     from pipeline.sim import SimBody
 

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pipeline.sim import PoseConfig, SettleConfig, DrapeConfig, garment_metrics, interpolate_poses, pose_garment
+from pipeline.sim import DrapeConfig, PoseConfig, SettleConfig, garment_metrics, interpolate_poses, pose_garment
 
 
 def test_interpolated_poses_end_on_target():
@@ -22,7 +22,6 @@ def test_interpolated_poses_end_on_target():
 
 def test_pose_follows_the_body(drapes, small_body, tmp_path):
     from model.body.poses import named_pose
-
     from pipeline.sim import write_strip_png
 
     garment = drapes["tshirt"][0].garment
@@ -58,7 +57,6 @@ def test_failed_poses_are_posed_again_with_self_contact(drapes, small_body):
     """A gate no pose can pass (negative self-intersection limit): every pose is retried once,
     with cloth self-contact, and the entry says so; a gate that passes retries nothing."""
     from model.body.poses import named_pose
-
     from pipeline.sim import QualityThresholds
     from pipeline.sim.posing import pose_and_judge
 

@@ -1,0 +1,156 @@
+"""End to end through the engine: two real bodies, one coarse A-line skirt on each, drape, pose
+(walk), canon, fields, shards and a tiny train; then a rerun that finds everything done. The
+final checks assert invariants of the data, in the manner of a physics example's final check:
+finite, outside the body, signs that agree with the winding number, unit gradients, weights that
+sum to one, and two samples that never share random draws (the cross-sample bug a one-body run
+cannot show)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.mesh import largest_component_faces
+from core.meshio import read_ply
+from pipeline.dag import RunOptions, load_workflow, run_workflow
+from pipeline.dag.report import store_status
+from pipeline.sim import ClothMesh
+from tests.workflows import write_workflow
+
+WORKFLOW = (
+    '[stages.bodies]\nmode = "explicit"\npreview = false\n'
+    '[[stages.bodies.bodies]]\nshape = { height = 0.3, weight = 0.3, age = 0.7 }\n'
+    '[[stages.bodies.bodies]]\nshape = { height = 0.4, weight = 0.5, age = 0.7, gender = 1.0 }\n\n'
+    '[stages.patterns]\ncount = 0\nedge_length = 0.03\ndesigns = [{ type = "skirt", style = "aline" }]\n\n'
+    # the product's default drape gates, on a 3 cm test mesh
+    '[stages.drape]\nretries = 0\n\n'
+    # a short walk (15 frames of motion) that need not settle; the other pose gates are the defaults
+    '[stages.pose]\nposes = ["walk"]\n[stages.pose.sim]\nframes = 15\nsettle_frames = 20\n'
+    '[stages.pose.quality]\nrequire_settled = false\n\n'
+    '[stages.canon]\npreview = false\n\n'
+    '[stages.fields]\nsdf = { near_counts = [3000, 3000], uniform_count = 500 }\n'
+    'udf = { surface_count = 1000, near_counts = [1000, 1000, 300], uniform_count = 300, body_near_count = 1000 }\n'
+    'shape = { body_surface_count = 1000, body_near_count = 1000, garment_surface_count = 1000 }\n'
+    'skinning = { surface_count = 1000, near_counts = [500, 500], garment_count = 1000 }\n'
+    'pose = { body_surface_count = 1000, garment_surface_count = 1000, '
+    'query_mix = { surface_count = 0, near_counts = [500, 500, 100], uniform_count = 100 } }\n\n'
+    '[stages.shards]\nshard = { max_records = 2 }\n\n'
+    '[stages.train]\nbudget_s = 15\nscale = 0.05\nresolution = 32\n')
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    tmp_path = tmp_path_factory.mktemp("dataset")
+    wf = write_workflow(tmp_path, WORKFLOW)
+    report = run_workflow(load_workflow(wf), RunOptions(progress=False, workers=1))
+    return wf, tmp_path / "store", report
+
+
+def _all(root: Path, stage: str) -> list[Path]:
+    """The complete artifact folders of `stage`, by sample id."""
+    found = [(json.loads((d / "manifest.json").read_text())["sample_id"], d) for d in (root / stage).iterdir()
+             if (d / "manifest.json").is_file()]
+    return [d for _, d in sorted(found)]
+
+
+def _one(root: Path, stage: str) -> Path:
+    (folder,) = _all(root, stage)
+    return folder
+
+
+def _records(root: Path, name: str) -> list[dict]:
+    """Every fields artifact's record `name` (e.g. identity_sdf), as arrays, in sample order."""
+    out = []
+    for d in _all(root, "fields"):
+        if (d / f"{name}.npz").is_file():
+            with np.load(d / f"{name}.npz") as z:
+                out.append({k: z[k] for k in z.files})
+    return out
+
+
+def test_drape_then_pose_through_the_engine(run):
+    wf, root, report = run
+    assert report["stages"]["drape"]["ok"] == 2, report["problems"]
+    assert report["stages"]["pose"]["ok"] == 2, report["problems"]
+    for drape_dir, pose_dir, body_dir in zip(_all(root, "drape"), _all(root, "pose"), _all(root, "bodies")):
+        metrics = json.loads((drape_dir / "manifest.json").read_text())["metrics"]
+        assert metrics["penetrating"] == 0 and metrics["settled"]
+        garment = ClothMesh.read_npz(drape_dir / "garment.npz")
+        body_v = read_ply(body_dir / "canonical.ply")[0]
+        # final check: finite, and the skirt hangs between the waist and the floor
+        assert np.isfinite(garment.vertices).all()
+        assert body_v[:, 2].min() < garment.vertices[:, 2].min() and garment.vertices[:, 2].max() < body_v[:, 2].max()
+        poses = json.loads((pose_dir / "poses.json").read_text())
+        assert poses["walk"]["ok"], poses
+        walk = np.load(pose_dir / "pose_walk.npz")
+        assert walk["garment_vertices"].shape == garment.vertices.shape
+        assert (drape_dir / "drape.png").stat().st_size > 5000 and (pose_dir / "strip.png").is_file()
+    assert store_status(load_workflow(wf))["problems"] == []
+
+
+def test_canon_fields_shards_and_train_follow(run):
+    wf, root, report = run
+    for stage in ("canon", "fields", "shards", "train"):
+        assert report["stages"][stage]["ok"] == report["stages"][stage]["total"], (stage, report["problems"])
+    assert report["stages"]["fields"]["total"] == 4  # two bodies and their two garments
+    for d in _all(root, "canon"):
+        canon = json.loads((d / "canon.json").read_text())
+        assert canon["poses"]["walk"]["round_trip_max"] < 1e-5 and canon["failures"] == []
+    # The dataset verifies from the workflow file, and its records carry their labels.
+    from typer.testing import CliRunner
+
+    from pipeline.cli import app
+
+    res = CliRunner().invoke(app, ["data", "verify", str(wf), "--json"])
+    assert res.exit_code == 0, res.output
+    # per body: identity_sdf, skinning, shape_pairs; per garment: clothing_udf, skinning, shape_pairs, pose
+    assert json.loads(res.output)["records"] == 14
+    from core.shards import read_index
+
+    index = read_index(_one(root, "shards") / "dataset")
+    assert set(index.kinds) == {"identity_sdf", "clothing_udf", "shape_pairs", "skinning", "pose"}
+    assert index.vocabulary["pose"] == ["walk"] and index.vocabulary["garment"] == ["x000"]
+    assert index.vocabulary["identity"] == ["id000", "id001"]
+    # The trained model loads back and has one code per identity and per garment sample.
+    from model.train.checkpoint import load_model
+
+    model = load_model(_one(root, "train") / "model")
+    assert len(model.identity_codes) == 2 and len(model.garment_codes) == 2
+    res = CliRunner().invoke(app, ["data", "outputs", str(wf), "train"])
+    assert res.exit_code == 0 and str(_one(root, "train")) in res.output
+    # A rerun finds every sample done.
+    again = run_workflow(load_workflow(wf), RunOptions(progress=False, workers=1))
+    assert all(r["cached"] == r["total"] for r in again["stages"].values()), again["stages"]
+
+
+def test_final_checks_on_the_data(run):
+    import igl
+
+    _, root, _ = run
+    bodies = _all(root, "bodies")
+    sdf, udf, skin = _records(root, "identity_sdf"), _records(root, "clothing_udf"), _records(root, "skinning")
+    assert len(sdf) == 2 and len(udf) == 2 and len(skin) == 4
+    for rec in sdf + udf + skin:
+        assert all(np.isfinite(a).all() for a in rec.values() if a.dtype.kind == "f")
+    # Two samples never share draws: the bodies' SDF queries (on near-identical mean-shape
+    # identity meshes) and the garments' UDF queries differ point for point.
+    for a, b in ((sdf[0]["points"], sdf[1]["points"]), (udf[0]["points"], udf[1]["points"])):
+        assert len(a) == len(b) and np.mean(np.linalg.norm(a - b, axis=1) < 1e-4) < 0.01
+    # SDF signs agree with the winding number of each body's identity mesh (away from the surface).
+    for rec, body_dir in zip(sdf, bodies):
+        v, f, _ = read_ply(body_dir / "mean_shape_identity.ply")
+        shell = largest_component_faces(f)
+        far = np.abs(rec["sdf"]) > 0.003
+        inside = igl.fast_winding_number(v.astype(np.float64), shell, rec["points"][far].astype(np.float64)) > 0.5
+        assert np.mean(inside == (rec["sdf"][far] < 0)) > 0.99
+        assert np.allclose(np.linalg.norm(rec["gradient"], axis=1), 1, atol=1e-3)
+    # UDFs are distances: non-negative, clipped, unit gradients off the surface.
+    for rec in udf:
+        assert rec["udf"].min() >= 0 and rec["udf"].max() <= 0.1 + 1e-6
+        off = rec["udf"] > 1e-4
+        assert np.allclose(np.linalg.norm(rec["gradient"][off], axis=1), 1, atol=1e-3)
+    # Skinning weights are a partition of unity.
+    for rec in skin:
+        assert rec["weights"].min() >= 0 and np.allclose(rec["weights"].sum(1), 1, atol=1e-4)
