@@ -7,7 +7,7 @@ phenotype extremes (gender 0/1, height and weight 0.1/0.9, adult age; neutral id
 poses. Each (type, design, body) cell does what the product stages do, with their defaults:
 pattern + box mesh (pipeline/patterns/stage.py: validation, placement, the inside-body check),
 drape (DrapeConfig(); on a simulation failure, an exception or a failed quality gate one retry
-with `pipeline.sim.stages.safer` settings), garment_metrics + check_quality(QualityThresholds()),
+with `pipeline.sim.stage.safer` settings), garment_metrics + check_quality(QualityThresholds()),
 then, if the drape passed, the pose stage's pose_and_judge(PoseConfig()) at every pose (a failed pose
 retried with self-contact or a longer budget, as its failure calls for) and the same gate per pose.
 
@@ -94,7 +94,7 @@ def beta_of(name: str) -> list[float]:
 def sim_configs(quick: bool):
     """(DrapeConfig, PoseConfig): the product defaults, or reduced frame budgets (--quick)."""
     from pipeline.sim import PoseConfig
-    from pipeline.sim.stages import DrapeStageConfig, PoseStageConfig
+    from pipeline.sim.stage import DrapeStageConfig, PoseStageConfig
 
     drape_cfg, pose_cfg = DrapeStageConfig().sim, PoseStageConfig().sim
     if quick:
@@ -218,7 +218,7 @@ def _jsonable(d: dict) -> dict:
 def drape_with_retry(box, body: dict, cfg, device: str) -> tuple[dict, object]:
     """The drape stage's two attempts (default, then `safer`); (record, last DrapeResult)."""
     from pipeline.sim import QualityThresholds, drape, judge_drape
-    from pipeline.sim.stages import safer
+    from pipeline.sim.stage import safer
 
     attempts, res = [], None
     for attempt, settings in enumerate((cfg, safer(cfg))):
@@ -249,7 +249,7 @@ def pose_cells(garment, body: dict, names: list[str], cfg, device: str, seed: in
     from pipeline.dag.keys import rng_for
     from pipeline.sim import QualityThresholds
     from pipeline.sim.posing import pose_and_judge
-    from pipeline.sim.stages import PoseStageConfig, _targets
+    from pipeline.sim.stage import PoseStageConfig, _targets
 
     targets = _targets(PoseStageConfig(poses=tuple(names)), lambda s: rng_for(seed, f"pose#{s}", ""))
     t0 = time.perf_counter()
@@ -305,7 +305,7 @@ def run_cell(spec: dict) -> dict:
         rec["poses"].update({p: {"ok": None, "reason": "skipped: drape failed", "kind": "skipped"} for p in todo})
     elif todo:
         garment = garment or ClothMesh.read_npz(cell_dir / "garment.npz")
-        from pipeline.sim.stages import with_drape_contact
+        from pipeline.sim.stage import with_drape_contact
 
         drape_metrics = (rec["drape"].get("attempts") or [{}])[-1].get("metrics", {})
         results, frames = pose_cells(garment, body, todo, with_drape_contact(pose_cfg, drape_metrics), device,

@@ -1,5 +1,5 @@
-"""The `canon` stage's artifact, owned here: its file names and a validating reader of canon.npz
-for the stages that consume it (fields, train).
+"""The `canon` stage's artifact, owned here: its file names, its writer and a validating reader of
+canon.npz for the stages that consume it (fields, train).
 
 canon.npz (float32 unless noted; the sample aligned to the mean body):
   faces (F, 3) int32, weights (N, J) transferred skinning weights, garment (N, 3) on its own
@@ -10,6 +10,8 @@ canon.npz (float32 unless noted; the sample aligned to the mean body):
 """
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 CANON = "canon.npz"
@@ -19,6 +21,26 @@ PREVIEW = "mean_shape.png"
 
 KEYS = ("faces", "weights", "garment", "mean_garment", "body", "rest_joints", "poses", "posed", "posed_body",
         "theta", "canonical", "binding_face", "binding_bary", "binding_offset")
+
+
+def write_canon(out_dir, res, faces, rest_joints, poses, theta, posed, posed_body, summary: dict) -> None:
+    """Write a canonicalised sample (`canonicalise_sample`'s CanonSample `res`; faces (F, 3),
+    rest_joints (J, 3), pose names (P,), theta (P, J, 3), posed garments (P, N, 3) and bodies
+    (P, V, 3) in the body's frame; `summary` the JSON figures): canon.npz in the aligned frame,
+    mean_shape.ply and canon.json."""
+    from core.meshio import write_ply
+
+    f32 = np.float32
+    al, b = res.alignment, res.mean_shape.binding
+    theta_aligned = theta @ al.r  # per joint r^T theta_j (row vectors): the motion in the aligned frame
+    np.savez(out_dir / CANON, faces=faces.astype(np.int32), weights=res.weights.weights.astype(f32),
+             garment=res.aligned["garment"].astype(f32), mean_garment=res.mean_shape.vertices.astype(f32),
+             body=res.aligned["body"].astype(f32), rest_joints=al.points(rest_joints).astype(f32),
+             poses=np.array(poses), posed=al.points(posed).astype(f32), posed_body=al.points(posed_body).astype(f32),
+             theta=theta_aligned.astype(f32), canonical=res.aligned["canonical"].astype(f32),
+             binding_face=b.face.astype(np.int32), binding_bary=b.bary.astype(f32), binding_offset=b.offset.astype(f32))
+    write_ply(out_dir / MEAN_SHAPE, res.mean_shape.vertices, faces)
+    (out_dir / SUMMARY).write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
 
 
 class CanonArtifactError(ValueError):

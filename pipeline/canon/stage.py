@@ -32,8 +32,6 @@ from pipeline.patterns.artifact import panel_frames
 from . import artifact as files
 from .config import CanonConfig
 
-F32 = np.float32
-
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class CanonStageConfig:
@@ -88,7 +86,6 @@ class Canon(Stage):
     def run(self, cfg: CanonStageConfig, inputs, ctx):
         import torch
 
-        from core.meshio import write_ply
         from pipeline.bodies.artifact import BodyArtifact, body_model, mean_body
         from pipeline.sim.artifact import ok_poses, read_garment, read_poses
 
@@ -121,18 +118,7 @@ class Canon(Stage):
                                          "posed_body_error_m": body_err}, default=float))
         if res.failures:
             raise Rejected("; ".join(res.failures), summary)
-        al = res.alignment
-        theta_aligned = theta @ al.r  # per joint r^T theta_j (row vectors): the motion in the aligned frame
-        b = res.mean_shape.binding
-        np.savez(ctx.out_dir / files.CANON, faces=garment.faces.astype(np.int32), weights=res.weights.weights.astype(F32),
-                 garment=res.aligned["garment"].astype(F32), mean_garment=res.mean_shape.vertices.astype(F32),
-                 body=res.aligned["body"].astype(F32), rest_joints=al.points(body.joints).astype(F32),
-                 poses=np.array(names), posed=al.points(posed).astype(F32), posed_body=al.points(posed_body).astype(F32),
-                 theta=theta_aligned.astype(F32), canonical=res.aligned["canonical"].astype(F32),
-                 binding_face=b.face.astype(np.int32), binding_bary=b.bary.astype(F32),
-                 binding_offset=b.offset.astype(F32))
-        write_ply(ctx.out_dir / files.MEAN_SHAPE, res.mean_shape.vertices, garment.faces)
-        (ctx.out_dir / files.SUMMARY).write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
+        files.write_canon(ctx.out_dir, res, garment.faces, body.joints, names, theta, posed, posed_body, summary)
         if cfg.preview:
             from pipeline.sim import write_drape_png
 

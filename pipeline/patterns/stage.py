@@ -105,7 +105,7 @@ def _design_and_pattern(cfg: PatternsConfig, params: dict, measurements: dict, s
 @register
 class Patterns(Stage):
     name = "patterns"
-    code_version = "5"
+    code_version = "6"  # 6: placement rotations from core.rotations (the last bit of some rotvecs differs)
     Config = PatternsConfig
     inputs = ("bodies",)
     dependencies = ("numpy", "scipy", "libigl")
