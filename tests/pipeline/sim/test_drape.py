@@ -11,7 +11,7 @@ from pipeline.sim import (DrapeConfig, QualityThresholds, SettleConfig, SewConfi
 
 @pytest.mark.parametrize("name", ["tshirt", "skirt"])
 def test_drape_has_no_penetration_and_settles(name, drapes, small_body, boxes):
-    result, seconds = drapes[name]
+    result, _ = drapes[name]  # its seconds are benchmarks/drape.py's business: a test times nothing
     m = {**result.metrics, **garment_metrics(result.garment, small_body.rest_vertices, small_body.faces)}
     assert result.failure is None
     # 2.5-3 cm edges can chord a few millimetres into the armpit crease between two vertices
@@ -19,7 +19,6 @@ def test_drape_has_no_penetration_and_settles(name, drapes, small_body, boxes):
     assert m["penetrating"] == 0 and m["crossing_edges"] <= 2, m
     assert m["settled"] and m["frames"] <= DrapeConfig().sew.max_frames + DrapeConfig().settle.max_frames
     assert m["seam_gap"] < DrapeConfig().sew.weld_tolerance
-    assert seconds < 90, f"{name} drape took {seconds:.0f} s"
     ok, reason = check_quality(m, QualityThresholds(max_crossing_edges=2))
     assert ok, reason
     # the welded garment: one vertex per stitched group, the weld map covers the box mesh
