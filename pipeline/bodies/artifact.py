@@ -1,5 +1,5 @@
-"""The `bodies` stage's artifact, owned here: its file names, a validating reader for the stages
-that consume it, the body model a stage evaluates it with, and the float64 body at rest.
+"""The `bodies` stage's artifact, owned here: its file names, its writer, a validating reader for the
+stages that consume it, the body model a stage evaluates it with, and the float64 body at rest.
 
     body = BodyArtifact(inputs["bodies"][0])      # reads and checks body.json once
     model = body_model(ctx)                        # the workflow's cache setting, one per process
@@ -38,6 +38,29 @@ class RestBody:
     faces: np.ndarray
     weights: np.ndarray
     joints: np.ndarray
+
+
+def write_body(out_dir: Path, body, identity_id: int, shape_id: int) -> None:
+    """Write a built body (pipeline.bodies.build.BuiltBody) as the files above: meshes and
+    arrays in float32, measurements.json and body.json (parameters by label, ids, joint names,
+    the alignment to the mean body)."""
+    from core.meshio import write_ply
+    from model.body import spaces
+
+    write_ply(out_dir / CANONICAL, body.vertices, body.faces)
+    write_ply(out_dir / IDENTITY_ON_MEAN, body.identity_vertices, body.faces)
+    np.save(out_dir / JOINTS, body.joints.astype(np.float32))
+    np.save(out_dir / SKIN_WEIGHTS, body.skin_weights.astype(np.float32))
+    _write_json(out_dir / MEASUREMENTS, body.measurements)
+    _write_json(out_dir / META, {
+        "beta_s": {k: float(v) for k, v in zip(spaces.SHAPE_LABELS, body.beta_s)},
+        "beta_i": [float(v) for v in body.beta_i], "identity_labels": list(spaces.IDENTITY_LABELS),
+        "identity_id": identity_id, "shape_id": shape_id, "joint_names": list(spaces.POSE_JOINTS),
+        "alignment": body.alignment, "n_vertices": int(len(body.vertices)), "n_faces": int(len(body.faces))})
+
+
+def _write_json(path: Path, data) -> None:
+    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
 class BodyArtifactError(ValueError):

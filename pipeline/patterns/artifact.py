@@ -1,5 +1,5 @@
-"""The `patterns` stage's artifact, owned here: its file names and readers for the stages that
-consume it (drape reads the box mesh, canon the pattern's panel frames)."""
+"""The `patterns` stage's artifact, owned here: its file names, its writer and readers for the
+stages that consume it (drape reads the box mesh, canon the pattern's panel frames)."""
 from __future__ import annotations
 
 DESIGN = "design.json"          # the design (type and parameters) or the imported file's name
@@ -9,6 +9,23 @@ PATTERN_SVG = "pattern.svg"
 PATTERN_PNG = "pattern.png"
 BOX_MESH = "box_mesh.npz"       # BoxMesh: vertices, faces, panel_id, rest_uv, stitch_pairs, ...
 BOX_MESH_PLY = "box_mesh.ply"
+
+
+def write_patterns(out_dir, design: dict, pattern, box, landmarks) -> None:
+    """Write a patterns sample: the design, the pattern (ours and GarmentCode's format, placed on
+    the body with `landmarks`), its pictures and the box mesh."""
+    import json
+
+    from .draw import write_pattern_png, write_pattern_svg
+    from .garmentcode import write_garmentcode
+
+    (out_dir / DESIGN).write_text(json.dumps(design, indent=1, sort_keys=True) + "\n")
+    (out_dir / PATTERN).write_text(pattern.to_json() + "\n")
+    write_garmentcode(pattern, out_dir / PATTERN_GC, landmarks)
+    write_pattern_svg(pattern, out_dir / PATTERN_SVG)
+    write_pattern_png(pattern, out_dir / PATTERN_PNG)
+    box.write_npz(out_dir / BOX_MESH)
+    box.write_ply(out_dir / BOX_MESH_PLY)
 
 
 def read_pattern(artifact):

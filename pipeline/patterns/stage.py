@@ -20,8 +20,6 @@ body, and every panel wrapped around its body part (wrapgate.wrap_issues).
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 from pathlib import Path
 from typing import Any
 
@@ -96,8 +94,7 @@ def _design_and_pattern(cfg: PatternsConfig, params: dict, measurements: dict, s
     if params["source"] == "listed":
         design = design_from_dict(cfg.designs[params["index"]])
         return design.to_dict(), build_pattern(design, measurements)
-    text = Path(params["file"]).read_bytes()
-    if hashlib.sha256(text).hexdigest() != params["sha256"]:
+    if file_sha256(params["file"]) != params["sha256"]:
         raise RuntimeError(f"{params['file']} changed since the run was planned; rerun to replan")
     return {"type": "garmentcode", "file": Path(params["file"]).name}, read_garmentcode(params["file"])
 
@@ -130,7 +127,7 @@ class Patterns(Stage):
         from pipeline.bodies.artifact import BodyArtifact
 
         from . import (BoxMeshConfig, PatternError, PlacementConfig, ValidationConfig, build_box_mesh,
-                       landmarks_from_joints, validate_pattern, write_garmentcode, write_pattern_png, write_pattern_svg)
+                       landmarks_from_joints, validate_pattern)
         from .gc_frame import map_onto_body
         from .layout import min_corner_angle
         from .wrapgate import wrap_issues
@@ -158,14 +155,7 @@ class Patterns(Stage):
             if source:
                 raise PatternError(f"GarmentCode file '{source}': {exc}", exc.issues) from None
             raise
-        out = ctx.out_dir
-        (out / files.DESIGN).write_text(json.dumps(design, indent=1, sort_keys=True) + "\n")
-        (out / files.PATTERN).write_text(pattern.to_json() + "\n")
-        write_garmentcode(pattern, out / files.PATTERN_GC, landmarks)
-        write_pattern_svg(pattern, out / files.PATTERN_SVG)
-        write_pattern_png(pattern, out / files.PATTERN_PNG)
-        box.write_npz(out / files.BOX_MESH)
-        box.write_ply(out / files.BOX_MESH_PLY)
+        files.write_patterns(ctx.out_dir, design, pattern, box, landmarks)
         wn = igl.winding_number(body_v, shell, box.vertices)
         metrics = {"garment_type": design["type"], "vertices": int(len(box.vertices)), "faces": int(len(box.faces)),
                    "panels": len(box.panel_names), "stitch_pairs": int(len(box.stitch_pairs)),
