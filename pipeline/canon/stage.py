@@ -44,12 +44,12 @@ class CanonStageConfig:
     preview: bool = doc_field("write mean_shape.png", True)
 
 
-def vertex_part_mask(patterns_artifact, cloth, joint_names) -> np.ndarray:
-    """(N, J) bool joints each vertex of a draped garment may follow, from its pattern's panel
-    placement frames (a sleeve follows its arm's chain only; see weights.part_mask)."""
+def vertex_part_mask(frames: list[str], cloth, joint_names) -> np.ndarray:
+    """(N, J) bool joints each vertex of a draped garment may follow, from its panels' placement
+    frames (`frames`, cloth.panel_names order; a sleeve follows its arm's chain only; see
+    weights.part_mask)."""
     from .weights import part_mask
 
-    frames = panel_frames(patterns_artifact, cloth.panel_names)
     # A vertex may follow what any panel it belongs to may: seam vertices shared by a sleeve and
     # the torso get the union (the draped mesh is welded, so seams are shared vertices).
     faces = np.asarray(cloth.faces, np.int64)
@@ -60,10 +60,10 @@ def vertex_part_mask(patterns_artifact, cloth, joint_names) -> np.ndarray:
     return mask
 
 
-def torso_only_vertices(patterns_artifact, cloth) -> np.ndarray:
+def torso_only_vertices(frames: list[str], cloth) -> np.ndarray:
     """(N,) bool vertices of a draped garment that belong to torso-frame panels only (not to a
-    sleeve or trouser-leg panel), from its pattern's placement frames."""
-    torso_panel = np.array([f == "torso" for f in panel_frames(patterns_artifact, cloth.panel_names)], bool)
+    sleeve or trouser-leg panel), from its panels' placement frames (cloth.panel_names order)."""
+    torso_panel = np.array([f == "torso" for f in frames], bool)
     faces = np.asarray(cloth.faces, np.int64)
     out = np.ones(len(cloth.vertices), bool)
     for k in range(3):
@@ -110,8 +110,9 @@ class Canon(Stage):
             raise Rejected(f"stored posed bodies differ from the body model at theta by {body_err:.2e} m",
                            {"posed_body_error_m": body_err})
         garment = Garment(vertices=np.asarray(cloth.vertices, np.float64), faces=np.asarray(cloth.faces, np.int64))
-        allowed = vertex_part_mask(inputs["patterns"][0], cloth, model.joint_names) if cfg.part_mask else None
-        no_legs = torso_only_vertices(inputs["patterns"][0], cloth) if cfg.torso_skips_legs else None
+        frames = panel_frames(inputs["patterns"][0], cloth.panel_names)  # pattern.json, read once
+        allowed = vertex_part_mask(frames, cloth, model.joint_names) if cfg.part_mask else None
+        no_legs = torso_only_vertices(frames, cloth) if cfg.torso_skips_legs else None
         res = canonicalise_sample(body, garment, posed, transforms, mean, cfg.canon, allowed=allowed,
                                   no_legs=no_legs, joint_names=tuple(model.joint_names), backend=cfg.backend)
         summary = json.loads(json.dumps({**res.summary(), "poses": {n: m.to_dict() for n, m in zip(names, res.metrics)},

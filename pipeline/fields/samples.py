@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.mesh import sample_surface, surface_points
+from core.mesh import face_normals, sample_surface, surface_points
 
 from .config import BODY_NEAR, PoseSampleConfig, SdfMix, ShapePairConfig, SignConfig, SkinningSampleConfig, UdfMix
 from .mixes import QueryPoints, mix_points
@@ -26,13 +26,6 @@ F32 = np.float32
 
 def _np(t) -> np.ndarray:
     return t.detach().cpu().numpy()
-
-
-def _face_normals(vertices, faces, face) -> np.ndarray:
-    v = np.asarray(vertices, np.float64)
-    tri = v[np.asarray(faces, np.int64)[face]]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 def identity_sdf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generator, mix: SdfMix = SdfMix(),
@@ -70,7 +63,7 @@ def clothing_udf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random
     udf = np.zeros(len(qp.points))
     grad = np.zeros((len(qp.points), 3))
     on = qp.group == 0
-    grad[on] = _face_normals(vertices, faces, qp.face[on])  # no query needed on the surface
+    grad[on] = face_normals(vertices, np.asarray(faces, np.int64)[qp.face[on]])[0]  # no query needed on the surface
     if (~on).any():
         res = UnsignedDistanceField(vertices, faces, clip=mix.clip, **query_kw)(qp.points[~on])
         udf[~on], grad[~on] = _np(res.udf), _np(res.gradient)
