@@ -10,7 +10,7 @@ WORKFLOWS = Path(__file__).resolve().parents[1] / "workflows"
 
 def test_demo_plans_every_stage():
     wf = load_workflow(WORKFLOWS / "demo.toml")
-    assert wf.order == ("bodies", "patterns", "drape", "pose", "canon", "fields", "shards", "train")
+    assert wf.order == ("bodies", "patterns", "drape", "pose", "canon", "rig", "fields", "shards", "train")
 
 
 def test_dressup_dry_run_lists_task_counts(tmp_path):

@@ -116,6 +116,22 @@ class BodyArtifact:
         """(J, 3) float32 rest joints as stored."""
         return np.load(self.path(JOINTS))
 
+    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """The stored rest mesh: vertices (V, 3) float32 m and faces (F, 3) (the whole body: skin,
+        eyes, tongue)."""
+        from core.meshio import read_ply
+
+        vertices, faces, _ = read_ply(self.path(CANONICAL))
+        return vertices, faces
+
+    def skin_weights(self) -> np.ndarray:
+        """(V, J) float32 skinning weights over the pose joints, as stored."""
+        weights = np.load(self.path(SKIN_WEIGHTS))
+        if weights.ndim != 2 or len(weights) != self.meta.get("n_vertices", len(weights)):
+            raise BodyArtifactError(f"{self.path(SKIN_WEIGHTS)}: shape {weights.shape} does not fit the body's "
+                                    f"{self.meta.get('n_vertices')} vertices; rerun the bodies stage (--force bodies)")
+        return weights
+
     def rest(self, model) -> RestBody:
         """The body at rest re-evaluated from `model` (float64), not read back from float32 files."""
         import torch
