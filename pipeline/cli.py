@@ -1,9 +1,10 @@
-"""The `nabc` command line: `nabc data ...` runs the dataset DAG (model commands join later)."""
+"""The `nabc` command line: `nabc data ...` runs the dataset DAG, `nabc model ...` the model, `nabc blender ...`
+makes files for the Blender add-on."""
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -12,9 +13,13 @@ app = typer.Typer(no_args_is_help=True, add_completion=False,
 data = typer.Typer(no_args_is_help=True, add_completion=False, help="Dataset DAG: run, inspect and verify.")
 app.add_typer(data, name="data")
 # the model half: `nabc model train | generate | interpolate | edit | animate`
-from .model_cli import app as _model_app  # noqa: E402
+from .model_cli import app as _model_app
 
 app.add_typer(_model_app, name="model", help="The four-space implicit model: train, generate, interpolate, edit, animate.")
+# the Blender side: `nabc blender body | garment | dress | pose | build-addon` (files for the add-on)
+from .blender.cli import app as _blender_app
+
+app.add_typer(_blender_app, name="blender", help="Blender: rigged bodies, garments, drapes, poses; the add-on's zip.")
 
 WorkflowArg = Annotated[Path, typer.Argument(help="workflow TOML file, e.g. workflows/demo.toml")]
 
@@ -24,7 +29,7 @@ def _fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
-def _load(path: Path, root: Optional[Path]):
+def _load(path: Path, root: Path | None):
     import dataclasses
 
     from .dag import WorkflowError, load_workflow
@@ -41,13 +46,13 @@ def _load(path: Path, root: Optional[Path]):
 @data.command("run")
 def data_run(
     workflow: WorkflowArg,
-    scheduler: Annotated[Optional[str], typer.Option(help="address of an existing dask scheduler, e.g. tcp://host:8786")] = None,
-    workers: Annotated[Optional[int], typer.Option(help="LocalCluster CPU worker processes (default: CPU count)")] = None,
-    gpus: Annotated[Optional[int], typer.Option(help="LocalCluster GPU workers, one per GPU, each pinned to it "
+    scheduler: Annotated[str | None, typer.Option(help="address of an existing dask scheduler, e.g. tcp://host:8786")] = None,
+    workers: Annotated[int | None, typer.Option(help="LocalCluster CPU worker processes (default: CPU count)")] = None,
+    gpus: Annotated[int | None, typer.Option(help="LocalCluster GPU workers, one per GPU, each pinned to it "
                                                      "([run] device cuda; default: every visible GPU)")] = None,
-    only: Annotated[Optional[list[str]], typer.Option(help="run this stage and what it needs (repeatable)")] = None,
-    force: Annotated[Optional[list[str]], typer.Option(help="recompute this stage even where complete (repeatable)")] = None,
-    root: Annotated[Optional[Path], typer.Option(help="store folder; overrides [run] root")] = None,
+    only: Annotated[list[str] | None, typer.Option(help="run this stage and what it needs (repeatable)")] = None,
+    force: Annotated[list[str] | None, typer.Option(help="recompute this stage even where complete (repeatable)")] = None,
+    root: Annotated[Path | None, typer.Option(help="store folder; overrides [run] root")] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="plan only: task counts per stage, nothing runs")] = False,
     progress: Annotated[bool, typer.Option(help="progress bars per stage")] = True,
     as_json: Annotated[bool, typer.Option("--json", help="print the JSON report instead of the table")] = False,
@@ -79,7 +84,7 @@ def data_run(
 @data.command("status")
 def data_status(
     workflow: WorkflowArg,
-    root: Annotated[Optional[Path], typer.Option(help="store folder; overrides [run] root")] = None,
+    root: Annotated[Path | None, typer.Option(help="store folder; overrides [run] root")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
 ) -> None:
     """Show, per stage, how many samples are complete, rejected, failed, timed out (with reasons) or pending."""
@@ -93,7 +98,7 @@ def data_status(
 def data_verify(
     dataset: Annotated[Path, typer.Argument(help="a shard dataset folder (with index.json), or a workflow TOML "
                                                  "whose `shards` stages' datasets are checked")],
-    root: Annotated[Optional[Path], typer.Option(help="with a workflow: store folder; overrides [run] root")] = None,
+    root: Annotated[Path | None, typer.Option(help="with a workflow: store folder; overrides [run] root")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
 ) -> None:
     """Check a shard dataset: checksums, schema, NaN and range checks; names each bad shard. Exit 1 if bad."""
@@ -110,7 +115,7 @@ def data_verify(
         raise typer.Exit(1)
 
 
-def _datasets_of(workflow: Path, root: Optional[Path]) -> list[Path]:
+def _datasets_of(workflow: Path, root: Path | None) -> list[Path]:
     """The dataset folders of a workflow's finished `shards` stages (an error if there are none)."""
     from .dag.report import stage_outputs
     from .shards.artifact import dataset_path
@@ -131,7 +136,7 @@ def _datasets_of(workflow: Path, root: Optional[Path]) -> list[Path]:
 def data_outputs(
     workflow: WorkflowArg,
     stage: Annotated[str, typer.Argument(help="a stage of the workflow, e.g. train")],
-    root: Annotated[Optional[Path], typer.Option(help="store folder; overrides [run] root")] = None,
+    root: Annotated[Path | None, typer.Option(help="store folder; overrides [run] root")] = None,
 ) -> None:
     """Print the folders of a stage's finished samples (current for the workflow as it is now)."""
     from .dag.report import stage_outputs
@@ -149,7 +154,7 @@ def data_outputs(
 
 @data.command("stages")
 def data_stages(
-    modules: Annotated[Optional[list[str]], typer.Option(help="extra plugin module (repeatable)")] = None,
+    modules: Annotated[list[str] | None, typer.Option(help="extra plugin module (repeatable)")] = None,
 ) -> None:
     """List the stage kinds with their inputs and every config key (type, default, meaning)."""
     from .dag.config import config_docs

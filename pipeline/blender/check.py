@@ -1,4 +1,4 @@
-"""The export check (no bpy): re-open a rigged `.glb` with our own glTF reader (core.gltf), pose it
+"""The export check (no bpy): re-open a rigged `.glb` with our own glTF reader (core.gltf, core.gltf_pose), pose it
 with its own skin and animation at each of the rig's poses, and compare every vertex with our LBS.
 
     report = check_glb(path, rig, tolerance_m=1e-3)   # {"ok", "max_error_m", "poses": {...}, ...}
@@ -20,9 +20,10 @@ def check_glb(path, rig: Rig, tolerance_m: float = 1e-3, match_tol_m: float = 1e
     from scipy.spatial import cKDTree
 
     from core import gltf
+    from core.gltf_pose import posed_meshes
 
     doc = gltf.read_glb(path)
-    found = {pm.name: pm for pm in gltf.posed_meshes(doc)}
+    found = {pm.name: pm for pm in posed_meshes(doc)}
     missing = [m.name for m in rig.meshes if m.name not in found]
     if missing:
         return _report(False, f"{path}: no mesh node named {missing} (found {sorted(found)})", {}, tolerance_m)
@@ -42,7 +43,7 @@ def check_glb(path, rig: Rig, tolerance_m: float = 1e-3, match_tol_m: float = 1e
     fps = _frame_rate(doc, rig)
     errors = {}
     for k, pose in enumerate(rig.pose_names):
-        posed = {pm.name: pm for pm in gltf.posed_meshes(doc, time=(k + 1) / fps)}
+        posed = {pm.name: pm for pm in posed_meshes(doc, time=(k + 1) / fps)}
         errors[pose] = {m.name: float(np.linalg.norm(gltf.from_gltf_axes(posed[m.name].posed)
                                                      - ours[j][k][matches[m.name]], axis=1).max(initial=0.0))
                         for j, m in enumerate(rig.meshes)}

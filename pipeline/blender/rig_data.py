@@ -87,20 +87,44 @@ class Rig:
 
     # --- construction ------------------------------------------------------------------------
     @classmethod
-    def from_canon(cls, canon: dict, body_faces: np.ndarray, body_weights: np.ndarray, name: str,
+    def from_canon(cls, canon: dict, body_faces: np.ndarray, body_weights: np.ndarray, alignment: dict, name: str,
                    garment_name: str = "garment", fps: float = 24.0) -> Rig:
-        """A dressed sample from its `canon` arrays (pipeline.canon.artifact.read_canon: the aligned
-        frame) and its body's triangles (F, 3) and weights (V, J): body + garment, the sample's poses."""
+        """A dressed sample from its `canon` arrays (pipeline.canon.artifact.read_canon), its body's
+        triangles (F, 3), weights (V, J) and alignment to the mean body ({"r": (3, 3), "t": (3,)},
+        body.json): body + garment and the sample's poses, moved from canon's aligned frame back to
+        the body's own (v = r v' + t, theta_j = r theta'_j), where `bodies` and artists have it."""
         from model.body import spaces
 
-        body = SkinnedMesh("body", canon["body"].astype(np.float64), np.asarray(body_faces, np.int64),
+        r, t = np.asarray(alignment["r"], np.float64), np.asarray(alignment["t"], np.float64)
+        own = lambda points: np.asarray(points, np.float64) @ r.T + t
+        body = SkinnedMesh("body", own(canon["body"]), np.asarray(body_faces, np.int64),
                            np.asarray(body_weights, np.float64))
-        garment = SkinnedMesh(garment_name, canon["garment"].astype(np.float64), canon["faces"].astype(np.int64),
+        garment = SkinnedMesh(garment_name, own(canon["garment"]), canon["faces"].astype(np.int64),
                               _renormalised(canon["weights"]))
         p = len(canon["poses"])
         return cls(name=name, joint_names=tuple(spaces.POSE_JOINTS), parents=tuple(spaces.JOINT_PARENTS),
-                   rest_joints=canon["rest_joints"], meshes=[body, garment], theta=canon["theta"],
-                   transl=np.zeros((p, 3)), pose_names=tuple(str(s) for s in canon["poses"]), fps=fps)
+                   rest_joints=own(canon["rest_joints"]), meshes=[body, garment],
+                   theta=np.asarray(canon["theta"], np.float64) @ r.T, transl=np.zeros((p, 3)),
+                   pose_names=tuple(str(s) for s in canon["poses"]), fps=fps)
+
+    @classmethod
+    def from_body(cls, vertices: np.ndarray, faces: np.ndarray, weights: np.ndarray, joints: np.ndarray,
+                  name: str = "body") -> Rig:
+        """A bare body at rest (no poses): vertices (V, 3), faces (F, 3), weights (V, J), joints (J, 3)."""
+        from model.body import spaces
+
+        return cls(name=name, joint_names=tuple(spaces.POSE_JOINTS), parents=tuple(spaces.JOINT_PARENTS),
+                   rest_joints=joints, meshes=[SkinnedMesh("body", np.asarray(vertices, np.float64),
+                                                           np.asarray(faces, np.int64), _renormalised(weights))],
+                   theta=np.zeros((0, len(spaces.POSE_JOINTS), 3)), transl=np.zeros((0, 3)), pose_names=())
+
+    def with_motion(self, theta: np.ndarray, transl: np.ndarray | None = None, names=None,
+                    fps: float | None = None) -> Rig:
+        """The same skeleton and meshes with another pose sequence theta (P, J, 3), transl (P, 3)."""
+        theta = np.asarray(theta, np.float64)
+        return dataclasses.replace(self, theta=theta, transl=np.zeros((len(theta), 3)) if transl is None else transl,
+                                   pose_names=tuple(names) if names is not None else
+                                   tuple(f"frame{k:04d}" for k in range(len(theta))), fps=fps or self.fps)
 
     # --- geometry ----------------------------------------------------------------------------
     def bone_tails(self, min_length: float = 0.02) -> np.ndarray:

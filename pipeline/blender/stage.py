@@ -1,7 +1,7 @@
 """Stage `rig`: each canonicalised sample (a garment on a body) as a rigged Blender scene, exported
 and checked.
 
-Files per sample (our frame aligned to the mean body as in `canon`; metres):
+Files per sample (the body's own frame, as `bodies` stores it, not canon's aligned one; metres):
   rig.glb     glTF 2.0: the body and the garment skinned to one armature of the pose joints, the
               sample's poses as one animation (rest at frame 0, pose k at frame k + 1); Y up
   rig.fbx     the same for FBX tools (Z up, metres)
@@ -34,6 +34,7 @@ class RigStageConfig:
     tolerance_m: float = doc_field("largest allowed distance (m) of a re-imported .glb vertex from our LBS", 1e-3)
     picture: bool = doc_field("write rig.png", True)
     picture_size: int = doc_field("pixels per view of rig.png", 384)
+    name_by_sample: bool = doc_field("objects named after the sample (<id>_armature), else body_armature", True)
 
     def __post_init__(self) -> None:
         bad = [f for f in self.formats if f not in _FORMATS]
@@ -69,8 +70,8 @@ class Rigging(Stage):
 
         body = BodyArtifact(inputs["bodies"][0])
         _, faces = body.mesh()
-        rig = Rig.from_canon(read_canon(inputs["canon"][0]), faces, body.skin_weights(), name=ctx.sample.id,
-                                 fps=cfg.fps)
+        rig = Rig.from_canon(read_canon(inputs["canon"][0]), faces, body.skin_weights(), body.meta["alignment"],
+                             name=ctx.sample.id if cfg.name_by_sample else "body", fps=cfg.fps)
         formats = ("glb",) + tuple(f for f in cfg.formats if f != "glb")
         paths = write_rigged(rig, ctx.out_dir, "rig", formats, picture=cfg.picture, picture_size=cfg.picture_size)
         check = check_glb(paths["glb"], rig, cfg.tolerance_m)

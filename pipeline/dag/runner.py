@@ -13,8 +13,9 @@ import dataclasses
 import fcntl
 import os
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from .cluster import ClusterError, gpu_device_ids, local_cluster
 from .execute import TaskResult, TaskSpec, run_task
@@ -41,6 +42,9 @@ class RunOptions:
     force: tuple[str, ...] = ()  # recompute these stages even where complete
     progress: bool = True
     dry_run: bool = False
+    #: called in the client after each finished sample with (result, finished so far, total): a
+    #: caller's own progress report (the Blender add-on reads `nabc blender dress`'s lines)
+    on_result: Callable[[TaskResult, int, int], None] | None = None
 
 
 @contextlib.contextmanager
@@ -118,7 +122,7 @@ def _check_resources(client: Any, needs: dict[str, dict[str, float]]) -> None:
 
 
 def _submit_and_wait(client: Any, specs: list[tuple[PlannedSample, TaskSpec, dict[str, float]]],
-                     store: Store, progress: bool) -> list[TaskResult]:
+                     store: Store, progress: bool, on_result=None) -> list[TaskResult]:
     from dask.highlevelgraph import HighLevelGraph, MaterializedLayer
     from distributed import as_completed
     from tqdm import tqdm
@@ -158,6 +162,8 @@ def _submit_and_wait(client: Any, specs: list[tuple[PlannedSample, TaskSpec, dic
                                                   "time": time.time()})
             res = TaskResult(p.stage, p.sample.id, p.key, "failed", reason=reason)
         results.append(res)
+        if on_result is not None:
+            on_result(res, len(results), len(specs))
         bars[p.stage].update(1)
         bars[p.stage].set_postfix_str(f"{res.status} {res.sample_id}"[:40], refresh=False)
     for b in bars.values():
@@ -225,7 +231,7 @@ def run_workflow(wf: Workflow, opts: RunOptions = RunOptions(), client: Any = No
                                           cache_dir=str(Path(wf.run.cache_dir).resolve()) if wf.run.cache_dir else ""), res))
             with contextlib.nullcontext(client) if client is not None else dask_client(opts, device) as c:
                 _check_resources(c, needs)
-                results = _submit_and_wait(c, specs, store, opts.progress)
+                results = _submit_and_wait(c, specs, store, opts.progress, opts.on_result)
         report = build_report(wf, plan, cached, results, time.perf_counter() - t0)
         write_report(store.root, report)
     return report
