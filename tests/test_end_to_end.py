@@ -1,5 +1,6 @@
 """End to end through the engine: two real bodies, one coarse A-line skirt on each, drape, pose
-(walk), canon, fields, shards and a tiny train; then a rerun that finds everything done. The
+(walk), canon, rig (Blender exports, re-checked), fields, shards and a tiny train; then a rerun
+that finds everything done. The
 final checks assert invariants of the data, in the manner of a physics example's final check:
 finite, outside the body, signs that agree with the winding number, unit gradients, weights that
 sum to one, and two samples that never share random draws (the cross-sample bug a one-body run
@@ -30,6 +31,7 @@ WORKFLOW = (
     '[stages.pose]\nposes = ["walk"]\n[stages.pose.sim]\nframes = 15\nsettle_frames = 20\n'
     '[stages.pose.quality]\nrequire_settled = false\n\n'
     '[stages.canon]\npreview = false\n\n'
+    '[stages.rig]\nformats = ["glb", "fbx"]\npicture_size = 64\n\n'
     '[stages.fields]\nsdf = { near_counts = [3000, 3000], uniform_count = 500 }\n'
     'udf = { surface_count = 1000, near_counts = [1000, 1000, 300], uniform_count = 300, body_near_count = 1000 }\n'
     'shape = { body_surface_count = 1000, body_near_count = 1000, garment_surface_count = 1000 }\n'
@@ -88,6 +90,21 @@ def test_drape_then_pose_through_the_engine(run):
         assert walk["garment_vertices"].shape == garment.vertices.shape
         assert (drape_dir / "drape.png").stat().st_size > 5000 and (pose_dir / "strip.png").is_file()
     assert store_status(load_workflow(wf))["problems"] == []
+
+
+def test_rigged_exports_pass_their_own_check(run):
+    """Each dressed sample's .glb, re-read with core.gltf and posed by its own skin, is our LBS."""
+    from core.gltf import read_glb
+    from core.gltf_pose import posed_meshes
+
+    _, root, report = run
+    assert report["stages"]["rig"]["ok"] == 2, report["problems"]
+    for rig_dir in _all(root, "rig"):
+        check = json.loads((rig_dir / "rig.json").read_text())
+        assert check["ok"] and check["max_error_m"] < 1e-4 and set(check["poses"]) == {"walk"}
+        names = {m.name for m in posed_meshes(read_glb(rig_dir / "rig.glb"))}
+        assert names == {"body", "garment"}
+        assert (rig_dir / "rig.fbx").stat().st_size > 0 and not (rig_dir / "rig.blend").exists()
 
 
 def test_canon_fields_shards_and_train_follow(run):
