@@ -4,12 +4,13 @@ a subprocess and imports what it wrote. Errors are one line `error: <reason>` on
 (bad input) or 1 (the work failed).
 
     nabc blender programs | poses                       JSON of the garment programs / named poses
-    nabc blender body OUT [--gender F ...]              OUT/body.glb, body.json, body.png
+    nabc blender body OUT [--gender F ...]              OUT/body.glb, body.json, body.png, rig.npz
     nabc blender garment OUT --body B (--program P [--design JSON] | --pattern FILE)
                                                         OUT/garment.json, pattern.json, pattern.png
     nabc blender dress OUT --body B --garment G         the drape pipeline on one sample: OUT/dressed.glb,
                                                         dressed.png, result.json; progress lines on stdout
     nabc blender pose OUT (--pose NAME | --bvh FILE)    OUT/pose.json (world-aligned axis-angles per joint)
+    nabc blender animate RIG.npz OUT (--pose ... | --bvh FILE)   a rig sample with another motion, checked
     nabc blender build-addon [--out DIR]                the installable extension .zip
 """
 from __future__ import annotations
@@ -103,7 +104,8 @@ def body(out: OutArg, gender: Phenotype = 0.5, age: Phenotype = 0.5, muscle: Phe
          weight: Phenotype = 0.5, height: Phenotype = 0.5, proportions: Phenotype = 0.5,
          identity: Annotated[str, typer.Option(help="identity values 'label=value,...' in [-1, 1]")] = "",
          picture: Annotated[bool, typer.Option(help="write body.png")] = True) -> None:
-    """A rigged body at rest: OUT/body.glb (armature `body_armature`, mesh `body`), body.json, body.png."""
+    """A rigged body at rest: OUT/body.glb (armature `body_armature`, mesh `body`), body.json, body.png
+    and rig.npz (for `animate`)."""
     from .bodies_io import body_params, built_body
 
     out = _out(out)
@@ -118,6 +120,7 @@ def body(out: OutArg, gender: Phenotype = 0.5, age: Phenotype = 0.5, muscle: Phe
 
     rig = Rig.from_body(built.vertices, built.faces, built.skin_weights, built.joints)
     write_rigged(rig, out, "body", ("glb",), picture=picture)
+    rig.save(out / "rig.npz")
     _write_json(out / "body.json", {**params, "measurements": built.measurements})
     typer.echo(str(out / "body.glb"))
 
@@ -192,6 +195,47 @@ def pose(out: OutArg,
         _fail(str(exc))
     _write_json(out / "pose.json", data)
     typer.echo(str(out / "pose.json"))
+
+
+@app.command("animate")
+def animate(rig_file: Annotated[Path, typer.Argument(help="rig.npz of a `rig` sample (nabc data outputs WF rig)")],
+            out: OutArg,
+            name: Annotated[list[str] | None, typer.Option("--pose", help="named pose (repeatable)")] = None,
+            bvh: Annotated[Path | None, typer.Option(help="a BVH clip (CMU / Mixamo joint names), retargeted")] = None,
+            fps: Annotated[float | None, typer.Option(help="resample the clip to this frame rate")] = None,
+            ground: Annotated[bool, typer.Option(help="put the lowest foot on the ground in every frame")] = False,
+            formats: Annotated[str, typer.Option(help="comma-separated: glb, fbx, blend")] = "glb,fbx") -> None:
+    """A rigged sample with another motion (named poses or a BVH clip): OUT/animated.<format>,
+    animated.png and check.json (the .glb re-read and posed against our LBS, 1 mm gate)."""
+    import numpy as np
+
+    from .check import check_glb
+    from .poses_io import PoseError, pose_frames
+    from .rig_data import Rig, RigError
+    from .rigged import write_rigged
+
+    if bool(name) == (bvh is not None):
+        _fail("give --pose (one or more) or --bvh")
+    out = _out(out)
+    try:
+        rig = Rig.load(rig_file)
+        clips = [pose_frames(n, None, fps, False) for n in name] if name else [pose_frames(None, bvh, fps, ground)]
+    except (RigError, PoseError) as exc:
+        _fail(str(exc))
+    frames = [f for c in clips for f in c["frames"]]
+    labels = list(name) if name else [f"frame{k:04d}" for k in range(len(frames))]
+    rig = rig.with_motion(np.array([f["theta"] for f in frames]), np.array([f["transl"] for f in frames]), labels,
+                          clips[0]["fps"])
+    chosen = ["glb"] + [f for f in formats.split(",") if f and f != "glb"]
+    try:
+        paths = write_rigged(rig, out, "animated", chosen, picture=True)
+    except ValueError as exc:
+        _fail(str(exc))
+    report = check_glb(paths["glb"], rig)
+    _write_json(out / "check.json", report)
+    if not report["ok"]:
+        _fail(report["reason"], 1)
+    typer.echo(str(paths["glb"]))
 
 
 @app.command("build-addon")

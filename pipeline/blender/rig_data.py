@@ -1,9 +1,11 @@
 """What a rigged export holds, as plain arrays (numpy only; no bpy): a skeleton, skinned meshes and a
 pose sequence, in our frame (metres, Z up, -Y forward), with our own LBS as the reference.
 
-    rig = Rig.from_canon(read_canon(art), body_faces, body_weights)   # a dressed sample
-    rig.save(path); Rig.load(path)                                     # the job file of a subprocess
-    rig.posed(k)                                                       # our LBS at pose k: list of (N, 3)
+    rig = Rig.from_canon(read_canon(art), faces, weights, alignment, name)  # a dressed sample
+    rig = Rig.from_body(vertices, faces, weights, joints)                  # a bare body at rest
+    rig.with_motion(theta, transl, names, fps)                             # the same rig, another motion
+    rig.save(path); Rig.load(path)                                         # rig.npz
+    rig.posed()                                                            # our LBS: per mesh (P, N, 3)
 
 Poses follow `model.body.lbs`: one rotation per joint relative to its parent in world-aligned axes
 of the rest pose, so the rest pose is all zeros and a pose does not depend on bone orientations.
@@ -170,21 +172,25 @@ class Rig:
 
     # --- files -------------------------------------------------------------------------------
     def save(self, path: Path) -> None:
-        """One .npz (the job file a Blender subprocess reads)."""
+        """One .npz (float32 geometry, as the stages store it): the stage's rig.npz, which
+        `nabc blender animate` re-poses with another motion."""
+        f32 = np.float32
         arrays = {"name": np.array(self.name), "joint_names": np.array(self.joint_names),
-                  "parents": np.array(self.parents), "rest_joints": self.rest_joints, "theta": self.theta,
-                  "transl": self.transl, "pose_names": np.array(self.pose_names, dtype=str), "fps": np.array(self.fps),
+                  "parents": np.array(self.parents), "rest_joints": self.rest_joints.astype(f32),
+                  "theta": self.theta.astype(f32), "transl": self.transl.astype(f32),
+                  "pose_names": np.array(self.pose_names, dtype=str), "fps": np.array(self.fps),
                   "mesh_names": np.array([m.name for m in self.meshes])}
         for k, m in enumerate(self.meshes):
-            arrays.update({f"vertices_{k}": m.vertices, f"faces_{k}": m.faces, f"weights_{k}": m.weights})
+            arrays.update({f"vertices_{k}": m.vertices.astype(f32), f"faces_{k}": m.faces.astype(np.int32),
+                           f"weights_{k}": m.weights.astype(f32)})
         np.savez(path, **arrays)
 
     @classmethod
     def load(cls, path: Path) -> Rig:
         try:
             with np.load(path) as z:
-                meshes = [SkinnedMesh(str(n), z[f"vertices_{k}"], z[f"faces_{k}"], z[f"weights_{k}"])
-                          for k, n in enumerate(z["mesh_names"])]
+                meshes = [SkinnedMesh(str(n), z[f"vertices_{k}"].astype(np.float64), z[f"faces_{k}"].astype(np.int64),
+                                      _renormalised(z[f"weights_{k}"])) for k, n in enumerate(z["mesh_names"])]
                 return cls(name=str(z["name"]), joint_names=tuple(str(s) for s in z["joint_names"]),
                            parents=tuple(int(p) for p in z["parents"]), rest_joints=z["rest_joints"], meshes=meshes,
                            theta=z["theta"], transl=z["transl"], pose_names=tuple(str(s) for s in z["pose_names"]),

@@ -9,6 +9,7 @@ Files per sample (the body's own frame, as `bodies` stores it, not canon's align
   rig.png     front | side at the last pose (Workbench)
   rig.json    the export check: per pose the largest vertex distance between the .glb posed with
               its own skin (read by core.gltf, not Blender) and our LBS, and the gate
+  rig.npz     the rig as arrays (pipeline.blender.rig_data.Rig): `nabc blender animate` re-poses it
 A sample whose .glb misses our LBS by more than `tolerance_m` at any vertex of any pose is rejected
 with the figures. Runs in a fresh process per sample (bpy state is global) under the `blender`
 worker resource.
@@ -22,7 +23,7 @@ from core.config import doc_field
 from pipeline import ids
 from pipeline.dag.stage import Rejected, Sample, Stage, register
 
-GLB, FBX, BLEND, PICTURE, CHECK = "rig.glb", "rig.fbx", "rig.blend", "rig.png", "rig.json"
+GLB, FBX, BLEND, PICTURE, CHECK, RIG = "rig.glb", "rig.fbx", "rig.blend", "rig.png", "rig.json", "rig.npz"
 _FORMATS = ("glb", "fbx", "blend")
 
 
@@ -47,7 +48,7 @@ class RigStageConfig:
 @register
 class Rigging(Stage):
     name = "rig"
-    code_version = "1"
+    code_version = "2"  # 2: rig.npz
     Config = RigStageConfig
     inputs = ("canon", "bodies")
     isolate = True  # bpy is one global scene per process; a crash ends one sample
@@ -76,6 +77,7 @@ class Rigging(Stage):
         paths = write_rigged(rig, ctx.out_dir, "rig", formats, picture=cfg.picture, picture_size=cfg.picture_size)
         check = check_glb(paths["glb"], rig, cfg.tolerance_m)
         (ctx.out_dir / CHECK).write_text(json.dumps(check, indent=1, sort_keys=True) + "\n")
+        rig.save(ctx.out_dir / RIG)
         metrics = {"poses": rig.n_poses, "glb_max_error_m": check["max_error_m"],
                    **{f"{f}_bytes": paths[f].stat().st_size for f in formats}}
         if not check["ok"]:

@@ -100,3 +100,12 @@ def test_pose_named_and_errors(tmp_path):
     assert res.exit_code == 2 and "unknown pose name 'moonwalk'" in res.stderr
     res = _run("pose", tmp_path, "--pose", "walk", "--bvh", tmp_path / "x.bvh")
     assert res.exit_code == 2 and "exactly one of" in res.stderr
+
+
+def test_animate_a_rig_with_named_poses(body_dir, tmp_path):
+    res = _run("animate", body_dir / "rig.npz", tmp_path, "--pose", "sit", "--pose", "arms_up", "--formats", "glb")
+    assert res.exit_code == 0, res.output
+    check = json.loads((tmp_path / "check.json").read_text())
+    assert check["ok"] and set(check["poses"]) == {"sit", "arms_up"} and check["max_error_m"] < 1e-4
+    res = _run("animate", tmp_path / "nope.npz", tmp_path, "--pose", "sit")
+    assert res.exit_code == 2 and "nope.npz: not a rig file" in res.stderr
