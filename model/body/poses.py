@@ -6,7 +6,7 @@ pose is Anny's rest A-pose (all zeros). BVH clips: see ``model.body.bvh``.
 """
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -74,13 +74,14 @@ def named_pose(name: str) -> np.ndarray:
 
 
 def random_pose(rng: np.random.Generator, n: int, scale: float = 1.0) -> np.ndarray:
-    """n random poses (n, J, 3) float64 radians, uniform in each joint's limit box shrunk
-    towards the rest pose by ``scale`` in [0, 1] (1 = the full box)."""
+    """n random poses (n, J, 3) float64 radians, uniform in each joint's sampling box
+    (limits.SAMPLE_LO/SAMPLE_HI, inside the range of motion) shrunk towards the rest pose by
+    ``scale`` in [0, 1] (1 = the full box)."""
     _check_rng(rng)
     if not 0.0 <= scale <= 1.0:
         raise ValueError(f"scale must lie in [0, 1], got {scale}")
     if int(n) < 0:
         raise ValueError(f"n must be >= 0, got {n}")
-    u = rng.uniform(limits.LIMIT_LO * scale, limits.LIMIT_HI * scale,
+    u = rng.uniform(limits.SAMPLE_LO * scale, limits.SAMPLE_HI * scale,
                     size=(int(n), len(POSE_JOINTS), 3))
     return limits.from_limit_frame(u)

@@ -9,8 +9,10 @@ class PoseError(ValueError):
 
 
 def pose_frames(name: str | None, bvh: Path | None, fps: float | None, ground: bool) -> dict:
-    """{joint_names, fps, source, frames: [{theta (J, 3) rad, transl (3,) m}]}: theta relative to
-    each joint's parent in world-aligned axes of the rest pose (model.body.lbs), our frame."""
+    """{joint_names, fps, source, ground_z, frames: [{theta (J, 3) rad, transl (3,) m}]}: theta
+    relative to each joint's parent in world-aligned axes of the rest pose (model.body.lbs), our
+    frame; with `ground`, every frame's lowest sole point is at height ground_z (m, the plane the
+    rest body stands on: about -0.82 for the mean body, whose origin is at the pelvis), else None."""
     import numpy as np
 
     from model.body import spaces
@@ -19,7 +21,7 @@ def pose_frames(name: str | None, bvh: Path | None, fps: float | None, ground: b
         from model.body.poses import named_pose
 
         try:
-            theta, transl, rate = named_pose(name)[None], np.zeros((1, 3)), fps or 24.0
+            theta, transl, rate, ground_z = named_pose(name)[None], np.zeros((1, 3)), fps or 24.0, None
         except ValueError as exc:
             raise PoseError(str(exc)) from None
         source = name
@@ -31,5 +33,7 @@ def pose_frames(name: str | None, bvh: Path | None, fps: float | None, ground: b
         except (OSError, ValueError) as exc:
             raise PoseError(f"{bvh}: {exc}" if str(bvh) not in str(exc) else str(exc)) from None
         theta, transl, rate, source = motion.theta, motion.transl, motion.fps, str(bvh)
+        ground_z = float(motion.ground_z) if ground and motion.ground_z is not None else None
     frames = [{"theta": np.round(t, 9).tolist(), "transl": np.round(x, 9).tolist()} for t, x in zip(theta, transl)]
-    return {"joint_names": list(spaces.POSE_JOINTS), "fps": float(rate), "source": source, "frames": frames}
+    return {"joint_names": list(spaces.POSE_JOINTS), "fps": float(rate), "source": source, "frames": frames,
+            "ground_z": ground_z}

@@ -1,6 +1,9 @@
 """BVH reading, retargeting from a T-pose rest onto our A-pose rest, writing and resampling."""
 from __future__ import annotations
 
+import re
+import warnings
+
 import numpy as np
 import pytest
 
@@ -30,7 +33,7 @@ _SPINE = ("LowerBack", (0, 8, 0), [("Spine", (0, 12, 0), [("Spine1", (0, 12, 0),
 SKELETON = ("Hips", (0, 0, 0), [_LEFT_LEG, _RIGHT_LEG, _SPINE], None)
 
 
-def _write_fixture(path, frames: list[dict[str, tuple]], fps: float = 120.0) -> None:
+def _write_fixture(path, frames: list[dict[str, tuple]], fps: float = 120.0, skeleton=SKELETON) -> None:
     """Write the skeleton with per-frame {joint: (z, x, y) degrees}, "root": (x, y, z) cm."""
     lines, order = ["HIERARCHY"], []
 
@@ -50,7 +53,7 @@ def _write_fixture(path, frames: list[dict[str, tuple]], fps: float = 120.0) -> 
                           f"{pad}    OFFSET {end[0]} {end[1]} {end[2]}", f"{pad}  }}"])
         lines.append(pad + "}")
 
-    emit(SKELETON, 0)
+    emit(skeleton, 0)
     lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {1 / fps:.10f}"]
     for frame in frames:
         row = list(frame.get("root", (0, 90, 0)))
@@ -162,3 +165,134 @@ def test_bad_bvh_and_maps_raise(tmp_path):
         retarget.load_bvh(path, name_map={"neck": "Neck"})
     with pytest.raises(ValueError, match="fps"):
         retarget.load_bvh(path, fps=0)
+
+
+def _edited(node, rename=None, offsets=None, drop=()):
+    """The skeleton with joints renamed {old: new}, given new offsets {name: (x, y, z)}, and the
+    joints in ``drop`` removed, their children moved up with the offsets summed (a missing bone)."""
+    rename, offsets = rename or {}, offsets or {}
+    name, offset, children, end = node
+    kids = []
+    for child in children:
+        moved = [(g[0], tuple(np.add(child[1], g[1])), g[2], g[3]) for g in child[2]]
+        kids += [_edited(c, rename, offsets, drop) for c in (moved if child[0] in drop else [child])]
+    return rename.get(name, name), offsets.get(name, offset), kids, end
+
+
+def _load_quietly(path, **kwargs):
+    """load_bvh, failing on any warning."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        return retarget.load_bvh(path, **kwargs)
+
+
+def _mean_joints(theta):
+    """Posed joints (N, J, 3) of the mean body at poses theta (numpy FK)."""
+    return retarget.posed_joints(theta, spaces.MEAN_REST_JOINTS)[0]
+
+
+@pytest.mark.parametrize("bone", ["Neck", "LeftForeArm"])
+def test_zero_length_bones_give_finite_poses(tmp_path, bone):
+    # "Neck" on "Spine1" is the CMU conversion's; a zero LeftForeArm offset is a zero-length
+    # upper arm, whose direction comes from the next bone with length (the forearm).
+    path = tmp_path / "zero.bvh"
+    _write_fixture(path, [{}, {"Neck": (0, 20, 0), "Spine1": (0, 10, 0)}, {"LeftArm": (-90, 0, 0)}],
+                   skeleton=_edited(SKELETON, offsets={bone: (0, 0, 0)}))
+    with np.errstate(all="raise"):  # no numpy warning on the way either
+        m = _load_quietly(path)
+    assert np.isfinite(m.theta).all() and np.isfinite(m.transl).all()
+    rest = np.degrees(np.linalg.norm(m.theta[0], axis=-1))
+    torso = [joint_index(n) for n in ("spine2", "spine3", "neck", "head", "left_clavicle", "right_clavicle")]
+    assert rest[torso].max() < 1e-6 and rest[joint_index("spine1")] < 4  # the clip's lean only
+    j = _mean_joints(m.theta)
+    for a, b in (("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist")):
+        assert _direction(j[0], a, b) @ [1, 0, 0] > 0.9999  # the clip's T-pose rest
+        assert _direction(j[2], a, b) @ [0, 0, -1] > 0.9999  # the arm lowered 90 deg
+    head = _direction(j[1], "neck", "head") @ _direction(j[0], "neck", "head")
+    assert np.degrees(np.arccos(head)) == pytest.approx(30, abs=0.01)  # Spine1 and Neck together
+
+
+def test_a_missing_bone_is_skipped_and_warned_about(tmp_path):
+    path = tmp_path / "no_forearm.bvh"
+    _write_fixture(path, [{}], skeleton=_edited(SKELETON, drop={"LeftForeArm"}))
+    with pytest.warns(retarget.UnmappedJointWarning, match=r"left_elbow \('LeftForeArm' not in the file\)"):
+        m = retarget.load_bvh(path)
+    assert np.isfinite(m.theta).all()
+    j = _mean_joints(m.theta)
+    assert _direction(j[0], "left_shoulder", "left_wrist") @ [1, 0, 0] > 0.9999
+
+
+def test_unmapped_arm_joints_are_warned_about(tmp_path):
+    path = tmp_path / "renamed.bvh"
+    _write_fixture(path, [{}, {"LeftUpperArm": (-80, 0, 0)}], skeleton=_edited(
+        SKELETON, rename={"LeftArm": "LeftUpperArm", "LeftForeArm": "LeftLowerArm", "LeftHand": "LeftWrist"}))
+    with pytest.warns(retarget.UnmappedJointWarning) as record:
+        m = retarget.load_bvh(path)
+    message = str(record[0].message)
+    assert str(path) in message
+    for name in ("LeftUpperArm", "LeftLowerArm", "LeftWrist", "dropped",
+                 "left_shoulder ('LeftArm' not in the file)", "left_elbow", "left_wrist"):
+        assert name in message
+    assert "Right" not in message and np.isfinite(m.theta).all()
+    # The default map on the intact fixture: LHipJoint and Neck1 act through the joints below
+    # them, nothing is lost, nothing is said.
+    _write_fixture(path, [{}])
+    _load_quietly(path)
+
+
+N_CHANNELS = 6 + 3 * 21  # the fixture: the root's 6, 3 for each of the other 21 joints
+
+
+def _set(offset, text):
+    """An edit setting the line ``offset`` lines after MOTION to text(old line)."""
+    return lambda lines, m: lines.__setitem__(m + offset, text(lines[m + offset]))
+
+
+# (edit, the line it breaks as an offset from the MOTION line or None, the message after it)
+_BROKEN_MOTION = [
+    (_set(4, lambda row: row.rsplit(" ", 1)[0]), 4,
+     f"motion frame 2 has {N_CHANNELS - 1} values, expected {N_CHANNELS}"),
+    (_set(3, lambda row: row + " 0"), 3, f"motion frame 1 has {N_CHANNELS + 1} values, expected {N_CHANNELS}"),
+    (_set(1, lambda _: "Frames: 3"), None, "'Frames: 3' but the MOTION section has 2 rows"),
+    (_set(4, lambda row: row.replace("90", "9O", 1)), 4, "motion frame 2 has a value that is not a finite number"),
+    (_set(3, lambda row: row.replace("90", "nan", 1)), 3, "motion frame 1 has a value that is not a finite number"),
+    (_set(1, lambda _: "Frames: 0"), 1, "the clip has no frames"),
+    (_set(2, lambda _: "Frame Time: 0"), 2, "'Frame Time:' must be a positive number"),
+    (_set(1, lambda _: "Frames 2"), 1, "expected 'Frames: <value>'"),
+    (lambda lines, m: lines.__setitem__(slice(m, None), []), None, "no MOTION section"),
+]
+
+
+@pytest.mark.parametrize("edit, offset, message", _BROKEN_MOTION)
+def test_motion_rows_are_validated(tmp_path, edit, offset, message):
+    path = tmp_path / "rows.bvh"
+    _write_fixture(path, [{}, {}])
+    lines = path.read_text().splitlines()
+    m = lines.index("MOTION")
+    edit(lines, m)
+    path.write_text("\n".join(lines) + "\n")
+    where = f"BVH file {path}" + ("" if offset is None else f", line {m + offset + 1}")
+    with pytest.raises(ValueError, match=re.escape(f"{where}: {message}")):
+        bvh.read_bvh(path)
+
+
+def test_hierarchy_errors_say_where(tmp_path):
+    path = tmp_path / "h.bvh"
+    _write_fixture(path, [{}])
+    text = path.read_text()
+    line = text.splitlines().index("  JOINT LHipJoint") + 1
+    with pytest.raises(ValueError, match=rf"line {line + 2}: expected a finite number, got 'x'"):
+        bvh.parse_bvh(text.replace("OFFSET 0 0 0\n    CHANNELS 3", "OFFSET 0 x 0\n    CHANNELS 3", 1),
+                      source=str(path))
+    with pytest.raises(ValueError, match="unknown channel"):
+        bvh.parse_bvh(text.replace("Zrotation", "Zrot", 1))
+    with pytest.raises(ValueError, match="'LeftLeg' is used twice"):
+        bvh.parse_bvh(text.replace("JOINT RightLeg", "JOINT LeftLeg"))
+
+
+def test_posed_joints_match_the_body_model(body64, rng):
+    theta = poses.random_pose(rng, 3)
+    transl = rng.normal(0, 0.1, (3, 3))
+    out = body64(np.full((1, 6), 0.5), None, theta, transl=transl)
+    pos, _ = retarget.posed_joints(theta, out.rest_joints[0].numpy(), transl)
+    assert np.abs(pos - out.joints.numpy()).max() < 1e-9

@@ -109,3 +109,22 @@ def test_animate_a_rig_with_named_poses(body_dir, tmp_path):
     assert check["ok"] and set(check["poses"]) == {"sit", "arms_up"} and check["max_error_m"] < 1e-4
     res = _run("animate", tmp_path / "nope.npz", tmp_path, "--pose", "sit")
     assert res.exit_code == 2 and "nope.npz: not a rig file" in res.stderr
+
+
+def test_a_cmu_walk_poses_and_animates_a_rig(body_dir, tmp_path):
+    from tests.bvh_files import walk, write_cmu
+
+    clip = write_cmu(tmp_path / "walk.bvh", *walk(24))
+    res = _run("pose", tmp_path / "p", "--bvh", clip, "--fps", 30, "--ground")
+    assert res.exit_code == 0, res.output
+    data = json.loads((tmp_path / "p" / "pose.json").read_text())
+    assert data["fps"] == 30 and len(data["frames"]) == 6 and -0.9 < data["ground_z"] < -0.7  # 24 frames at 120 fps
+    res = _run("animate", body_dir / "rig.npz", tmp_path / "a", "--bvh", clip, "--fps", 30, "--formats", "glb,fbx")
+    assert res.exit_code == 0, res.output
+    check = json.loads((tmp_path / "a" / "check.json").read_text())
+    assert check["ok"] and len(check["poses"]) == 6
+    assert (tmp_path / "a" / "animated.fbx").is_file()
+    short = tmp_path / "short.bvh"
+    short.write_text(clip.read_text().rstrip().rsplit(" ", 1)[0] + "\n")  # the last row loses a value
+    res = _run("pose", tmp_path / "p", "--bvh", short)
+    assert res.exit_code == 2 and "short.bvh" in res.stderr and "expected" in res.stderr
