@@ -144,6 +144,17 @@ def _attempt_in_process(spec: TaskSpec, inputs: dict[str, list[Artifact]], out_d
             shutil.rmtree(scratch, ignore_errors=True)
 
 
+def _inheritable_path() -> list[str]:
+    """This process's sys.path for a child, less what `import bpy` prepends (bpy/<version>/scripts/...):
+    on a child's PYTHONPATH those folders come before site-packages and their inner `bpy` package
+    shadows the real one (ModuleNotFoundError: _bpy); the child's own `import bpy` adds them again."""
+    def blender_scripts(p: str) -> bool:
+        parts = Path(p).parts
+        return any(a == "bpy" and b == "scripts" for a, b in zip(parts, parts[2:]))
+
+    return [p for p in sys.path if p and not blender_scripts(p)]
+
+
 def _attempt_isolated(spec: TaskSpec, out_dir: Path, attempt: int, log_file: Path,
                       deadline: float | None = None) -> dict[str, Any]:
     """Run the stage once in a fresh Python process; a crash there is a failure here, not a dead worker.
@@ -164,7 +175,7 @@ def _attempt_isolated(spec: TaskSpec, out_dir: Path, attempt: int, log_file: Pat
             "log_file": str(log_file), "result": str(result), "parent": os.getpid(),
             "time_left": None if deadline is None else deadline - time.monotonic()}))
         # the child sees the modules this worker sees (plugins included), whatever launched the worker
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(_inheritable_path()))
         proc = subprocess.Popen([sys.executable, "-m", "pipeline.dag.isolated", str(job)], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
         try:

@@ -116,3 +116,21 @@ def test_bones_point_at_their_children(rig):
     assert np.allclose(tails[0], heads[[j for j, p in enumerate(rig.parents) if p == 0]].mean(0))
     assert tails[spine][2] > heads[spine][2]  # the spine points up
     assert (np.linalg.norm(tails - heads, axis=1) >= 0.02 - 1e-12).all()
+
+
+def test_isolated_samples_import_bpy_after_the_parent_did():
+    """`import bpy` prepends Blender's script folders to sys.path; passed on to an isolated sample's
+    PYTHONPATH they shadow the real bpy package (a rig sample failed with 'No module named _bpy')."""
+    import os
+    import subprocess
+    import sys
+
+    import bpy
+
+    from pipeline.dag.execute import _inheritable_path
+
+    assert any("scripts" in p for p in sys.path if "bpy" in p)  # what bpy does to its importer
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(_inheritable_path()))
+    out = subprocess.run([sys.executable, "-c", "import bpy; print(bpy.app.version_string)"], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.split()[-1] == bpy.app.version_string, out.stderr[-2000:]
