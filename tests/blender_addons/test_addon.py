@@ -1,6 +1,6 @@
 """The add-on's operators against the real project, in one headless Blender session (a body takes
 ~12 s to build, so the sections share it): body, garment from a program and from a pattern file,
-a named pose, a BVH clip, .glb / .fbx export, and a trained model's meshes when one is at hand."""
+a named pose, a BVH clip, .glb / .fbx export, and the meshes of a tiny model trained for the tests."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -62,13 +62,6 @@ def write_bvh(path: Path) -> Path:
     path.write_text("\n".join(["HIERARCHY", *lines]) + "\n")
     return path
 
-
-def trained_model() -> Path | None:
-    """A trained model folder of this checkout (runs/ is git-ignored data), if any."""
-    for path in sorted(REPO.glob("runs/**/model/model.safetensors")):
-        if (path.parent / "model.json").is_file():
-            return path.parent
-    return None
 
 
 _SESSION = '''
@@ -190,10 +183,10 @@ OUT["panel_calls"] = sorted(set(Layout.calls))
 
 
 @pytest.fixture(scope="module")
-def session(addon_zip, tmp_path_factory):
+def session(addon_zip, tiny_model, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("addon")
     bvh = write_bvh(tmp / "clip.bvh")
-    model = trained_model()
+    model = tiny_model
     prelude = f"BVH = {str(bvh)!r}\nMODEL = {str(model) if model else ''!r}\n"
     return run_session(tmp / "session", addon_zip, prelude + _SESSION, timeout=600)
 
@@ -266,8 +259,6 @@ def test_export_glb_and_fbx(session, tmp_path):
 
 
 def test_model_generates_interpolates_and_swaps_into_meshes(session):
-    if "model_load" not in session:
-        pytest.skip("no trained model under runs/ (train one with `nabc model train demo runs/demo-model`)")
     assert session["model_load"]["ok"] and session["generate"]["ok"], (session["model_load"], session["generate"])
     assert session["interpolate"]["ok"], session["interpolate"]
     colls = session["model_collections"]
