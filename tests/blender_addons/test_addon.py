@@ -11,7 +11,7 @@ import pytest
 from core.gltf import read_glb
 from core.gltf_pose import posed_meshes
 
-from .blender_session import REPO, run_session
+from .blender_session import run_session
 
 pytestmark = pytest.mark.blender
 
