@@ -157,27 +157,36 @@ def _inheritable_path() -> list[str]:
 
 def _attempt_isolated(spec: TaskSpec, out_dir: Path, attempt: int, log_file: Path,
                       deadline: float | None = None) -> dict[str, Any]:
-    """Run the stage once in a fresh Python process; a crash there is a failure here, not a dead worker.
+    """Run the stage once in a fresh Python process; a crash there is a failure here, not a dead worker."""
+    return run_isolated({**task_job(spec, attempt), "sample": dataclasses.asdict(spec.sample), "key": spec.key,
+                         "upstream": [dataclasses.asdict(r) for r in spec.upstream], "out_dir": str(out_dir),
+                         "log_file": str(log_file)}, spec.stage, deadline)
+
+
+def task_job(spec: TaskSpec, attempt: int) -> dict[str, Any]:
+    """The job file's fields that every sample of a task shares (an isolated child rebuilds the task)."""
+    return {"root": spec.root, "stage": spec.stage, "kind": spec.kind.name, "kind_module": spec.kind.__module__,
+            "modules": list(spec.modules), "cache_dir": spec.cache_dir, "config": config_to_data(spec.config),
+            "seed": spec.seed, "device": spec.device, "attempt": attempt}
+
+
+def run_isolated(job: dict[str, Any], stage: str, deadline: float | None) -> dict[str, Any]:
+    """`python -m pipeline.dag.isolated JOB` with `job`; returns the JSON the child wrote, or a
+    timeout / error outcome if it was killed at `deadline` or died.
 
     The child leads a process group of its own, so that when `deadline` passes the whole group is
     killed (a simulator's helper processes too), and it kills that group itself if this worker
     dies (see `_die_with_parent`).
     """
-    with tempfile.TemporaryDirectory(prefix=f"nabc-iso-{spec.stage}-") as tmp:
-        job = Path(tmp) / "job.json"
-        result = Path(tmp) / "result.json"
-        job.write_text(json.dumps({
-            "root": spec.root, "stage": spec.stage, "kind": spec.kind.name, "kind_module": spec.kind.__module__,
-            "modules": list(spec.modules), "cache_dir": spec.cache_dir,
-            "config": config_to_data(spec.config), "sample": dataclasses.asdict(spec.sample),
-            "key": spec.key, "upstream": [dataclasses.asdict(r) for r in spec.upstream], "seed": spec.seed,
-            "device": spec.device, "out_dir": str(out_dir), "attempt": attempt,
-            "log_file": str(log_file), "result": str(result), "parent": os.getpid(),
-            "time_left": None if deadline is None else deadline - time.monotonic()}))
+    with tempfile.TemporaryDirectory(prefix=f"nabc-iso-{stage}-") as tmp:
+        job_file, result = Path(tmp) / "job.json", Path(tmp) / "result.json"
+        job_file.write_text(json.dumps({**job, "result": str(result), "parent": os.getpid(),
+                                        "time_left": None if deadline is None else deadline - time.monotonic()}))
         # the child sees the modules this worker sees (plugins included), whatever launched the worker
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(_inheritable_path()))
-        proc = subprocess.Popen([sys.executable, "-m", "pipeline.dag.isolated", str(job)], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+        proc = subprocess.Popen([sys.executable, "-m", "pipeline.dag.isolated", str(job_file)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                                start_new_session=True)
         try:
             _, stderr = proc.communicate(timeout=None if deadline is None else max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
@@ -220,30 +229,46 @@ def _die_with_parent(parent: int) -> None:
 
 def isolated_main(job_path: str) -> None:
     """Entry of `python -m pipeline.dag.isolated JOB`: rebuild the task, run one attempt, write result."""
+    job = json.loads(Path(job_path).read_text())
+    _die_with_parent(job["parent"])
+    deadline = None if job["time_left"] is None else time.monotonic() + job["time_left"]
+    if "members" in job:  # a batch of a batched stage
+        from .batch import attempt_batch_in_process
+
+        specs = [spec_from_job(job, m) for m in job["members"]]
+        store = Store(job["root"])
+        logs = [_open_log(sp, Path(m["log_file"])) for sp, m in zip(specs, job["members"])]
+        outcomes = attempt_batch_in_process(specs, [_gather_inputs(store, sp)[0] for sp in specs],
+                                            [Path(m["out_dir"]) for m in job["members"]], job["attempt"], logs,
+                                            deadline)
+        Path(job["result"]).write_text(json.dumps({"outcomes": outcomes}, allow_nan=False))
+        return
+    spec = spec_from_job(job, job)
+    inputs, _ = _gather_inputs(Store(spec.root), spec)
+    log = _open_log(spec, Path(job["log_file"]))
+    outcome = _attempt_in_process(spec, inputs, Path(job["out_dir"]), job["attempt"], log, deadline)
+    Path(job["result"]).write_text(json.dumps(outcome, allow_nan=False))
+
+
+def spec_from_job(job: dict[str, Any], member: dict[str, Any]) -> TaskSpec:
+    """The TaskSpec of one sample (`member`: its sample, key and upstream) of an isolated job."""
     import importlib
 
     from .stage import registered
     from .workflow import import_stage_modules
 
-    job = json.loads(Path(job_path).read_text())
-    _die_with_parent(job["parent"])
-    deadline = None if job["time_left"] is None else time.monotonic() + job["time_left"]
     # only the stage's own module: every product stage would import torch and more (seconds per sample)
     try:
         importlib.import_module(job["kind_module"])
     except ImportError:
         pass
     kind = registered().get(job["kind"]) or import_stage_modules(tuple(job["modules"]))[job["kind"]]
-    spec = TaskSpec(root=job["root"], stage=job["stage"], kind=kind,
+    sample = member["sample"]
+    return TaskSpec(root=job["root"], stage=job["stage"], kind=kind,
                     config=build_config(kind.Config, job["config"], f"isolated {job['stage']}"),
-                    sample=Sample(job["sample"]["id"], {k: tuple(v) for k, v in job["sample"]["inputs"].items()},
-                                  job["sample"]["params"]),
-                    key=job["key"], upstream=tuple(UpstreamRef(**r) for r in job["upstream"]),
+                    sample=Sample(sample["id"], {k: tuple(v) for k, v in sample["inputs"].items()}, sample["params"]),
+                    key=member["key"], upstream=tuple(UpstreamRef(**r) for r in member["upstream"]),
                     seed=job["seed"], device=job["device"], retries=0, force=False, cache_dir=job["cache_dir"])
-    inputs, _ = _gather_inputs(Store(spec.root), spec)
-    log = _open_log(spec, Path(job["log_file"]))
-    outcome = _attempt_in_process(spec, inputs, Path(job["out_dir"]), job["attempt"], log, deadline)
-    Path(job["result"]).write_text(json.dumps(outcome, allow_nan=False))
 
 
 def _open_log(spec: TaskSpec, path: Path) -> logging.Logger:
@@ -265,20 +290,29 @@ def _close_log(log: logging.Logger) -> None:
         log.removeHandler(h)
 
 
-def run_task(spec: TaskSpec, *_upstream_results: TaskResult) -> TaskResult:
-    """Run one sample (the dask task). Upstream results only order tasks; the store is the truth."""
-    store = Store(spec.root)
+def prepare(store: Store, spec: TaskSpec) -> TaskResult | tuple[dict[str, list[Artifact]], list[UpstreamRef], bool]:
+    """A sample's result without running it (cached: complete and current; skipped: inputs
+    missing), else (inputs, missing inputs, whether a stale or forced artifact gets replaced)."""
     done = store.load(spec.stage, spec.key)
     if done is not None and not spec.force and is_current(store, done, failed_inputs_stale=False):
         return TaskResult(spec.stage, spec.sample.id, spec.key, "cached", reason=done.manifest.get("reason", ""),
                           cached_ok=done.ok)
-    # an artifact found now is forced or stale: ours replaces it; one that appears while we run
-    # comes from a duplicate of this task (same key, same output) and is kept
-    replace = done is not None
     inputs, missing = _gather_inputs(store, spec)
     if missing and not spec.kind.allow_missing_inputs:
         names = ", ".join(f"{r.stage}/{r.sample_id}" for r in missing[:3]) + (" ..." if len(missing) > 3 else "")
         return TaskResult(spec.stage, spec.sample.id, spec.key, "skipped", reason=f"upstream unavailable: {names}")
+    # an artifact found now is forced or stale: ours replaces it; one that appears while we run
+    # comes from a duplicate of this task (same key, same output) and is kept
+    return inputs, missing, done is not None
+
+
+def run_task(spec: TaskSpec, *_upstream_results: TaskResult) -> TaskResult:
+    """Run one sample (the dask task). Upstream results only order tasks; the store is the truth."""
+    store = Store(spec.root)
+    ready = prepare(store, spec)
+    if isinstance(ready, TaskResult):
+        return ready
+    inputs, missing, replace = ready
     log_file = store.log_path(spec.stage, spec.key)
     log = _open_log(spec, log_file)
     try:
@@ -292,7 +326,7 @@ def _attempts(spec: TaskSpec, store: Store, inputs: dict[str, list[Artifact]], m
     """Try the sample up to 1 + retries times; commit the first ok/rejected outcome (a rejection is
     tried again while tries remain if the stage has `retry_rejected`), else record a failure. A
     timed-out attempt ends the tries (see the module docstring)."""
-    started, outcome, attempts = time.time(), {}, []
+    tries = Tries(spec, missing, replace, log)
     for attempt in range(spec.retries + 1):
         out_dir = store.new_temp_dir(spec.stage, spec.key)
         t0 = time.perf_counter()
@@ -301,12 +335,34 @@ def _attempts(spec: TaskSpec, store: Store, inputs: dict[str, list[Artifact]], m
             outcome = _attempt_isolated(spec, out_dir, attempt, log_file, deadline)
         else:
             outcome = _attempt_in_process(spec, inputs, out_dir, attempt, log, deadline)
-        seconds = time.perf_counter() - t0
+        result = tries.conclude(store, outcome, attempt, out_dir, time.perf_counter() - t0)
+        if result is not None:
+            return result
+    raise AssertionError("unreachable: the last attempt always concludes")
+
+
+@dataclasses.dataclass
+class Tries:
+    """One sample's attempts so far (a batch keeps one per member): what `conclude` needs to commit
+    an outcome or record the failure."""
+
+    spec: TaskSpec
+    missing: list[UpstreamRef]
+    replace: bool
+    log: logging.Logger
+    started: float = dataclasses.field(default_factory=time.time)
+    earlier: list[dict] = dataclasses.field(default_factory=list)
+
+    def conclude(self, store: Store, outcome: dict[str, Any], attempt: int, out_dir: Path,
+                 seconds: float) -> TaskResult | None:
+        """Commit an ok (or final rejected) outcome, or record the failure after the last try;
+        None: try again (a failed attempt, or a rejection the stage retries)."""
+        spec = self.spec
         retry_rejection = (outcome["status"] == "rejected" and spec.kind.retry_rejected
                            and attempt < spec.retries)
         if outcome["status"] in ("ok", "rejected") and not retry_rejection:
-            manifest = _manifest(spec, outcome, attempt, attempts, missing, started, seconds)
-            store.commit(spec.stage, spec.key, out_dir, manifest, replace=replace)
+            manifest = _manifest(spec, outcome, attempt, self.earlier, self.missing, self.started, seconds)
+            store.commit(spec.stage, spec.key, out_dir, manifest, replace=self.replace)
             return TaskResult(spec.stage, spec.sample.id, spec.key, outcome["status"], seconds,
                               outcome.get("reason", ""), outcome["metrics"])
         # nothing of a failed or killed attempt is kept (an isolated child could not tidy up)
@@ -314,20 +370,20 @@ def _attempts(spec: TaskSpec, store: Store, inputs: dict[str, list[Artifact]], m
         shutil.rmtree(out_dir.with_name(out_dir.name + ".scratch"), ignore_errors=True)
         if outcome["status"] == "timeout":
             outcome = dict(outcome, reason=timeout_reason(seconds, spec.timeout_s))
-        attempts.append({"attempt": attempt, "status": outcome["status"], "reason": outcome["reason"],
-                         "seconds": round(seconds, 6)})
-        log.error("attempt %d %s: %s\n%s", attempt, "rejected" if retry_rejection else "failed", outcome["reason"],
-                  outcome.get("traceback", ""))
-        if outcome["status"] == "timeout":
-            break
-    timed_out = outcome["status"] == "timeout"
-    store.record_failure(spec.stage, spec.key, {
-        "stage": spec.stage, "sample_id": spec.sample.id, "key": spec.key, "reason": outcome["reason"],
-        "traceback": outcome.get("traceback", ""), "attempts": attempts, "time": time.time(),
-        # retryable: the failure says nothing about the sample (the machine was slow); a rerun should pass
-        "timed_out": timed_out, "retryable": timed_out})
-    return TaskResult(spec.stage, spec.sample.id, spec.key, "failed", time.time() - started, outcome["reason"],
-                      timed_out=timed_out)
+        self.earlier.append({"attempt": attempt, "status": outcome["status"], "reason": outcome["reason"],
+                             "seconds": round(seconds, 6)})
+        self.log.error("attempt %d %s: %s\n%s", attempt, "rejected" if retry_rejection else "failed",
+                       outcome["reason"], outcome.get("traceback", ""))
+        timed_out = outcome["status"] == "timeout"
+        if not timed_out and attempt < spec.retries:
+            return None
+        store.record_failure(spec.stage, spec.key, {
+            "stage": spec.stage, "sample_id": spec.sample.id, "key": spec.key, "reason": outcome["reason"],
+            "traceback": outcome.get("traceback", ""), "attempts": self.earlier, "time": time.time(),
+            # retryable: the failure says nothing about the sample (the machine was slow); a rerun should pass
+            "timed_out": timed_out, "retryable": timed_out})
+        return TaskResult(spec.stage, spec.sample.id, spec.key, "failed", time.time() - self.started,
+                          outcome["reason"], timed_out=timed_out)
 
 
 def _manifest(spec: TaskSpec, outcome: dict[str, Any], attempt: int, earlier: list[dict], missing: list[UpstreamRef],

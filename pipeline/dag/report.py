@@ -40,7 +40,7 @@ def build_report(wf: Workflow, plan: Plan, cached: list, results: list, seconds:
     errors = [] if dry_run else run_errors(wf, plan, list(cached) + list(results))
     return {"workflow": str(wf.path), "name": wf.run.name, "root": str(Path(wf.run.root).resolve()),
             "seed": wf.run.seed, "dry_run": dry_run, "seconds": round(seconds, 3),
-            "finished": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "finished": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
             "stages": stages, "problems": problems, "ok": not errors, "errors": errors}
 
 
@@ -129,7 +129,7 @@ def write_report(root: Path, report: dict[str, Any]) -> Path:
     """Write `<root>/_runs/<time>.json` and `.txt`, and `latest.json`; returns the JSON path."""
     runs = root / "_runs"
     runs.mkdir(parents=True, exist_ok=True)
-    stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%S.%fZ")
+    stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%S.%fZ")
     path = runs / f"{stamp}.json"
     write_json_atomic(path, report)
     write_json_atomic(runs / "latest.json", report)

@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from .batch import run_batch_task
 from .cluster import ClusterError, gpu_device_ids, local_cluster
 from .execute import TaskResult, TaskSpec, run_task
 from .plan import PlannedSample, is_complete, make_plan
@@ -121,7 +122,36 @@ def _check_resources(client: Any, needs: dict[str, dict[str, float]]) -> None:
                                f"start workers with `dask worker SCHEDULER --resources \"{k}={v:g}\"`")
 
 
-def _submit_and_wait(client: Any, specs: list[tuple[PlannedSample, TaskSpec, dict[str, float]]],
+def _task_units(wf: Workflow, plan, todo: list[PlannedSample], store: Store, device: str, opts: RunOptions):
+    """The run's dask tasks: one sample each, or for a batched stage (batch_size > 1) the samples
+    still to do of each fixed chunk of its plan; with the resources each stage needs."""
+    from .batch import plan_batches
+
+    specs: dict[tuple[str, str], TaskSpec] = {}
+    needs: dict[str, dict[str, float]] = {}
+    for p in todo:
+        st = wf.stages[p.stage]
+        res = st.kind().resources(st.config, device)
+        if res:
+            needs[p.stage] = res
+        specs[(p.stage, p.key)] = TaskSpec(
+            root=str(store.root), stage=p.stage, kind=st.kind, config=st.config, sample=p.sample, key=p.key,
+            upstream=p.upstream, seed=wf.run.seed, device=device if res.get("GPU") else "cpu", retries=st.retries,
+            force=p.stage in opts.force, modules=wf.run.modules, timeout_s=st.timeout_s,
+            cache_dir=str(Path(wf.run.cache_dir).resolve()) if wf.run.cache_dir else "")
+    units: list[tuple[list[PlannedSample], list[TaskSpec], dict[str, float]]] = []
+    for stage in dict.fromkeys(p.stage for p in todo):
+        st = wf.stages[stage]
+        size = st.kind().batch_size(st.config)
+        chunks = plan_batches(plan.samples[stage], size) if size > 1 else [[p] for p in plan.samples[stage]]
+        for chunk in chunks:
+            members = [p for p in chunk if (p.stage, p.key) in specs]
+            if members:
+                units.append((members, [specs[(p.stage, p.key)] for p in members], needs.get(stage, {})))
+    return units, needs
+
+
+def _submit_and_wait(client: Any, units: list[tuple[list[PlannedSample], list[TaskSpec], dict[str, float]]],
                      store: Store, progress: bool, on_result=None) -> list[TaskResult]:
     from dask.highlevelgraph import HighLevelGraph, MaterializedLayer
     from distributed import as_completed
@@ -133,42 +163,56 @@ def _submit_and_wait(client: Any, specs: list[tuple[PlannedSample, TaskSpec, dic
     layer_res: dict[str, dict[str, float]] = {}
     layer_deps: dict[str, set[str]] = {}
     dask_key: dict[tuple[str, str], str] = {}
-    origin: dict[str, PlannedSample] = {}
-    for p, spec, res in specs:
-        k = f"nabc-{p.stage}-{p.key}"
-        deps = sorted({dask_key[(r.stage, r.sample_id)] for r in p.upstream if (r.stage, r.sample_id) in dask_key})
-        layers.setdefault(p.stage, {})[k] = (run_task, spec, *deps)
-        layer_res[p.stage] = res
-        layer_deps.setdefault(p.stage, set()).update(r.stage for r in p.upstream if r.stage in layers and r.stage != p.stage)
-        dask_key[(p.stage, p.sample.id)] = k
-        origin[k] = p
+    origin: dict[str, list[PlannedSample]] = {}
+    for members, member_specs, res in units:
+        stage = members[0].stage
+        k = f"nabc-{stage}-{members[0].key}" + (f"-batch{len(members)}" if len(members) > 1 else "")
+        ups = [r for p in members for r in p.upstream]
+        deps = sorted({dask_key[(r.stage, r.sample_id)] for r in ups if (r.stage, r.sample_id) in dask_key})
+        batched = len(members) > 1 or wf_batched(member_specs[0])
+        layers.setdefault(stage, {})[k] = ((run_batch_task, tuple(member_specs), *deps) if batched
+                                           else (run_task, member_specs[0], *deps))
+        layer_res[stage] = res
+        layer_deps.setdefault(stage, set()).update(r.stage for r in ups if r.stage in layers and r.stage != stage)
+        for p in members:
+            dask_key[(p.stage, p.sample.id)] = k
+        origin[k] = members
     graph = HighLevelGraph(
         {s: MaterializedLayer(t, annotations={"resources": layer_res[s]} if layer_res[s] else None)
          for s, t in layers.items()},
         layer_deps)
     futures = list(client.get(graph, list(origin), sync=False))
     per_stage: dict[str, int] = {}
-    for p, _, _ in specs:
-        per_stage[p.stage] = per_stage.get(p.stage, 0) + 1
+    for members, _, _ in units:
+        per_stage[members[0].stage] = per_stage.get(members[0].stage, 0) + len(members)
+    total = sum(per_stage.values())
     bars = {s: tqdm(total=n, desc=f"{s:>12}", position=i, leave=True, disable=not progress or None,
                     dynamic_ncols=True) for i, (s, n) in enumerate(per_stage.items())}
     results = []
     for fut, res in _completed(as_completed(futures, with_results=True, raise_errors=False)):
-        p = origin[fut.key]
+        members = origin[fut.key]
         if isinstance(res, BaseException):  # the task never got to record it (a killed worker, a lost dependency)
             reason = f"{type(res).__name__}: {res}"
-            store.record_failure(p.stage, p.key, {"stage": p.stage, "sample_id": p.sample.id, "key": p.key,
-                                                  "reason": reason, "traceback": "", "attempts": [],
-                                                  "time": time.time()})
-            res = TaskResult(p.stage, p.sample.id, p.key, "failed", reason=reason)
-        results.append(res)
-        if on_result is not None:
-            on_result(res, len(results), len(specs))
-        bars[p.stage].update(1)
-        bars[p.stage].set_postfix_str(f"{res.status} {res.sample_id}"[:40], refresh=False)
+            for p in members:
+                store.record_failure(p.stage, p.key, {"stage": p.stage, "sample_id": p.sample.id, "key": p.key,
+                                                      "reason": reason, "traceback": "", "attempts": [],
+                                                      "time": time.time()})
+            res = [TaskResult(p.stage, p.sample.id, p.key, "failed", reason=reason) for p in members]
+        for r in res if isinstance(res, list) else [res]:
+            results.append(r)
+            if on_result is not None:
+                on_result(r, len(results), total)
+            bars[r.stage].update(1)
+            bars[r.stage].set_postfix_str(f"{r.status} {r.sample_id}"[:40], refresh=False)
     for b in bars.values():
         b.close()
     return results
+
+
+def wf_batched(spec: TaskSpec) -> bool:
+    """Whether the spec's stage runs in batches (a chunk with one sample to do is still a batch:
+    its stage's `run_batch` runs it)."""
+    return spec.kind().batch_size(spec.config) > 1
 
 
 def _completed(stream: Any) -> Iterator[tuple[Any, Any]]:
@@ -216,22 +260,10 @@ def run_workflow(wf: Workflow, opts: RunOptions = RunOptions(), client: Any = No
         for stage in stages:
             store.clear_temp(stage)
         if todo:
-            specs = []
-            needs: dict[str, dict[str, float]] = {}
-            for p in todo:
-                st = wf.stages[p.stage]
-                res = st.kind().resources(st.config, device)
-                if res:
-                    needs[p.stage] = res
-                specs.append((p, TaskSpec(root=str(store.root), stage=p.stage, kind=st.kind, config=st.config,
-                                          sample=p.sample, key=p.key, upstream=p.upstream, seed=wf.run.seed,
-                                          device=device if res.get("GPU") else "cpu",
-                                          retries=st.retries, force=p.stage in opts.force,
-                                          modules=wf.run.modules, timeout_s=st.timeout_s,
-                                          cache_dir=str(Path(wf.run.cache_dir).resolve()) if wf.run.cache_dir else ""), res))
+            units, needs = _task_units(wf, plan, todo, store, device, opts)
             with contextlib.nullcontext(client) if client is not None else dask_client(opts, device) as c:
                 _check_resources(c, needs)
-                results = _submit_and_wait(c, specs, store, opts.progress, opts.on_result)
+                results = _submit_and_wait(c, units, store, opts.progress, opts.on_result)
         report = build_report(wf, plan, cached, results, time.perf_counter() - t0)
         write_report(store.root, report)
     return report

@@ -178,8 +178,28 @@ class Stage:
         (the manifest records them). Default: the same config every time."""
         return cfg
 
-    def run(self, cfg: Any, inputs: dict[str, list["Artifact"]], ctx: Context) -> dict[str, Any]:
+    def run(self, cfg: Any, inputs: dict[str, list[Artifact]], ctx: Context) -> dict[str, Any]:
         raise NotImplementedError
+
+    def batch_size(self, cfg: Any) -> int:
+        """Samples per task. Above 1 the engine hands a worker up to that many samples at once
+        (fixed chunks of the plan, so a batch's members do not depend on machine load or on what
+        finished first) and calls `run_batch`; every sample still gets its own artifact, manifest,
+        metrics and failure record. Default 1: one sample per task, `run`."""
+        return 1
+
+    def run_batch(self, cfg: Any, inputs: list[dict[str, list[Artifact]]],
+                  ctxs: list[Context]) -> list[dict[str, Any] | BaseException]:
+        """Run several samples together (e.g. as the worlds of one simulation); per sample, in
+        order, its metrics or the exception that ended it (`Rejected` keeps its files, anything
+        else is a failure of that sample only). Default: `run` one after another."""
+        out: list[dict[str, Any] | BaseException] = []
+        for inp, ctx in zip(inputs, ctxs):
+            try:
+                out.append(self.run(cfg, inp, ctx) or {})
+            except Exception as exc:  # one sample's failure, recorded as that sample's
+                out.append(exc)
+        return out
 
 
 _REGISTRY: dict[str, type[Stage]] = {}
@@ -208,4 +228,4 @@ def registered() -> dict[str, type[Stage]]:
     return dict(_REGISTRY)
 
 
-from .store import Artifact  # noqa: E402  (typing only; store does not import stage)
+from .store import Artifact

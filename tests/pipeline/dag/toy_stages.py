@@ -225,3 +225,44 @@ class PatientSquare(Square):
 
     name = "patient_square"
     timeout_s = 120.0
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class BatchedSquareConfig(SquareConfig):
+    batch: int = doc_field("samples per task (the engine's batch size)", 3)
+    batch_trace: str = doc_field("file that gets one line per batch call: the member ids", "")
+    explode_ids: tuple[str, ...] = doc_field("members whose world 'explodes' (their own failure)", ())
+
+
+@register
+class BatchedSquare(Square):
+    """Square in batches, as a batched simulator steps several worlds at once: one `run_batch`
+    call per batch (traced), every member its own result; `explode_ids` fail alone."""
+
+    name = "batched_square"
+    Config = BatchedSquareConfig
+
+    def batch_size(self, cfg):
+        return cfg.batch
+
+    def run_batch(self, cfg, inputs, ctxs):
+        if cfg.batch_trace:
+            with open(cfg.batch_trace, "a") as fh:
+                fh.write(f"{ctxs[0].attempt} " + ",".join(c.sample.id for c in ctxs) + "\n")
+        time.sleep(cfg.sleep_s)
+        out = []
+        for inp, ctx in zip(inputs, ctxs):
+            if ctx.sample.id in cfg.explode_ids and ctx.attempt == 0:
+                out.append(FloatingPointError(f"world {ctx.sample.id} exploded (NaN velocities)"))
+                continue
+            try:
+                out.append(Square.run(self, dataclasses.replace(cfg, sleep_s=0.0), inp, ctx))
+            except Exception as exc:  # that member's own failure
+                out.append(exc)
+        return out
+
+
+@register
+class IsolatedBatchedSquare(BatchedSquare):
+    name = "isolated_batched_square"
+    isolate = True
