@@ -83,6 +83,23 @@ def _rest_geometry(face_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.linalg.inv(d), 0.5 * np.abs(np.linalg.det(d))
 
 
+def _per_world_coloring(wp, color_graph, graphs: list[np.ndarray], offsets: list[int], n_particles: int):
+    """Color groups of the whole model as the union of each world's own coloring (local edges
+    graphs[w] (E_w, 2), particles offsets[w]..offsets[w+1]). Why per world: Newton's coloring of the
+    combined graph (with its color balancing) gives a world other colors, hence another Gauss-Seidel
+    order, than it has alone, so a batched garment drifted ~1 cm from its single-world drape in 16
+    unsettled frames; worlds share no edge, so the union is a valid coloring of the model."""
+    ends = list(offsets[1:]) + [n_particles]
+    groups: list[list[np.ndarray]] = []
+    for w, (edges, start, end) in enumerate(zip(graphs, offsets, ends)):
+        local = wp.array(np.asarray(edges, np.int32).reshape(-1, 2), dtype=int, device="cpu")
+        for c, members in enumerate(color_graph(end - start, local)):
+            if c == len(groups):
+                groups.append([])
+            groups[c].append(np.asarray(members, np.int64) + start)
+    return [np.concatenate(g) for g in groups]
+
+
 def _add_world(builder, spec: WorldSpec, mat: ClothMaterial, con: ContactConfig) -> np.ndarray:
     """Add one world's cloth, springs and body; returns its coloring graph edges (E, 2) (local ids)."""
     import newton
@@ -169,15 +186,14 @@ class ClothSim:
             scene.begin_world()
             self.offsets.append(scene.particle_count)
             self.spring_offsets.append(len(scene.spring_rest_length))
-            graphs.append(_add_world(scene, spec, mat, con) + self.offsets[-1])  # local -> global ids
+            graphs.append(_add_world(scene, spec, mat, con))  # local ids
             scene.end_world()
         self.sizes = [w.cloth.n_vertices for w in worlds]
         self.n_stitch = [0 if w.stitches is None else len(w.stitches) for w in worlds]
         self.n_pin = [0 if w.pins is None else len(w.pins) for w in worlds]
         self._skins = [(w.pin_skin, np.asarray(w.body_f)) if w.pin_skin is not None and len(w.pins) else None
                        for w in worlds]
-        edges = wp.array(np.concatenate(graphs).astype(np.int32), dtype=int, device="cpu")
-        scene.set_coloring(color_graph(scene.particle_count, edges))
+        scene.set_coloring(_per_world_coloring(wp, color_graph, graphs, self.offsets, scene.particle_count))
         self.model = scene.finalize(device=device)
         self.model.soft_contact_kd = con.kd
         self.solver = newton.solvers.SolverVBD(self.model, iterations=sol.iterations,

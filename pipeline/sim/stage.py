@@ -66,6 +66,13 @@ class DrapeStageConfig:
     sim: DrapeConfig = doc_field("material, contact, solver, sewing, pins, settling, guards", default_factory=DrapeConfig)
     quality: QualityThresholds = doc_field("quality gate", default_factory=QualityThresholds)
     preview: bool = doc_field("write drape.png", True)
+    batch_size: int = doc_field("garments per Newton model (worlds simulated together, one task): 1 on the CPU "
+                                "unless set; batches are fixed chunks of the plan, so a sample's batch is "
+                                "part of its inputs", 1)
+
+    def __post_init__(self) -> None:
+        if self.batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
 
 
 @register
@@ -89,14 +96,48 @@ class Drape(Stage):
     def config_for_attempt(self, cfg: DrapeStageConfig, attempt: int) -> DrapeStageConfig:
         return cfg if attempt == 0 else dataclasses.replace(cfg, sim=safer(cfg.sim))
 
+    def batch_size(self, cfg: DrapeStageConfig) -> int:
+        return cfg.batch_size
+
     def run(self, cfg: DrapeStageConfig, inputs, ctx):
-        from core.meshio import write_ply
         from pipeline.patterns.artifact import read_box_mesh
 
-        from . import drape, judge_drape, write_drape_png
+        from . import drape
 
         body, model = _posable_body(inputs["bodies"][0], ctx)
         res = drape(read_box_mesh(inputs["patterns"][0]), body, cfg.sim, device=ctx.device)
+        return self._finish(cfg, res, body, model, ctx)
+
+    def run_batch(self, cfg: DrapeStageConfig, inputs, ctxs):
+        """Every member's garment as a world of one Newton model (`drape_batch`); a member whose
+        inputs cannot be read fails alone, one whose world explodes is rejected alone."""
+        from pipeline.patterns.artifact import read_box_mesh
+
+        from . import DrapeItem, drape_batch
+
+        items, members, out = [], [], [None] * len(ctxs)
+        for k, (inp, ctx) in enumerate(zip(inputs, ctxs)):
+            try:
+                body, model = _posable_body(inp["bodies"][0], ctx)
+                items.append(DrapeItem(read_box_mesh(inp["patterns"][0]), body))
+                members.append((k, body, model))
+            except Exception as exc:  # that member's own bad input
+                out[k] = exc
+        if items:
+            for (k, body, model), res in zip(members, drape_batch(items, cfg.sim, device=ctxs[0].device)):
+                try:
+                    out[k] = self._finish(cfg, res, body, model, ctxs[k])
+                except Exception as exc:  # Rejected (kept with its files) or a failure of this member
+                    out[k] = exc
+        return out
+
+    @staticmethod
+    def _finish(cfg: DrapeStageConfig, res, body, model, ctx) -> dict:
+        """Judge a drape result and write the sample's files; Rejected when it fails the gate."""
+        from core.meshio import write_ply
+
+        from . import judge_drape, write_drape_png
+
         ok, reason, metrics = judge_drape(res, body.rest_vertices, model.shell_faces, cfg.quality, attempt=ctx.attempt)
         metrics = json.loads(json.dumps(metrics, default=float))
         if res.failure:
