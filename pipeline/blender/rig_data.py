@@ -98,9 +98,10 @@ class Rig:
         from model.body import spaces
 
         r, t = np.asarray(alignment["r"], np.float64), np.asarray(alignment["t"], np.float64)
-        own = lambda points: np.asarray(points, np.float64) @ r.T + t
-        body = SkinnedMesh("body", own(canon["body"]), np.asarray(body_faces, np.int64),
-                           np.asarray(body_weights, np.float64))
+        def own(points):
+            return np.asarray(points, np.float64) @ r.T + t
+
+        body = SkinnedMesh("body", own(canon["body"]), np.asarray(body_faces, np.int64), _renormalised(body_weights))
         garment = SkinnedMesh(garment_name, own(canon["garment"]), canon["faces"].astype(np.int64),
                               _renormalised(canon["weights"]))
         p = len(canon["poses"])

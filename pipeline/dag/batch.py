@@ -22,8 +22,8 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from .execute import (TaskResult, TaskSpec, Tries, _close_log, _granted_resources, _open_log, prepare, run_isolated,
-                      task_job)
+from .execute import (TaskResult, TaskSpec, Tries, _close_log, _die_with_parent, _gather_inputs, _granted_resources,
+                      _open_log, prepare, run_isolated, spec_from_job, task_job)
 from .stage import Context, Rejected, TimedOut
 from .store import Store
 
@@ -78,6 +78,20 @@ def _attempt_isolated_batch(specs: list[TaskSpec], out_dirs: list[Path], log_fil
     return result["outcomes"] if "outcomes" in result else [result] * len(specs)
 
 
+def isolated_batch_main(job_path: str) -> None:
+    """Entry of `python -m pipeline.dag.isolated JOB` for a batch: one attempt of every member in
+    this fresh process, their outcomes written as {"outcomes": [...]}."""
+    job = json.loads(Path(job_path).read_text())
+    _die_with_parent(job["parent"])
+    deadline = None if job["time_left"] is None else time.monotonic() + job["time_left"]
+    specs = [spec_from_job(job, m) for m in job["members"]]
+    store = Store(job["root"])
+    logs = [_open_log(sp, Path(m["log_file"])) for sp, m in zip(specs, job["members"])]
+    outcomes = attempt_batch_in_process(specs, [_gather_inputs(store, sp)[0] for sp in specs],
+                                        [Path(m["out_dir"]) for m in job["members"]], job["attempt"], logs, deadline)
+    Path(job["result"]).write_text(json.dumps({"outcomes": outcomes}, allow_nan=False))
+
+
 def run_batch_task(specs: tuple[TaskSpec, ...], *_upstream_results: Any) -> list[TaskResult]:
     """Run a batch (the dask task): per member, in order, its TaskResult (cached and skipped members
     are reported without running). Upstream results only order tasks; the store is the truth."""
@@ -123,4 +137,4 @@ def run_batch_task(specs: tuple[TaskSpec, ...], *_upstream_results: Any) -> list
     return [r for r in results if r is not None]
 
 
-__all__ = ["attempt_batch_in_process", "outcome_of", "plan_batches", "run_batch_task"]
+__all__ = ["attempt_batch_in_process", "isolated_batch_main", "outcome_of", "plan_batches", "run_batch_task"]

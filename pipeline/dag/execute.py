@@ -228,21 +228,11 @@ def _die_with_parent(parent: int) -> None:
 
 
 def isolated_main(job_path: str) -> None:
-    """Entry of `python -m pipeline.dag.isolated JOB`: rebuild the task, run one attempt, write result."""
+    """Entry of `python -m pipeline.dag.isolated JOB` for one sample: rebuild the task, run one
+    attempt, write the result (a batch's job goes to pipeline.dag.batch.isolated_batch_main)."""
     job = json.loads(Path(job_path).read_text())
     _die_with_parent(job["parent"])
     deadline = None if job["time_left"] is None else time.monotonic() + job["time_left"]
-    if "members" in job:  # a batch of a batched stage
-        from .batch import attempt_batch_in_process
-
-        specs = [spec_from_job(job, m) for m in job["members"]]
-        store = Store(job["root"])
-        logs = [_open_log(sp, Path(m["log_file"])) for sp, m in zip(specs, job["members"])]
-        outcomes = attempt_batch_in_process(specs, [_gather_inputs(store, sp)[0] for sp in specs],
-                                            [Path(m["out_dir"]) for m in job["members"]], job["attempt"], logs,
-                                            deadline)
-        Path(job["result"]).write_text(json.dumps({"outcomes": outcomes}, allow_nan=False))
-        return
     spec = spec_from_job(job, job)
     inputs, _ = _gather_inputs(Store(spec.root), spec)
     log = _open_log(spec, Path(job["log_file"]))

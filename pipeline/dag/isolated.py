@@ -1,7 +1,15 @@
-"""`python -m pipeline.dag.isolated JOB.json`: one attempt of one sample in a process of its own."""
+"""`python -m pipeline.dag.isolated JOB.json`: one attempt of one sample (or of a batch of a batched
+stage) in a process of its own."""
+import json
 import sys
-
-from .execute import isolated_main
+from pathlib import Path
 
 if __name__ == "__main__":
-    isolated_main(sys.argv[1])
+    if "members" in json.loads(Path(sys.argv[1]).read_text()):
+        from .batch import isolated_batch_main
+
+        isolated_batch_main(sys.argv[1])
+    else:
+        from .execute import isolated_main
+
+        isolated_main(sys.argv[1])
