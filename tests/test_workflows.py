@@ -23,3 +23,14 @@ def test_dressup_dry_run_lists_task_counts(tmp_path):
     assert counts == {"bodies": 60, "patterns": 600, "drape": 600, "pose": 600, "canon": 600, "fields": 660,
                       "shards": 1}
     assert not (tmp_path / "store").exists()
+
+
+def test_gpu_small_plans_and_batches_its_drapes(tmp_path):
+    import dataclasses
+
+    wf = load_workflow(WORKFLOWS / "gpu_small.toml")
+    assert wf.stages["drape"].config.batch_size == 16
+    wf = dataclasses.replace(wf, run=dataclasses.replace(wf.run, root=str(tmp_path / "store"), device="cpu"))
+    report = run_workflow(wf, RunOptions(progress=False, dry_run=True))
+    counts = {s: r["to_run"] for s, r in report["stages"].items()}
+    assert counts == {"bodies": 4, "patterns": 16, "drape": 16, "pose": 16, "canon": 16, "fields": 20, "shards": 1}
