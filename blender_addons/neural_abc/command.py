@@ -254,3 +254,27 @@ class NabcCommand:
             return self._fail(context, f"{type(exc).__name__}: {exc} (files in {self._work})")
         tell(self, context, "INFO", message)
         return {"FINISHED"}
+
+
+class QuickOperator:
+    """Mixin of the operators that do one short thing: `act(context)` returns the INFO message or
+    raises NabcError, which becomes the ERROR report (one place for the report and the poll)."""
+
+    bl_options = frozenset({"REGISTER"})
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None
+
+    def act(self, context) -> str:
+        raise NotImplementedError
+
+    def execute(self, context):
+        try:
+            message = self.act(context)
+        except NabcError as exc:
+            tell(self, context, "ERROR", f"{self.bl_label}: {exc}")
+            return {"CANCELLED"}
+        tell(self, context, "INFO", message)
+        return {"FINISHED"}
+

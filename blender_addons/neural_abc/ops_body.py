@@ -7,7 +7,7 @@ import os
 import bpy
 
 from . import scene_io
-from .command import NabcCommand, job_folder, target_armature, tell
+from .command import NabcCommand, QuickOperator, job_folder, target_armature
 from .props import PHENOTYPES
 from .runner import NabcError
 
@@ -45,29 +45,23 @@ class NABC_OT_body_create(NabcCommand, bpy.types.Operator):
         return f"Body '{arm.name}' created: {len(arm.data.bones)} bones, {len(mesh.data.vertices)} vertices"
 
 
-class NABC_OT_body_read(bpy.types.Operator):
+class NABC_OT_body_read(QuickOperator, bpy.types.Operator):
     bl_idname = "neural_abc.body_read"
     bl_label = "Sliders from Body"
     bl_description = "Set the sliders and identity to the selected body's parameters"
     bl_options = frozenset({"REGISTER", "UNDO"})
 
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None
-
-    def execute(self, context):
+    def act(self, context) -> str:
+        arm = target_armature(context)
         try:
-            arm = target_armature(context)
             params = json.loads(arm["nabc_body"])
-        except (NabcError, json.JSONDecodeError) as exc:
-            tell(self, context, "ERROR", f"Sliders from Body: {exc}")
-            return {"CANCELLED"}
+        except (KeyError, json.JSONDecodeError) as exc:
+            raise NabcError(f"'{arm.name}' carries no readable body parameters ({exc})") from None
         p = context.scene.neural_abc.body
         for name in PHENOTYPES:
             setattr(p, name, float(params.get("shape", {}).get(name, 0.5)))
         p.identity = ",".join(f"{k}={v:g}" for k, v in sorted(params.get("identity", {}).items()))
-        tell(self, context, "INFO", f"Sliders set from '{arm.name}'")
-        return {"FINISHED"}
+        return f"Sliders set from '{arm.name}'"
 
 
 classes = (NABC_OT_body_create, NABC_OT_body_read)

@@ -8,7 +8,8 @@ import os
 import bpy
 
 from . import scene_io
-from .command import NabcCommand, body_json_for, job_folder, parse_json_output, run_quick, target_armature, tell
+from .command import (NabcCommand, QuickOperator, body_json_for, job_folder, parse_json_output, run_quick,
+                      target_armature)
 from .props import reset_design
 from .runner import NabcError
 
@@ -32,41 +33,26 @@ def load_programs(context) -> int:
     return len(data)
 
 
-class NABC_OT_programs_load(bpy.types.Operator):
+class NABC_OT_programs_load(QuickOperator, bpy.types.Operator):
     bl_idname = "neural_abc.programs_load"
     bl_label = "Load Programs"
     bl_description = "Ask nabc for its garment programs and their design fields"
-    bl_options = frozenset({"REGISTER"})
 
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None
-
-    def execute(self, context):
-        try:
-            n = load_programs(context)
-        except NabcError as exc:
-            tell(self, context, "ERROR", f"{self.bl_label}: {exc}")
-            return {"CANCELLED"}
-        tell(self, context, "INFO", f"{n} garment programs")
-        return {"FINISHED"}
+    def act(self, context) -> str:
+        return f"{load_programs(context)} garment programs"
 
 
-class NABC_OT_design_reset(bpy.types.Operator):
+class NABC_OT_design_reset(QuickOperator, bpy.types.Operator):
     bl_idname = "neural_abc.design_reset"
     bl_label = "Reset Design"
     bl_description = "The program's design fields at their defaults"
     bl_options = frozenset({"REGISTER", "UNDO"})
 
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None
-
-    def execute(self, context):
-        if not reset_design(context.scene.neural_abc.garment):
-            tell(self, context, "ERROR", "unknown program: load the programs first")
-            return {"CANCELLED"}
-        return {"FINISHED"}
+    def act(self, context) -> str:
+        g = context.scene.neural_abc.garment
+        if not reset_design(g):
+            raise NabcError("unknown program: load the programs first")
+        return f"design of '{g.program}' reset"
 
 
 class NABC_OT_garment_create(NabcCommand, bpy.types.Operator):

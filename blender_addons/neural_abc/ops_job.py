@@ -3,28 +3,19 @@ from __future__ import annotations
 
 import bpy
 
-from .command import CURRENT, run_quick, tell
+from .command import CURRENT, QuickOperator, run_quick
 from .runner import NabcError
 
 
-class NABC_OT_check_nabc(bpy.types.Operator):
+class NABC_OT_check_nabc(QuickOperator, bpy.types.Operator):
     bl_idname = "neural_abc.check_nabc"
     bl_label = "Check nabc"
     bl_description = "Run the nabc command once to check that it is the project's and has the Blender commands"
-    bl_options = frozenset({"REGISTER"})
 
-    def execute(self, context):
-        try:
-            text = run_quick(context, ["blender", "--help"], "Check nabc")
-        except NabcError as exc:
-            tell(self, context, "ERROR", f"{self.bl_label}: {exc}")
-            return {"CANCELLED"}
-        if "dress" not in text:
-            message = "this nabc has no `blender dress` command: update the project"
-            tell(self, context, "ERROR", message)
-            return {"CANCELLED"}
-        tell(self, context, "INFO", "nabc is ready")
-        return {"FINISHED"}
+    def act(self, context) -> str:
+        if "dress" not in run_quick(context, ["blender", "--help"], "Check nabc"):
+            raise NabcError("this nabc has no `blender dress` command: update the project")
+        return "nabc is ready"
 
 
 class NABC_OT_cancel(bpy.types.Operator):

@@ -9,7 +9,7 @@ import os
 import bpy
 
 from . import scene_io
-from .command import NabcCommand, job_folder, tell
+from .command import NabcCommand, QuickOperator, job_folder
 from .props import PHENOTYPES, SPACES
 from .runner import NabcError
 
@@ -32,24 +32,14 @@ def load_model_info(context) -> dict:
     return info
 
 
-class NABC_OT_model_load(bpy.types.Operator):
+class NABC_OT_model_load(QuickOperator, bpy.types.Operator):
     bl_idname = "neural_abc.model_load"
     bl_label = "Load Model"
     bl_description = "Check a trained model folder and list its identities and garments"
-    bl_options = frozenset({"REGISTER"})
 
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None
-
-    def execute(self, context):
-        try:
-            info = load_model_info(context)
-        except NabcError as exc:
-            tell(self, context, "ERROR", f"Load Model: {exc}")
-            return {"CANCELLED"}
-        tell(self, context, "INFO", f"Model: {len(info['identities'])} identities, {len(info['garments'])} garments")
-        return {"FINISHED"}
+    def act(self, context) -> str:
+        info = load_model_info(context)
+        return f"Model: {len(info['identities'])} identities, {len(info['garments'])} garments"
 
 
 def _sample(text: str, which: str, choices: dict) -> str:

@@ -6,34 +6,24 @@ import os
 import bpy
 
 from . import scene_io
-from .command import NabcCommand, job_folder, parse_json_output, run_quick, target_armature, tell
+from .command import NabcCommand, QuickOperator, job_folder, parse_json_output, run_quick, target_armature
 from .runner import NabcError
 
 
-class NABC_OT_poses_load(bpy.types.Operator):
+class NABC_OT_poses_load(QuickOperator, bpy.types.Operator):
     bl_idname = "neural_abc.poses_load"
     bl_label = "Load Poses"
     bl_description = "Ask nabc for its named poses"
-    bl_options = frozenset({"REGISTER"})
 
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None
-
-    def execute(self, context):
-        try:
-            names = parse_json_output(run_quick(context, ["blender", "poses"], "Load poses"), "the named poses")
-            if not isinstance(names, list):
-                raise NabcError("nabc blender poses printed no list")
-        except NabcError as exc:
-            tell(self, context, "ERROR", f"{self.bl_label}: {exc}")
-            return {"CANCELLED"}
+    def act(self, context) -> str:
+        names = parse_json_output(run_quick(context, ["blender", "poses"], "Load poses"), "the named poses")
+        if not isinstance(names, list):
+            raise NabcError("nabc blender poses printed no list")
         p = context.scene.neural_abc.pose
         p.poses.clear()
         for name in names:
             p.poses.add().name = str(name)
-        tell(self, context, "INFO", f"{len(names)} named poses")
-        return {"FINISHED"}
+        return f"{len(names)} named poses"
 
 
 class NABC_OT_pose_apply(NabcCommand, bpy.types.Operator):

@@ -7,15 +7,8 @@ objects rather than postponed strings, whichever Blender release (4.2 on) evalua
 import json
 
 import bpy
-from bpy.props import (
-    BoolProperty,
-    CollectionProperty,
-    EnumProperty,
-    FloatProperty,
-    IntProperty,
-    PointerProperty,
-    StringProperty,
-)
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty,
+                       StringProperty)
 
 PHENOTYPES = ("gender", "age", "muscle", "weight", "height", "proportions")
 SPACES = ("identity", "clothing", "shape", "pose")
