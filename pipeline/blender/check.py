@@ -40,10 +40,9 @@ def check_glb(path, rig: Rig, tolerance_m: float = 1e-3, match_tol_m: float = 1e
         matches[m.name] = idx
     # 2. Pose the export at each pose's time and compare with our LBS.
     ours = rig.posed()
-    fps = _frame_rate(doc, rig)
     errors = {}
     for k, pose in enumerate(rig.pose_names):
-        posed = {pm.name: pm for pm in posed_meshes(doc, time=(k + 1) / fps)}
+        posed = {pm.name: pm for pm in posed_meshes(doc, time=(k + 1) / rig.fps)}
         errors[pose] = {m.name: float(np.linalg.norm(gltf.from_gltf_axes(posed[m.name].posed)
                                                      - ours[j][k][matches[m.name]], axis=1).max(initial=0.0))
                         for j, m in enumerate(rig.meshes)}
@@ -54,11 +53,7 @@ def check_glb(path, rig: Rig, tolerance_m: float = 1e-3, match_tol_m: float = 1e
     return _report(ok, reason, errors, tolerance_m)
 
 
-def _frame_rate(doc, rig: Rig) -> float:
-    """The action's frame rate: the rig's own (integer fps as Blender stores it)."""
-    return float(max(1, round(rig.fps))) if abs(rig.fps - round(rig.fps)) < 1e-9 else rig.fps
-
-
 def _report(ok: bool, reason: str, errors: dict, tolerance_m: float) -> dict:
-    worst = max((e for per in errors.values() for e in per.values()), default=float("nan") if not ok else 0.0)
+    # None when nothing was compared (no NaN: manifests are strict JSON)
+    worst = max((e for per in errors.values() for e in per.values()), default=None if not ok else 0.0)
     return {"ok": ok, "reason": reason, "max_error_m": worst, "tolerance_m": tolerance_m, "poses": errors}

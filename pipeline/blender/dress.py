@@ -59,6 +59,8 @@ def dress_sample(out: Path, body: dict, garment: dict, poses: tuple[str, ...], e
     from pipeline.dag import RunOptions, WorkflowError, load_workflow, run_workflow
     from pipeline.dag.report import stage_outputs
 
+    from .stage import CHECK, GLB, PICTURE
+
     path = out / "workflow.toml"
     path.write_text(workflow_text(out / "store", body, garment, poses, edge_length))
     try:
@@ -75,8 +77,8 @@ def dress_sample(out: Path, body: dict, garment: dict, poses: tuple[str, ...], e
         why = "; ".join(f"{p['stage']}: {p['reason']}" for p in causes) or "; ".join(report["errors"])
         return {**result, "reason": f"the drape pipeline produced no rigged result ({why or 'no reason recorded'})"}
     art = rigs[0]
-    shutil.copyfile(art.file("rig.glb"), out / "dressed.glb")
-    if (art.path / "rig.png").exists():
-        shutil.copyfile(art.path / "rig.png", out / "dressed.png")
+    shutil.copyfile(art.file(GLB), out / "dressed.glb")
+    if (art.path / PICTURE).exists():
+        shutil.copyfile(art.path / PICTURE, out / "dressed.png")
     return {**result, "ok": True, "reason": "", "glb": str(out / "dressed.glb"), "rig": str(art.path),
-            "check": json.loads(art.file("rig.json").read_text())}
+            "check": json.loads(art.file(CHECK).read_text())}
