@@ -1,19 +1,25 @@
-"""Benchmark of cloth draping (Newton VBD on Warp): prints one JSON line.
+"""Benchmark of cloth draping (Newton VBD on Warp): prints one JSON line per figure set.
 
-Figures: seconds per T-shirt drape (about 5k cloth vertices on the 13,718-vertex mean Anny body:
-sew with raised arms, weld, lower the arms, settle), solver steps per second, frames used, and
-the quality metrics of the result when libigl is importable (outside the timing). Baseline in the
-same run: the same drape with a naive fixed frame budget (no settling detection: every frame of
-the budget is simulated), so `speedup_vs_fixed_budget` is what settling detection saves. With
-`--worlds N` (N > 1) it also drapes N copies as N worlds of one model and reports drapes per
-hour for one world and for the batch, and their ratio (the GPU figure that matters).
+Figures for one world: seconds per T-shirt drape (about 5k cloth vertices on the 13,718-vertex
+mean Anny body: sew with raised arms, weld, lower the arms, settle), solver steps per second,
+frames used, and the quality metrics of the result when libigl is importable (outside the
+timing). Baseline in the same run: the same drape with a naive fixed frame budget (no settling
+detection: every frame of the budget is simulated), so `speedup_vs_fixed_budget` is what settling
+detection saves.
 
-    python benchmarks/drape.py [--device cpu|cuda] [--worlds 8] [--edge 0.012] [--skip-baseline]
-    python benchmarks/drape.py --write-box box.npz      # make the box mesh here (needs scipy/libigl)
-    python benchmarks/drape.py --box box.npz --device cuda --worlds 16   # on a machine without them
+The throughput sweep (`--worlds 1,8,32,128`) drapes N worlds as one model per size and prints,
+per size, drapes per hour, the ratio to one world (the baseline, first size of the same run), the
+quality pass rate and, on CUDA, the device memory per world. With `--set DIR` the worlds cycle
+through K different bodies, each with the default T-shirt made to measure (`--write-set DIR
+--count K` builds them here), so the pass rate is a rate over real variation.
 
-The timing path needs numpy, torch, anny, warp and newton only (libigl and scipy are used to
-build the box mesh and to measure quality; pass --box to skip the former).
+    python benchmarks/drape.py [--device cpu|cuda] [--edge 0.012] [--skip-baseline]
+    python benchmarks/drape.py --write-box box.npz       # the mean body's box mesh (needs scipy/libigl)
+    python benchmarks/drape.py --write-set tshirts --count 8
+    python benchmarks/drape.py --device cuda --set tshirts --worlds 1,8,32,128 --skip-baseline
+
+The timing path needs numpy, torch, anny, warp and newton only (libigl and scipy build the box
+meshes and measure quality; with --box / --set the former is skipped).
 """
 from __future__ import annotations
 
@@ -36,18 +42,54 @@ from pipeline.sim import DrapeConfig, DrapeItem, SimBody, drape_batch  # noqa: E
 DESIGN = {"type": "tshirt"}  # the default T-shirt: every design field at its default
 
 
-def make_box(model, edge: float):
-    """The T-shirt box mesh on the mean body (pipeline.patterns; needs scipy and libigl)."""
+def make_box(model, edge: float, beta=None):
+    """The default T-shirt's box mesh made to measure for the body of shape `beta` (6,) (None: the
+    mean body) (pipeline.patterns; needs scipy and libigl)."""
     from model.body.measure import measure
     from model.body.spaces import POSE_JOINTS
     from pipeline.patterns import BoxMeshConfig, build_box_mesh, build_pattern, landmarks_from_joints
 
-    out = model.mean_body()
+    out = model.mean_body() if beta is None else model.rest(np.asarray(beta, np.float64).reshape(1, -1))
     v = out.rest_vertices[0].double().cpu().numpy()
     j = out.rest_joints[0].double().cpu().numpy()
     pattern = build_pattern(DESIGN, measure(v, model.faces, j))
     return build_box_mesh(pattern, v, model.shell_faces, landmarks_from_joints(POSE_JOINTS, j),
                           BoxMeshConfig(edge_length=edge))
+
+
+def set_betas(count: int) -> np.ndarray:
+    """(count, 6) body shapes of the varied set: the mean body first, then seeded draws in 0.3-0.7."""
+    rng = np.random.default_rng(0)
+    return np.concatenate([np.full((1, 6), 0.5), rng.uniform(0.3, 0.7, (count - 1, 6))])[:count]
+
+
+def write_set(model, folder: str, count: int, edge: float) -> None:
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    for k, beta in enumerate(set_betas(count)):
+        make_box(model, edge, beta).write_npz(out / f"box_{k:03d}.npz")
+        np.save(out / f"beta_{k:03d}.npy", beta)
+
+
+def read_set(model, folder: str):
+    """[(box, SimBody)] of a set written by `write_set`."""
+    from pipeline.patterns import BoxMesh
+
+    boxes = sorted(Path(folder).glob("box_*.npz"))
+    if not boxes:
+        raise SystemExit(f"{folder}: no box_*.npz (make it with --write-set {folder})")
+    return [(BoxMesh.read_npz(b), SimBody.from_model(model, np.load(b.with_name(b.name.replace("box_", "beta_"))
+                                                                     .with_suffix(".npy"))))
+            for b in boxes]
+
+
+def device_memory_high(device: str) -> int | None:
+    """Warp's high-water mark of device memory (bytes) on a CUDA device, else None."""
+    if not device.startswith("cuda"):
+        return None
+    import warp as wp
+
+    return int(wp.get_mempool_used_mem_high(device))
 
 
 def timed(items, cfg: DrapeConfig, device: str):
@@ -68,13 +110,38 @@ def quality(result, body) -> dict:
         return {"quality": f"skipped ({e.name} missing)"}
 
 
+def sweep(pairs, sizes: list[int], cfg: DrapeConfig, device: str, quality_max: int) -> None:
+    """One JSON line per world count: drapes/hour, ratio to the first size, pass rate, memory."""
+    base = None
+    for n in sizes:
+        items = [DrapeItem(*pairs[k % len(pairs)]) for k in range(n)]
+        results, seconds = timed(items, cfg, device)
+        per_hour = 3600.0 * n / seconds
+        base = base or per_hour
+        judged = range(0, n, max(1, n // quality_max))
+        passed = [quality(results[k], items[k].body).get("quality_ok") for k in judged]
+        mem = device_memory_high(device)
+        print(json.dumps({"benchmark": "drape_sweep", "device": device, "worlds": n, "distinct_pairs": len(pairs),
+                          "batch_s": round(seconds, 2), "drapes_per_hour": round(per_hour, 1),
+                          "vs_first_size": round(per_hour / base, 2),
+                          "failures": sum(r.failure is not None for r in results),
+                          "quality_pass_rate": (round(sum(bool(p) for p in passed) / len(passed), 3)
+                                                if None not in passed else None), "quality_judged": len(passed),
+                          "memory_high_mb_per_world": round(mem / n / 2**20, 1) if mem else None,
+                          "frames_max": max(r.metrics["frames"] for r in results)}), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="cpu")
-    ap.add_argument("--worlds", type=int, default=1, help="also drape this many copies as one batched model")
+    ap.add_argument("--worlds", help="throughput sweep: comma-separated world counts, e.g. 1,8,32,128")
     ap.add_argument("--edge", type=float, default=0.012, help="box-mesh edge length (m); 0.012 gives ~5.5k vertices")
-    ap.add_argument("--box", help="read the box mesh from this .npz instead of building it")
+    ap.add_argument("--box", help="read the mean body's box mesh from this .npz instead of building it")
     ap.add_argument("--write-box", help="build the box mesh, write it here and exit")
+    ap.add_argument("--set", help="sweep over this folder of bodies and their T-shirts (--write-set)")
+    ap.add_argument("--write-set", help="build a varied set of --count bodies with their T-shirts here and exit")
+    ap.add_argument("--count", type=int, default=8, help="bodies in --write-set")
+    ap.add_argument("--quality-max", type=int, default=32, help="judge at most this many worlds per sweep size")
     ap.add_argument("--skip-baseline", action="store_true", help="skip the fixed-budget baseline drape")
     args = ap.parse_args()
 
@@ -85,9 +152,16 @@ def main() -> None:
     if args.write_box:
         make_box(model, args.edge).write_npz(args.write_box)
         return
-    box = BoxMesh.read_npz(args.box) if args.box else make_box(model, args.edge)
-    body = SimBody.from_model(model, np.full(6, 0.5))
+    if args.write_set:
+        write_set(model, args.write_set, args.count, args.edge)
+        return
     cfg = DrapeConfig()
+    if args.set:
+        pairs = read_set(model, args.set)
+    else:
+        body = SimBody.from_model(model, np.full(6, 0.5))
+        pairs = [(BoxMesh.read_npz(args.box) if args.box else make_box(model, args.edge), body)]
+    box, body = pairs[0]
     drape_batch([DrapeItem(box, body)], replace(cfg, sew=replace(cfg.sew, max_frames=2, close_frames=1, lower_frames=1),
                 settle=replace(cfg.settle, max_frames=2)), args.device)  # warm-up: kernel loads, caches
     (result,), seconds = timed([DrapeItem(box, body)], cfg, args.device)
@@ -102,14 +176,10 @@ def main() -> None:
         fixed = replace(cfg, settle=replace(cfg.settle, min_frames=cfg.settle.max_frames))
         _, base = timed([DrapeItem(box, body)], fixed, args.device)
         out.update({"baseline_fixed_budget_s": round(base, 2), "speedup_vs_fixed_budget": round(base / seconds, 2)})
-    if args.worlds > 1:
-        results, batch_s = timed([DrapeItem(box, body)] * args.worlds, cfg, args.device)
-        per_hour = 3600.0 * args.worlds / batch_s
-        out.update({"worlds": args.worlds, "batch_s": round(batch_s, 2), "drapes_per_hour_batch": round(per_hour, 1),
-                    "batch_vs_1_world": round(per_hour / out["drapes_per_hour_1_world"], 2),
-                    "batch_failures": sum(r.failure is not None for r in results)})
     out.update(quality(result, body))
-    print(json.dumps(out))
+    print(json.dumps(out), flush=True)
+    if args.worlds:
+        sweep(pairs, [int(n) for n in args.worlds.split(",")], cfg, args.device, args.quality_max)
 
 
 if __name__ == "__main__":

@@ -13,8 +13,10 @@ Typical use (DAG stages `drape` and `pose`):
 
 Modules, one job each: config (settings dataclasses), garment (cloth meshes, validation,
 welding; numpy), motion (posable bodies, pose interpolation, the play-and-settle loop), draping,
-posing, quality (metrics; libigl), render (PNG pictures), newton_backend (the only module importing
-newton and warp; loaded lazily, so `import pipeline.sim` stays light).
+posing (`pose_batch`: several garments' poses as one model), quality (metrics; libigl), render
+(PNG pictures), newton_backend (the only module importing newton: the model, device-side body
+motion, graph-captured steps) and monitor (the per-world checks as warp kernels); both are loaded
+lazily, so `import pipeline.sim` stays light.
 """
 from __future__ import annotations
 
@@ -27,7 +29,7 @@ from .garment import ClothMesh, from_box_mesh, validate_body, validate_cloth, we
 _LAZY = {
     "drape": "draping", "drape_batch": "draping", "DrapeItem": "draping", "DrapeResult": "draping",
     "sewing_pose": "draping", "guard_failure": "draping",
-    "pose_garment": "posing", "PoseFrame": "posing",
+    "pose_garment": "posing", "pose_batch": "posing", "PoseJob": "posing", "PoseFrame": "posing",
     "SimBody": "motion", "interpolate_poses": "motion", "skin_points": "motion",
     "garment_metrics": "quality", "check_quality": "quality", "judge_drape": "quality", "judge_pose": "quality", "penetration": "quality",
     "crossing_edges": "quality", "self_intersections": "quality", "stretch": "quality",

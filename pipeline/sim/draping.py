@@ -32,7 +32,7 @@ import numpy as np
 
 from .config import DrapeConfig, GuardConfig
 from .garment import ClothMesh, from_box_mesh, validate_body, weld
-from .motion import SimBody, interpolate_poses, play_and_settle, skin_points, smooth_weights
+from .motion import SimBody, interpolate_poses, play_and_settle, run_phase, skin_points, smooth_weights
 
 Progress = Callable[[str, int, dict], None]
 
@@ -78,8 +78,9 @@ def guard_failure(x: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, 
 
 
 class RunState:
-    """Bookkeeping of a batch run: per-world failures, progress reports, the elapsed seconds
-    (reported only; nothing is decided by the clock)."""
+    """Bookkeeping of a batch run across its phases: per-world failures (the first reason stays),
+    guards, body bounds, progress reports and the elapsed seconds (reported only; nothing is
+    decided by the clock)."""
 
     def __init__(self, bodies: Sequence[np.ndarray], guard: GuardConfig, progress: Progress | None = None) -> None:
         self.guard, self.progress = guard, progress
@@ -90,20 +91,16 @@ class RunState:
     def elapsed(self) -> float:
         return time.perf_counter() - self.t0
 
-    def check(self, sim, phase: str, frame: int) -> list[np.ndarray]:
-        """Positions per world after a frame; records guard failures (the first reason stays)."""
-        xs, vs = sim.positions(), sim.velocities()
-        for w, (x, v) in enumerate(zip(xs, vs)):
-            if self.failure[w] is None:
-                why = guard_failure(x, v, *self.bounds[w], self.guard)
-                if why:
-                    self.failure[w] = f"{why} ({phase} frame {frame})"
-        if self.progress:
-            self.progress(phase, frame, {"failed": sum(f is not None for f in self.failure)})
-        return xs
+    def subset(self, ids: Sequence[int]) -> "RunState":
+        """The record of worlds `ids` only (a phase simulating them as their own model); `merge`
+        brings its failures back."""
+        sub = RunState([], self.guard, self.progress)
+        sub.t0, sub.failure, sub.bounds = self.t0, [self.failure[i] for i in ids], [self.bounds[i] for i in ids]
+        return sub
 
-    def all_failed(self) -> bool:
-        return all(f is not None for f in self.failure)
+    def merge(self, ids: Sequence[int], sub: "RunState") -> None:
+        for i, why in zip(ids, sub.failure):
+            self.failure[i] = why
 
 
 def top_drop(start: np.ndarray, end: np.ndarray, fraction: float = 0.02) -> float:
@@ -225,7 +222,8 @@ def held_stiffness(cloth: ClothMesh, pins: np.ndarray, cfg: DrapeConfig) -> np.n
 
 
 def _sew(clothes, stitches, bodies_v, faces, cfg: DrapeConfig, run: RunState, device: str):
-    """Phase 2; returns (positions per world (N_w, 3), largest seam gap per world (m), frames)."""
+    """Phase 2; returns (positions per world (N_w, 3) where its seams closed, PhaseEnd)."""
+    from .monitor import Goal
     from .newton_backend import ClothSim, WorldSpec
 
     specs = [WorldSpec(c, bv, f, s, *_pins(c, bv, f, cfg, s)) for c, s, bv, f in zip(clothes, stitches, bodies_v, faces)]
@@ -234,18 +232,14 @@ def _sew(clothes, stitches, bodies_v, faces, cfg: DrapeConfig, run: RunState, de
     sim.set_pins(cfg.pins.ke)
     sim.air_damping = cfg.sew.damping
     start = [np.linalg.norm(c.vertices[s[:, 0]] - c.vertices[s[:, 1]], axis=1) for c, s in zip(clothes, stitches)]
-    xs, frames = [c.vertices for c in clothes], 0
-    tol = np.array([cfg.sew.weld_tolerance * np.median(c.rest_edges()[1]) for c in clothes])
-    for frame in range(cfg.sew.max_frames):
-        shrink = max(0.0, 1.0 - (frame + 1) / cfg.sew.close_frames)
-        sim.set_stitches(cfg.sew.spring_ke, cfg.sew.spring_kd, [g * shrink for g in start])
-        sim.step_frame()
-        xs, frames = run.check(sim, "sew", frame), frame + 1
-        gaps = np.array([np.linalg.norm(x[s[:, 0]] - x[s[:, 1]], axis=1).max() if len(s) else 0.0
-                         for x, s in zip(xs, stitches)])
-        if (frames >= cfg.sew.close_frames and (gaps < tol).all()) or run.all_failed():
-            break
-    return xs, gaps, frames
+    sim.set_stitches(cfg.sew.spring_ke, cfg.sew.spring_kd, start)
+    tol = [cfg.sew.weld_tolerance * np.median(c.rest_edges()[1]) for c in clothes]
+
+    def shrink(frame: int) -> None:  # the rest lengths close linearly over close_frames
+        sim.scale_stitch_rest(max(0.0, 1.0 - (frame + 1) / cfg.sew.close_frames))
+
+    goal = Goal(stitches=stitches, tol=tol, close_frames=cfg.sew.close_frames)
+    return run_phase(sim, run, "sew", goal, cfg.sew.max_frames, shrink)
 
 
 def start_tangles(garments: Sequence[ClothMesh]) -> list[float]:
@@ -257,7 +251,7 @@ def start_tangles(garments: Sequence[ClothMesh]) -> list[float]:
 
 def _settle(garments, bodies_v, faces, motions, cfg: DrapeConfig, run: RunState, device: str, self_contact: bool):
     """Phase 4 on the welded garments (cloth self-contact if `self_contact`); returns (positions
-    per world, Settling)."""
+    per world, PhaseEnd)."""
     from .newton_backend import ClothSim, WorldSpec
 
     specs = [WorldSpec(g, bv, f, None, *_pins(g, bv, f, cfg)) for g, bv, f in zip(garments, bodies_v, faces)]
@@ -277,11 +271,36 @@ def _settle(garments, bodies_v, faces, motions, cfg: DrapeConfig, run: RunState,
                            max(cfg.settle.min_frames, cfg.pins.release_frame + 1), release)
 
 
+def _settle_groups(garments, bodies_v, faces, motions, self_contact: list[bool], cfg: DrapeConfig, run: RunState,
+                   device: str):
+    """Phase 4 with the worlds grouped by what changes the whole model (self-contact on or off)
+    or the phase's schedule (an arm-lowering motion or a static body), one model per group, so
+    that a world's drape does not depend on its batch mates. Returns (positions per world,
+    PhaseEnd per world)."""
+    groups: dict[tuple[bool, bool], list[int]] = {}
+    for w, (sc, m) in enumerate(zip(self_contact, motions)):
+        groups.setdefault((sc, m is None), []).append(w)
+    final: list = [None] * len(garments)
+    ends: list = [None] * len(garments)
+    for (sc, static), ids in groups.items():
+        sub = run.subset(ids)
+        g, b, f, m = ([seq[i] for i in ids] for seq in (garments, bodies_v, faces, motions))
+        xs, end = _settle(g, b, f, None if static else m, cfg, sub, device, sc)
+        run.merge(ids, sub)
+        for k, w in enumerate(ids):
+            final[w] = xs[k]
+            ends[w] = (end.settled[k], end.frames[k], float(end.moving[k]))
+    return final, ends
+
+
 def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), device: str = "cpu",
                 progress: Progress | None = None) -> list[DrapeResult]:
     """Drape several garment-body pairs as separate worlds of one Newton model (on a GPU they run
-    in parallel; on the CPU the same code steps them one after another). Raises ValueError for bad inputs (NaN vertices, stitch index out
-    of range, empty meshes); simulation failures are reported in each result."""
+    in parallel; on the CPU the same code steps them one after another). Every world's result is
+    the one it gets alone: the checks and stopping decisions are per world (`pipeline.sim.monitor`)
+    and worlds that need another model (self-contact, a static body) settle in their own.
+    Raises ValueError for bad inputs (NaN vertices, stitch index out of range, empty meshes);
+    simulation failures are reported in each result."""
     if not len(items):
         raise ValueError("drape_batch needs at least one item")
     for it in items:
@@ -291,29 +310,23 @@ def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), de
     clothes, stitches = [s[0] for s in starts], [p[1] for p in parsed]
     faces = [it.body.faces for it in items]
     run = RunState([it.body.rest_vertices for it in items], cfg.guard, progress)
-    xs, gaps, sew_frames = _sew(clothes, stitches, [s[1] for s in starts], faces, cfg, run, device)
+    xs, sewn = _sew(clothes, stitches, [s[1] for s in starts], faces, cfg, run, device)
     garments = [weld(c, s, x) for c, s, x in zip(clothes, stitches, xs)]
-    motions = [s[2] for s in starts]
-    if all(m is None for m in motions):
-        motions = None
-    else:  # worlds without an arm motion (static bodies) hold still while the others move
-        k = next(len(m) for m in motions if m is not None)
-        motions = [m if m is not None else np.repeat(s[1][None], k, 0) for m, s in zip(motions, starts)]
     tangles = start_tangles(garments)
-    self_contact = cfg.self_contact.enabled and max(tangles) <= cfg.self_contact.max_start_tangle
-    final, settling = _settle(garments, [s[1] for s in starts], faces, motions, cfg, run, device, self_contact)
+    self_contact = [cfg.self_contact.enabled and t <= cfg.self_contact.max_start_tangle for t in tangles]
+    final, ends = _settle_groups(garments, [s[1] for s in starts], faces, [s[2] for s in starts], self_contact, cfg,
+                                 run, device)
     seconds = run.elapsed()
     out = []
     for w, (g, x) in enumerate(zip(garments, final)):
         garment = ClothMesh(x, g.faces, g.face_uv, g.face_panel, g.vertex_label, g.panel_names, g.label_names,
                             g.weld_map)
-        at = settling.settled[w]
-        metrics = {"sew_frames": sew_frames, "seam_gap": float(gaps[w]),
-                   "settle_frames": at + 1 if at is not None else settling.frames,
-                   "settled": at is not None and run.failure[w] is None, "moving_fraction": float(settling.moving[w]),
+        at, settle_frames, moving = ends[w]
+        metrics = {"sew_frames": sewn.frames[w], "seam_gap": float(sewn.gaps[w]), "settle_frames": settle_frames,
+                   "settled": at is not None and run.failure[w] is None, "moving_fraction": moving,
                    "seconds": seconds / len(items), "batch_seconds": seconds, "worlds": len(items),
                    "box_vertices": len(parsed[w][0].vertices), "garment_vertices": garment.n_vertices,
-                   "device": device, "self_contact": self_contact, "start_tangle": tangles[w],
+                   "device": device, "self_contact": self_contact[w], "start_tangle": tangles[w],
                    "failure": run.failure[w]}
         metrics["frames"] = metrics["sew_frames"] + metrics["settle_frames"]
         metrics["drop"] = top_drop(parsed[w][0].vertices, x[g.weld_map])

@@ -113,58 +113,64 @@ def interpolate_poses(theta0: np.ndarray, theta1: np.ndarray, n: int) -> np.ndar
     return quat_to_rotvec(q)
 
 
-class Settling:
-    """Per-world settling detector: a vertex moves if it travels more than `speed` in a frame;
-    a world settles after `window` consecutive frames (from `min_frames` on) with fewer than
-    `moving_fraction` of its vertices moving. `settled[w]` is the frame it settled at."""
+POLL_EVERY = {"cpu": 1}  # frames between the host's reads of the finished flags, per device kind
+POLL_EVERY_DEFAULT = 10  # GPUs: a read synchronises the device; results do not depend on it
 
-    def __init__(self, n_worlds: int, cfg: SettleConfig, min_frames: int) -> None:
-        self.cfg, self.prev, self.min_frames = cfg, None, min_frames
-        self.quiet = np.zeros(n_worlds, np.int64)
-        self.settled: list[int | None] = [None] * n_worlds
-        self.moving = np.ones(n_worlds)
-        self.frames = 0
 
-    def update(self, frame: int, xs: list[np.ndarray]) -> list[int]:
-        """Feed the positions after `frame`; returns the worlds that settled at this frame."""
-        new, self.frames = [], frame + 1
-        if self.prev is not None:
-            for w, (x, p) in enumerate(zip(xs, self.prev)):
-                moving = float((np.sqrt(((x - p) ** 2).sum(1)) > self.cfg.speed).mean())
-                self.moving[w] = moving
-                quiet = frame >= self.min_frames and moving < self.cfg.moving_fraction
-                self.quiet[w] = self.quiet[w] + 1 if quiet else 0
-                if self.settled[w] is None and self.quiet[w] >= self.cfg.window:
-                    self.settled[w] = frame
-                    new.append(w)
-        self.prev = [x.copy() for x in xs]
-        return new
+@dataclass
+class PhaseEnd:
+    """How each world's phase ended: `settled[w]` the frame its goal was met (None if never),
+    `frames[w]` the frames it ran until it finished (or all of the phase), `moving[w]` its
+    moving fraction then, `gaps[w]` its largest seam gap then (sewing)."""
+
+    settled: list
+    frames: list
+    moving: np.ndarray
+    gaps: np.ndarray
+
+
+def run_phase(sim, run, phase: str, goal, max_frames: int,
+              before_frame: Callable[[int], None] | None = None) -> tuple[list[np.ndarray], PhaseEnd]:
+    """Step `sim` up to `max_frames` frames, `before_frame(frame)` before each, with the device
+    checks of `pipeline.sim.monitor` (guards `run.guard`, `goal`) after each, until every world
+    has finished. Failures go into `run.failure` (worlds failed in an earlier phase start
+    finished). Returns (positions per world (N_w, 3), frozen where the world finished; PhaseEnd)."""
+    from .monitor import Monitor
+
+    mon = Monitor(sim, run.guard, goal, run.bounds, skip=[f is not None for f in run.failure])
+    every = POLL_EVERY.get(sim.model.device.alias.split(":")[0], POLL_EVERY_DEFAULT)
+    for frame in range(max_frames if not mon.poll().all() else 0):  # nothing to do if all failed before
+        if before_frame:
+            before_frame(frame)
+        sim.step_frame()
+        mon.after_frame(frame)
+        if (frame + 1) % every == 0 or frame + 1 == max_frames:
+            finished = mon.poll()
+            if run.progress:
+                run.progress(phase, frame, {"finished": int(finished.sum())})
+            if finished.all():
+                break
+    for w in range(len(run.failure)):
+        if run.failure[w] is None:
+            run.failure[w] = mon.failure(w, phase)
+    end = PhaseEnd(mon.goal_frames(), mon.end_frames(), mon.moving_fractions(), mon.gaps())
+    return mon.positions(), end
 
 
 def play_and_settle(sim, run, phase: str, motions: list[np.ndarray] | None, settle: SettleConfig,
                     max_frames: int, min_frames: int, on_frame: Callable[[int], None] | None = None):
-    """Play per-world body motions (K, V, 3) (one vertex array per frame, all worlds the same K)
-    into `sim`, then keep stepping until every live world settled or `max_frames` frames in all. `run.check(sim, phase, frame)` guards each frame.
-    Returns (positions per world at its settling frame or the end, Settling)."""
-    k = 0 if not motions else len(motions[0])
-    settling = Settling(len(sim.sizes), settle, max(min_frames, k))
-    snap: list[np.ndarray | None] = [None] * len(sim.sizes)
-    xs = sim.positions()
-    for frame in range(max(max_frames, k)):
-        if frame < k:
-            for w, m in enumerate(motions):
-                prev = m[frame - 1] if frame else m[0]
-                sim.set_body(w, m[frame], (m[frame] - prev) / sim.sol.frame_dt)
-        elif frame == k and k:
-            for w, m in enumerate(motions):
-                sim.set_body(w, m[-1])  # the body stops: zero surface velocity
+    """Play per-world body motions (K, V, 3) (one vertex array per frame, all worlds the same K;
+    uploaded to the device once) into `sim`, then keep stepping until every live world settled
+    or `max_frames` frames in all (`run_phase`). Returns (positions per world at its settling
+    frame or the end, PhaseEnd)."""
+    from .monitor import Goal
+
+    k = sim.load_motions(motions) if motions else 0
+
+    def before(frame: int) -> None:
+        if k and frame <= k:
+            sim.body_frame(frame)  # frame k: the bodies stop (zero surface velocity)
         if on_frame:
             on_frame(frame)
-        sim.step_frame()
-        xs = run.check(sim, phase, frame)
-        for w in settling.update(frame, xs):
-            snap[w] = xs[w].copy()
-        live = [w for w in range(len(xs)) if settling.settled[w] is None and run.failure[w] is None]
-        if not live:
-            break
-    return [s if s is not None else x for s, x in zip(snap, xs)], settling
+
+    return run_phase(sim, run, phase, Goal(settle=settle, min_frames=max(min_frames, k)), max(max_frames, k), before)

@@ -1,6 +1,8 @@
-"""The only module that imports newton and warp: one Newton model holding W worlds, each a cloth
-(particles, VBD triangles with rest shapes from the pattern, bending edges, stitch and pin
-springs) and its body as a static mesh collider, stepped by SolverVBD.
+"""The module that imports newton (and with `monitor`, the only ones importing warp): one Newton
+model holding W worlds, each a cloth (particles, VBD triangles with rest shapes from the pattern,
+bending edges, stitch and pin springs) and its body as a mesh collider, stepped by SolverVBD,
+with what a frame changes (body motion, pin anchors, stitch lengths) written on the device and
+the substeps replayed from a captured graph.
 
 Imported lazily by drape/pose (``import pipeline.sim`` stays free of newton and warp).
 Kernel caches go to $WARP_CACHE_PATH, default <repo>/.cache/warp.
@@ -174,7 +176,7 @@ class ClothSim:
     """
 
     def __init__(self, worlds: list[WorldSpec], mat: ClothMaterial, con: ContactConfig, sol: SolverConfig,
-                 device: str = "cpu", self_contact: SelfContactConfig | None = None) -> None:
+                 device: str = "cpu", self_contact: SelfContactConfig | None = None, use_graph: bool = True) -> None:
         wp = _warp()
         import newton
         from newton.utils import color_graph
@@ -207,6 +209,10 @@ class ClothSim:
         self._meshes = [self.model.shape_source[k] for k in range(self.model.shape_count)]
         self.set_contact(con.ke, con.mu)
         self.air_damping = 0.0
+        self.use_graph = use_graph and sol.substeps % 2 == 0  # an even number of swaps ends where it began
+        self.graph = None  # the captured substeps (`step_frame`); None until the first frame
+        self._stitch_rest, self._stitch_base = 0.0, None  # `scale_stitch_rest`
+        self._motion = None  # `load_motions`
 
     # --- parameters -----------------------------------------------------------------------
     def set_contact(self, ke: float, mu: float) -> None:
@@ -228,13 +234,6 @@ class ClothSim:
             n = self.n_stitch[w] if which == "stitch" else self.n_pin[w]
             data[lo:lo + n] = values if np.isscalar(values) else values[w]
         array.assign(data)
-
-    def set_stitches(self, ke: float, kd: float, rest: list[np.ndarray] | float = 0.0) -> None:
-        """Stitch spring stiffness, damping and rest lengths (per world (S_w,) or one value)."""
-        if sum(self.n_stitch):
-            self._spring_values("stitch", ke, self.model.spring_stiffness)
-            self._spring_values("stitch", kd, self.model.spring_damping)
-            self._spring_values("stitch", rest, self.model.spring_rest_length)
 
     def set_pins(self, ke: float | list[np.ndarray], kd: float = 0.0) -> None:
         """Pin spring stiffness, one value or per world (P_w,) (0 releases a pin)."""
@@ -277,8 +276,96 @@ class ClothSim:
         self.model.shape_collision_aabb_upper.assign(hi)
         wp.synchronize_device(self.model.device)
 
-    def step_frame(self) -> None:
-        """Advance one frame: `substeps` x (contacts against the body, one VBD step)."""
+    def set_stitches(self, ke: float, kd: float, rest: list[np.ndarray] | float = 0.0) -> None:
+        """Stitch spring stiffness, damping and rest lengths (per world (S_w,) or one value)."""
+        if sum(self.n_stitch):
+            self._spring_values("stitch", ke, self.model.spring_stiffness)
+            self._spring_values("stitch", kd, self.model.spring_damping)
+            self._spring_values("stitch", rest, self.model.spring_rest_length)
+            self._stitch_rest, self._stitch_base = rest, None
+
+    def scale_stitch_rest(self, scale: float) -> None:
+        """Stitch rest lengths = `scale` x the ones last given to `set_stitches` (in float64, then
+        stored as float32), on the device: the sewing phase shrinks them every frame without a
+        host copy."""
+        if not sum(self.n_stitch):
+            return
+        wp, dev = self.wp, self.model.device
+        if self._stitch_base is None:
+            ids = np.concatenate([np.arange(o, o + n) for o, n in zip(self.spring_offsets, self.n_stitch)])
+            rest = self._stitch_rest
+            base = (np.full(len(ids), float(rest)) if np.isscalar(rest) else
+                    np.concatenate([np.asarray(r, np.float64).reshape(-1) for r in rest]))
+            self._stitch_base = (wp.array(ids.astype(np.int32), dtype=wp.int32, device=dev),
+                                 wp.array(base, dtype=wp.float64, device=dev))
+        ids, base = self._stitch_base
+        wp.launch(_motion_kernels()["scale"], dim=base.shape[0], inputs=[ids, base, float(scale)],
+                  outputs=[self.model.spring_rest_length], device=dev)
+
+    # --- moving bodies on the device ------------------------------------------------------
+    def load_motions(self, motions: list[np.ndarray | None]) -> int:
+        """Upload per-world body motions, vertex frames (K, V_w, 3) m with the same K for every
+        world (None: that body holds still), for `body_frame`. Returns K. The pins' anchors and
+        the broad phase's bounds of every frame are computed here, on the host, once."""
+        wp, dev = self.wp, self.model.device
+        k = next((len(m) for m in motions if m is not None), 0)
+        if any(m is not None and len(m) != k for m in motions):
+            raise ValueError("every world's motion needs the same number of frames")
+        frames, anchor_ids, anchors = [], [], []
+        lo = np.tile(self.model.shape_collision_aabb_lower.numpy()[None], (max(k, 1), 1, 1))
+        hi = np.tile(self.model.shape_collision_aabb_upper.numpy()[None], (max(k, 1), 1, 1))
+        for w, m in enumerate(motions):
+            if m is None:
+                frames.append(None)
+                continue
+            m = np.asarray(m, np.float64)
+            frames.append(wp.array(m.reshape(-1, 3), dtype=wp.vec3d, device=dev))
+            v32 = m.astype(np.float32)
+            lo[:, w], hi[:, w] = v32.min(1), v32.max(1)
+            if self._skins[w] is not None:
+                skin, faces = self._skins[w]
+                anchors.append(np.stack([skin_anchors(v, faces, skin).astype(np.float32) for v in v32], 1))
+                start = self.offsets[w] + self.sizes[w]
+                anchor_ids.append(np.arange(start, start + self.n_pin[w]))
+        self._motion = {
+            "k": k, "frames": frames,
+            "lo": wp.array(lo.reshape(-1, 3), dtype=wp.vec3, device=dev),
+            "hi": wp.array(hi.reshape(-1, 3), dtype=wp.vec3, device=dev),
+            "anchor_ids": wp.array(np.concatenate(anchor_ids).astype(np.int32) if anchors else np.zeros(0, np.int32),
+                                   dtype=wp.int32, device=dev),
+            "anchors": wp.array(np.concatenate(anchors).transpose(1, 0, 2).reshape(-1, 3) if anchors
+                                else np.zeros((0, 3), np.float32), dtype=wp.vec3, device=dev)}
+        return k
+
+    def body_frame(self, frame: int) -> None:
+        """Move the loaded bodies (`load_motions`) to motion frame `frame` on the device: skin
+        points, surface velocities (difference to the previous frame / frame_dt; zero from frame
+        K on, where the bodies stop at their last frame), BVH refit, pin anchors and the broad
+        phase's bounds."""
+        wp, m, dev, kern = self.wp, self._motion, self.model.device, _motion_kernels()
+        k = m["k"]
+        if k == 0 or frame > k:
+            return
+        at, still = min(frame, k - 1), int(frame >= k)
+        for w, arr in enumerate(m["frames"]):
+            if arr is None:
+                continue
+            mesh = self._meshes[w].mesh
+            n = mesh.points.shape[0]
+            wp.launch(kern["body"], dim=n, inputs=[arr, at, n, float(self.sol.frame_dt), still],
+                      outputs=[mesh.points, mesh.velocities], device=dev)
+            mesh.refit()
+        n_anchor = m["anchor_ids"].shape[0]
+        if n_anchor:
+            for state in (self.state0, self.state1):
+                wp.launch(kern["anchors"], dim=n_anchor, inputs=[m["anchors"], m["anchor_ids"], at * n_anchor],
+                          outputs=[state.particle_q], device=dev)
+        n_w = len(self.sizes)
+        wp.copy(self.model.shape_collision_aabb_lower, m["lo"], src_offset=at * n_w, count=n_w)
+        wp.copy(self.model.shape_collision_aabb_upper, m["hi"], src_offset=at * n_w, count=n_w)
+
+    # --- stepping -------------------------------------------------------------------------
+    def _substeps(self) -> None:
         dt = self.sol.frame_dt / self.sol.substeps
         for _ in range(self.sol.substeps):
             self.pipeline.collide(self.state0, self.contacts)
@@ -287,3 +374,64 @@ class ClothSim:
             if self.air_damping > 0:  # drag on absolute velocity: free hems stop swinging sooner
                 self.wp.launch(_damp_kernel(), dim=self.model.particle_count, device=self.model.device,
                                inputs=[self.state0.particle_qd, float(np.exp(-self.air_damping * dt))])
+
+    def step_frame(self) -> None:
+        """Advance one frame: `substeps` x (contacts against the body, one VBD step).
+
+        With `use_graph` the substeps are captured once (a CUDA graph; warp's recorded
+        operation stream on the CPU) and replayed: the same kernels with the same arguments, so
+        the same results, without Python and launch overhead. Everything a frame changes
+        between replays (stitch lengths, pin stiffness, body meshes) is written into arrays in
+        place. A capture Newton refuses (a host read inside the step) falls back to plain steps."""
+        wp = self.wp
+        if self.graph is not None:
+            wp.capture_launch(self.graph)
+            return
+        if self.use_graph:
+            states = self.state0, self.state1
+            try:
+                with wp.ScopedCapture(device=self.model.device) as capture:
+                    self._substeps()
+                self.graph = capture.graph
+            except Exception:  # noqa: BLE001 - any refusal: step without a graph from now on
+                self.state0, self.state1 = states
+                self.use_graph = False
+            else:
+                wp.capture_launch(self.graph)
+                return
+        self._substeps()
+
+
+def _motion_kernels():
+    """Kernels that move bodies, anchors and stitch lengths on the device, compiled once."""
+    if hasattr(_motion_kernels, "k"):
+        return _motion_kernels.k
+    wp = _warp()
+
+    @wp.kernel
+    def body_to_frame(motion: wp.array(dtype=wp.vec3d), frame: int, n: int, frame_dt: wp.float64, still: int,
+                      points: wp.array(dtype=wp.vec3), velocities: wp.array(dtype=wp.vec3)):
+        i = wp.tid()
+        x = motion[frame * n + i]
+        points[i] = wp.vec3(wp.float32(x[0]), wp.float32(x[1]), wp.float32(x[2]))
+        if still != 0:
+            velocities[i] = wp.vec3(0.0, 0.0, 0.0)
+        else:
+            p = motion[wp.max(frame - 1, 0) * n + i]
+            velocities[i] = wp.vec3(wp.float32((x[0] - p[0]) / frame_dt), wp.float32((x[1] - p[1]) / frame_dt),
+                                    wp.float32((x[2] - p[2]) / frame_dt))
+
+    @wp.kernel
+    def place_anchors(anchors: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32), offset: int,
+                      q: wp.array(dtype=wp.vec3)):
+        i = wp.tid()
+        q[ids[i]] = anchors[offset + i]
+
+    @wp.kernel
+    def scale_rest(ids: wp.array(dtype=wp.int32), base: wp.array(dtype=wp.float64), scale: wp.float64,
+                   rest: wp.array(dtype=float)):
+        i = wp.tid()
+        rest[ids[i]] = wp.float32(base[i] * scale)
+
+    _motion_kernels.k = {"body": body_to_frame, "anchors": place_anchors, "scale": scale_rest}
+    return _motion_kernels.k

@@ -52,16 +52,33 @@ def _targets(targets) -> tuple[list[str], np.ndarray]:
     return names, stack
 
 
-def _sim(garment: ClothMesh, body: SimBody, n_worlds: int, cfg: PoseConfig, device: str):
+@dataclass(frozen=True)
+class PoseJob:
+    """One draped garment to pose: the welded `garment` on `body`'s canonical pose, `targets`
+    {name: theta (J, 3)} or a sequence of thetas, and its settings."""
+
+    garment: ClothMesh
+    body: SimBody
+    targets: Mapping[str, np.ndarray] | Sequence[np.ndarray]
+    cfg: PoseConfig = PoseConfig()
+
+
+def _sim(worlds: Sequence[tuple[ClothMesh, SimBody]], cfg: PoseConfig, device: str):
+    """One model of worlds (garment, body) (several worlds may share a garment)."""
     from .newton_backend import ClothSim, WorldSpec
 
     d = cfg.drape
-    # The waistband's attachment (PinConfig.hold_labels) goes on posing: anchored where the band
-    # was draped, riding on the skin as the body moves.
-    pins = pin_vertices(garment, d.pins.hold_labels)
-    skin = skin_attachment(garment.vertices[pins], body.rest_vertices, body.faces) if len(pins) else None
-    sim = ClothSim([WorldSpec(garment, body.rest_vertices, body.faces, None, pins, skin) for _ in range(n_worlds)],
-                   d.cloth, d.contact, d.solver, device, d.self_contact)
+    specs, attachments = [], {}
+    for garment, body in worlds:
+        # The waistband's attachment (PinConfig.hold_labels) goes on posing: anchored where the band
+        # was draped, riding on the skin as the body moves.
+        key = (id(garment), id(body))
+        if key not in attachments:
+            pins = pin_vertices(garment, d.pins.hold_labels)
+            attachments[key] = pins, (skin_attachment(garment.vertices[pins], body.rest_vertices, body.faces)
+                                      if len(pins) else None)
+        specs.append(WorldSpec(garment, body.rest_vertices, body.faces, None, *attachments[key]))
+    sim = ClothSim(specs, d.cloth, d.contact, d.solver, device, d.self_contact)
     sim.set_contact(d.contact.ke, d.contact.mu)
     sim.set_pins(d.pins.hold_ke)
     sim.set_gravity(d.solver.gravity)
@@ -69,23 +86,30 @@ def _sim(garment: ClothMesh, body: SimBody, n_worlds: int, cfg: PoseConfig, devi
     return sim
 
 
-def _frame(name, theta, x, body_v, settling, w, frames, run: RunState, seconds: float) -> PoseFrame:
-    at = settling.settled[w]
-    metrics = {"frames": (at + 1) if at is not None else frames, "settled": at is not None and run.failure[w] is None,
-               "moving_fraction": float(settling.moving[w]), "seconds": seconds, "failure": run.failure[w]}
+def _frame(name, theta, x, body_v, end, w, run: RunState, seconds: float) -> PoseFrame:
+    at = end.settled[w]
+    metrics = {"frames": end.frames[w], "settled": at is not None and run.failure[w] is None,
+               "moving_fraction": float(end.moving[w]), "seconds": seconds, "failure": run.failure[w]}
     return PoseFrame(name, theta, x, body_v, metrics, run.failure[w])
 
 
-def _parallel(garment, body, names, thetas, cfg: PoseConfig, device, progress) -> list[PoseFrame]:
-    canonical = np.zeros_like(thetas[0])
-    motions = [body.pose(interpolate_poses(canonical, t, cfg.frames))[0] for t in thetas]
+def _parallel(jobs: Sequence[tuple[ClothMesh, SimBody, list[str], np.ndarray]], cfg: PoseConfig, device,
+              progress) -> list[list[PoseFrame]]:
+    """Every target of every job (garment, body, names, thetas (K, J, 3)) as one world of one model."""
+    worlds = [(g, b, n, t) for g, b, names, thetas in jobs for n, t in zip(names, thetas)]
+    motions = [b.pose(interpolate_poses(np.zeros_like(t), t, cfg.frames))[0] for _, b, _, t in worlds]
     run = RunState([m.reshape(-1, 3) for m in motions], cfg.drape.guard, progress)
-    sim = _sim(garment, body, len(thetas), cfg, device)
-    xs, settling = play_and_settle(sim, run, "pose", motions, cfg.drape.settle, cfg.frames + cfg.settle_frames,
-                                   cfg.frames + cfg.min_settle_frames)
-    seconds = run.elapsed() / len(thetas)
-    return [_frame(n, t, x, m[-1], settling, w, settling.frames, run, seconds)
-            for w, (n, t, x, m) in enumerate(zip(names, thetas, xs, motions))]
+    sim = _sim([(g, b) for g, b, _, _ in worlds], cfg, device)
+    xs, end = play_and_settle(sim, run, "pose", motions, cfg.drape.settle, cfg.frames + cfg.settle_frames,
+                              cfg.frames + cfg.min_settle_frames)
+    seconds = run.elapsed() / len(worlds)
+    frames = [_frame(n, t, x, m[-1], end, w, run, seconds)
+              for w, ((_, _, n, t), x, m) in enumerate(zip(worlds, xs, motions))]
+    out, at = [], 0
+    for _, _, names, _ in jobs:
+        out.append(frames[at:at + len(names)])
+        at += len(names)
+    return out
 
 
 def _chain(garment, body, names, thetas, cfg: PoseConfig, device, progress) -> list[PoseFrame]:
@@ -94,15 +118,45 @@ def _chain(garment, body, names, thetas, cfg: PoseConfig, device, progress) -> l
         paths.append(body.pose(interpolate_poses(prev, t, cfg.frames))[0])
         prev = t
     run = RunState([np.concatenate(paths).reshape(-1, 3)], cfg.drape.guard, progress)
-    sim = _sim(garment, body, 1, cfg, device)
+    sim = _sim([(garment, body)], cfg, device)
     out = []
     for name, theta, motion in zip(names, thetas, paths):
         t0 = run.elapsed()
-        xs, settling = play_and_settle(sim, run, f"pose {name}", [motion], cfg.drape.settle,
-                                       cfg.frames + cfg.settle_frames, cfg.frames + cfg.min_settle_frames)
-        out.append(_frame(name, theta, xs[0], motion[-1], settling, 0, settling.frames, run, run.elapsed() - t0))
+        xs, end = play_and_settle(sim, run, f"pose {name}", [motion], cfg.drape.settle,
+                                  cfg.frames + cfg.settle_frames, cfg.frames + cfg.min_settle_frames)
+        out.append(_frame(name, theta, xs[0], motion[-1], end, 0, run, run.elapsed() - t0))
         if run.failure[0] is not None:
             break  # later poses would start from a broken state
+    return out
+
+
+def _checked(job: PoseJob) -> tuple[list[str], np.ndarray]:
+    if not job.body.posable:
+        raise ValueError("posing needs a posable body (SimBody.from_model)")
+    validate_cloth(job.garment)
+    names, thetas = _targets(job.targets)
+    if thetas.shape[1] != job.body.skin_weights.shape[1]:
+        raise ValueError(f"target poses have {thetas.shape[1]} joints, the body {job.body.skin_weights.shape[1]}")
+    return names, thetas
+
+
+def pose_batch(jobs: Sequence[PoseJob], device: str = "cpu", progress: Progress | None = None) -> list[list[PoseFrame]]:
+    """Pose several garments: per job one PoseFrame per target, in order (in the chained mode a
+    failure ends its list early). Jobs with the same settings run as the worlds of one model
+    (every target a world; in parallel on a GPU); a world's result does not depend on the others.
+    ValueError for bad inputs (raised before anything is simulated)."""
+    parsed = [_checked(j) for j in jobs]
+    out: list = [None] * len(jobs)
+    groups: dict[PoseConfig, list[int]] = {}
+    for k, job in enumerate(jobs):
+        if job.cfg.from_canonical:
+            groups.setdefault(job.cfg, []).append(k)
+        else:
+            out[k] = _chain(job.garment, job.body, *parsed[k], job.cfg, device, progress)
+    for cfg, ids in groups.items():
+        batch = [(jobs[k].garment, jobs[k].body, *parsed[k]) for k in ids]
+        for k, frames in zip(ids, _parallel(batch, cfg, device, progress)):
+            out[k] = frames
     return out
 
 
@@ -113,14 +167,7 @@ def pose_garment(garment: ClothMesh, body: SimBody, targets: Mapping[str, np.nda
     at each target pose: {name: theta (J, 3)} or a sequence of thetas (radians, POSE_JOINTS
     order). `body` must be posable (SimBody.from_model). Returns one PoseFrame per target, in
     order (in the chained mode a failure ends the list early). ValueError for bad inputs."""
-    if not body.posable:
-        raise ValueError("posing needs a posable body (SimBody.from_model)")
-    validate_cloth(garment)
-    names, thetas = _targets(targets)
-    if thetas.shape[1] != body.skin_weights.shape[1]:
-        raise ValueError(f"target poses have {thetas.shape[1]} joints, the body {body.skin_weights.shape[1]}")
-    run = _parallel if cfg.from_canonical else _chain
-    return run(garment, body, names, thetas, cfg, device, progress)
+    return pose_batch([PoseJob(garment, body, targets, cfg)], device, progress)[0]
 
 
 def _pose_retry(entry: dict, cfg, t: QualityThresholds):
@@ -138,26 +185,40 @@ def _pose_retry(entry: dict, cfg, t: QualityThresholds):
     return None
 
 
+def pose_and_judge_batch(jobs: Sequence[PoseJob], body_faces: Sequence[np.ndarray],
+                         t: QualityThresholds = QualityThresholds(), device: str = "cpu", progress=None):
+    """Pose every job (`pose_batch`) and judge each pose (`judge_pose`, body faces body_faces[k]).
+    A failed pose is posed once more with the settings `_pose_retry` picks for its failure
+    (self-contact for interpenetrating folds, a longer settling budget for an unsettled one), so
+    only those pay for them; the retries of all jobs run as one more batch per setting. Returns
+    per job (frames, entries): the kept PoseFrame per pose, in order, and per pose its entry with
+    "self_contact" (the setting that produced it) and, for a retried pose, "first_reason"."""
+    results = []
+    for job, frames, faces in zip(jobs, pose_batch(jobs, device, progress), body_faces):
+        entries = {f.name: {**judge_pose(job.garment, f, faces, t), "self_contact": job.cfg.drape.self_contact.enabled}
+                   for f in frames}
+        results.append(({f.name: f for f in frames}, entries))
+    again_jobs, owners = [], []
+    for k, (job, (_, entries)) in enumerate(zip(jobs, results)):
+        retries: dict = {}
+        for name, e in entries.items():
+            if not e["ok"] and (again := _pose_retry(e, job.cfg, t)) is not None:
+                retries.setdefault(again, []).append(name)
+        targets = job.targets if isinstance(job.targets, Mapping) else dict(zip(_targets(job.targets)[0], job.targets))
+        for again, names in retries.items():
+            again_jobs.append(PoseJob(job.garment, job.body, {n: targets[n] for n in names}, again))
+            owners.append(k)
+    for k, job, frames in zip(owners, again_jobs, pose_batch(again_jobs, device, progress)):
+        by_name, entries = results[k]
+        for f in frames:
+            first = entries[f.name]["reason"]
+            entries[f.name] = {**judge_pose(job.garment, f, body_faces[k], t),
+                               "self_contact": job.cfg.drape.self_contact.enabled, "first_reason": first}
+            by_name[f.name] = f
+    return [(list(by_name.values()), entries) for by_name, entries in results]
+
+
 def pose_and_judge(garment: ClothMesh, body, targets: dict, cfg, body_f: np.ndarray,
                    t: QualityThresholds = QualityThresholds(), device: str = "cpu", progress=None):
-    """Pose `garment` on `body` at `targets` {name: theta (J, 3)} (`pose_garment` with PoseConfig
-    `cfg`) and judge each pose (`judge_pose`, body faces body_f). A failed pose is posed once more
-    with the settings `_pose_retry` picks for its failure (self-contact for interpenetrating
-    folds, a longer settling budget for an unsettled one), so only those pay for them. Returns
-    (frames, entries): the kept PoseFrame per pose, in order, and per pose its entry with
-    "self_contact" (the setting that produced it) and, for a retried pose, "first_reason"."""
-    frames = pose_garment(garment, body, targets, cfg, device, progress)
-    entries = {f.name: {**judge_pose(garment, f, body_f, t), "self_contact": cfg.drape.self_contact.enabled}
-               for f in frames}
-    by_name = {f.name: f for f in frames}
-    retries: dict = {}
-    for name, e in entries.items():
-        if not e["ok"] and (again := _pose_retry(e, cfg, t)) is not None:
-            retries.setdefault(again, []).append(name)
-    for again, names in retries.items():
-        for f in pose_garment(garment, body, {n: targets[n] for n in names}, again, device, progress):
-            first = entries[f.name]["reason"]
-            entries[f.name] = {**judge_pose(garment, f, body_f, t), "self_contact": again.drape.self_contact.enabled,
-                               "first_reason": first}
-            by_name[f.name] = f
-    return [by_name[n] for n in by_name], entries
+    """`pose_and_judge_batch` of one garment: (frames, entries)."""
+    return pose_and_judge_batch([PoseJob(garment, body, targets, cfg)], [body_f], t, device, progress)[0]

@@ -8,7 +8,8 @@ A sample that explodes or fails the quality gate (`quality` thresholds) is retri
 safer settings (`safer`: cloth self-contact on, or more substeps and iterations where it already
 was); if it still fails it is kept, rejected, with its metrics and reason, and excluded downstream.
 
-`pose` files per sample (one sample per drape; all its poses run as worlds of one model):
+`pose` files per sample (one sample per drape; all its poses run as worlds of one model, and with
+`batch_size` > 1 those of several drapes too):
   pose_<name>.npz  garment_vertices (M, 3), body_vertices (V, 3), theta (J, 3), float32
   poses.json       per pose: metrics, quality and ok / reason
   strip.png        one front view per pose
@@ -159,9 +160,13 @@ class PoseStageConfig:
     random_scale: float = doc_field("scale of the random poses' joint ranges (0-1)", 0.5)
     sim: PoseConfig = doc_field("motion and settling at each pose", default_factory=PoseConfig)
     quality: QualityThresholds = doc_field("quality gate per pose", default_factory=QualityThresholds)
+    batch_size: int = doc_field("garments posed together (all their poses are worlds of one Newton model, one "
+                                "task): 1 on the CPU unless set; fixed chunks of the plan, as drape's", 1)
 
     def __post_init__(self) -> None:
         from model.body.poses import POSE_NAMES
+        if self.batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
 
         bad = [p for p in self.poses if p not in POSE_NAMES]
         if bad:
@@ -202,16 +207,48 @@ class Pose(Stage):
     def samples(self, cfg, upstream):
         return [Sample(id=d, inputs={"drape": (d,), "bodies": (ids.split(d)[1],)}) for d in upstream["drape"]]
 
-    def run(self, cfg: PoseStageConfig, inputs, ctx):
-        from . import write_strip_png
-        from .posing import pose_and_judge
+    def batch_size(self, cfg: PoseStageConfig) -> int:
+        return cfg.batch_size
 
-        body, model = _posable_body(inputs["bodies"][0], ctx)
-        drape = inputs["drape"][0]
-        garment = files.read_garment(drape)
-        frames, report = pose_and_judge(garment, body, _targets(cfg, ctx.shared_rng),
-                                        with_drape_contact(cfg.sim, drape.metrics), model.shell_faces, cfg.quality,
-                                        device=ctx.device)
+    def run(self, cfg: PoseStageConfig, inputs, ctx):
+        return self._unwrap(self.run_batch(cfg, [inputs], [ctx])[0])
+
+    @staticmethod
+    def _unwrap(result):
+        if isinstance(result, BaseException):
+            raise result
+        return result
+
+    def run_batch(self, cfg: PoseStageConfig, inputs, ctxs):
+        """Every pose of every member's garment as a world of one Newton model per setting
+        (`pose_and_judge_batch`); a member whose inputs cannot be read fails alone."""
+        from .posing import PoseJob, pose_and_judge_batch
+
+        jobs, members, out = [], [], [None] * len(ctxs)
+        for k, (inp, ctx) in enumerate(zip(inputs, ctxs)):
+            try:
+                body, model = _posable_body(inp["bodies"][0], ctx)
+                drape = inp["drape"][0]
+                jobs.append(PoseJob(files.read_garment(drape), body, _targets(cfg, ctx.shared_rng),
+                                    with_drape_contact(cfg.sim, drape.metrics)))
+                members.append((k, model))
+            except Exception as exc:  # that member's own bad input
+                out[k] = exc
+        if jobs:
+            results = pose_and_judge_batch(jobs, [m.shell_faces for _, m in members], cfg.quality,
+                                           device=ctxs[0].device)
+            for (k, model), job, (frames, report) in zip(members, jobs, results):
+                try:
+                    out[k] = self._finish(frames, report, job.garment, model, ctxs[k])
+                except Exception as exc:  # Rejected (kept with its files) or a failure of this member
+                    out[k] = exc
+        return out
+
+    @staticmethod
+    def _finish(frames, report, garment, model, ctx) -> dict:
+        """Write one sample's pose files; Rejected when no pose passed the gate."""
+        from . import write_strip_png
+
         for f in frames:
             if not f.failure:
                 np.savez(ctx.out_dir / files.pose_file(f.name), garment_vertices=f.garment_vertices.astype(np.float32),
