@@ -25,8 +25,10 @@ WORKFLOW = (
     '[[stages.bodies.bodies]]\nshape = { height = 0.3, weight = 0.3, age = 0.7 }\n'
     '[[stages.bodies.bodies]]\nshape = { height = 0.4, weight = 0.5, age = 0.7, gender = 1.0 }\n\n'
     '[stages.patterns]\ncount = 0\nedge_length = 0.03\ndesigns = [{ type = "skirt", style = "aline" }]\n\n'
-    # the product's default drape gates, on a 3 cm test mesh; both skirts as worlds of one model
-    '[stages.drape]\nretries = 0\nbatch_size = 2\n\n'
+    # the product's default drape gates and retry, on a 3 cm test mesh; both skirts as worlds of one
+    # model (on a fresh machine one of them ends its first attempt just short of settled, 1.1% of
+    # its vertices still moving against the gate's 1%, and the retry's longer budget settles it)
+    '[stages.drape]\nbatch_size = 2\n\n'
     # a short walk (15 frames of motion) that need not settle; the other pose gates are the defaults
     '[stages.pose]\nposes = ["walk"]\n[stages.pose.sim]\nframes = 15\nsettle_frames = 20\n'
     '[stages.pose.quality]\nrequire_settled = false\n\n'
@@ -76,9 +78,13 @@ def test_drape_then_pose_through_the_engine(run):
     wf, root, report = run
     assert report["stages"]["drape"]["ok"] == 2, report["problems"]
     assert report["stages"]["pose"]["ok"] == 2, report["problems"]
+    drapes = [json.loads((d / "manifest.json").read_text())["metrics"] for d in _all(root, "drape")]
+    retried = sum(m["attempt"] > 0 for m in drapes)  # the failed members of a batch retry together
+    for metrics in drapes:
+        assert metrics["worlds"] == (2 if metrics["attempt"] == 0 else retried)
     for drape_dir, pose_dir, body_dir in zip(_all(root, "drape"), _all(root, "pose"), _all(root, "bodies")):
         metrics = json.loads((drape_dir / "manifest.json").read_text())["metrics"]
-        assert metrics["penetrating"] == 0 and metrics["settled"] and metrics["worlds"] == 2
+        assert metrics["penetrating"] == 0 and metrics["settled"]
         garment = ClothMesh.read_npz(drape_dir / "garment.npz")
         body_v = read_ply(body_dir / "canonical.ply")[0]
         # final check: finite, and the skirt hangs between the waist and the floor

@@ -1,8 +1,8 @@
 """Per-world checks of a running `ClothSim`, computed on its device after every frame: the guards
 (NaN, speed, extent), settling (moving fraction, quiet frames) and, while sewing, the largest seam
 gap. A world *finishes* at its first guard failure or when its phase's goal is met (settled; seams
-closed), and its cloth positions are frozen into a snapshot at that frame, while the model keeps
-stepping the others.
+closed), and its cloth positions are frozen into a snapshot at that frame; its particles are then
+made inactive (the solver skips them) while the model steps the others.
 
 Why on the device: a GPU run that copied every world's positions to the host after every frame
 spent its time in copies and synchronisation. Here the host reads a few (W,) arrays every
@@ -121,11 +121,22 @@ def _kernels():
             snap[i] = q[particle[i]]
 
     @wp.kernel
+    def set_active(particle: wp.array(dtype=wp.int32), world: wp.array(dtype=wp.int32),
+                   done: wp.array(dtype=wp.int32), active: int, flags: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        p = particle[i]
+        if done[world[i]] == -1:
+            flags[p] = flags[p] | active
+        else:
+            flags[p] = flags[p] & ~active
+
+    @wp.kernel
     def gather(q: wp.array(dtype=wp.vec3), particle: wp.array(dtype=wp.int32), dst: wp.array(dtype=wp.vec3)):
         i = wp.tid()
         dst[i] = q[particle[i]]
 
-    _kernels.k = {"stats": cloth_stats, "gaps": seam_gaps, "update": update_worlds, "freeze": freeze, "gather": gather}
+    _kernels.k = {"stats": cloth_stats, "gaps": seam_gaps, "update": update_worlds, "freeze": freeze, "gather": gather,
+                 "active": set_active}
     return _kernels.k
 
 
@@ -180,6 +191,15 @@ class Monitor:
                            wp.array(pairs[:, 1].astype(np.int32), dtype=wp.int32, device=dev),
                            wp.array(sw, dtype=wp.int32, device=dev)]
         self.frames = 0
+        self._retire()
+
+    def _retire(self) -> None:
+        """Cloth particles of finished worlds inactive (the solver skips them: a batch costs less
+        as its worlds finish), those of running worlds active (a sim reused for another phase)."""
+        sim = self.sim
+        self.wp.launch(self.k["active"], dim=self.particle.shape[0], device=sim.model.device,
+                       inputs=[self.particle, self.world, self.done, int(sim.newton.ParticleFlags.ACTIVE)],
+                       outputs=[sim.model.particle_flags])
 
     def after_frame(self, frame: int) -> None:
         """Launch the checks of the state after `frame` (frames count from 0 within the phase)."""
@@ -204,6 +224,7 @@ class Monitor:
         wp.launch(k["freeze"], dim=self.particle.shape[0], inputs=[q, self.particle, self.world, self.done, frame],
                   outputs=[self.snap], device=dev)
         wp.copy(self.prev, q)
+        self._retire()
         self.frames = frame + 1
 
     def poll(self) -> np.ndarray:
