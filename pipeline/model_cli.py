@@ -117,17 +117,32 @@ def generate(
     model_dir: ModelArg, out: OutArg,
     sample: Annotated[Optional[str], typer.Option(help='sample JSON, e.g. \'{"identity": "random", "pose": "t_pose"}\'')] = None,
     count: Annotated[int, typer.Option(help="samples to draw (random codes differ per sample)")] = 1,
+    unified: Annotated[bool, typer.Option(help="also write <stem>_clothed.ply: the clothed body as one surface of "
+                                               "the unified field min(|f_i|, f_c), deformed to the sample")] = False,
     resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
 ) -> None:
-    """Generate clothed bodies (body and garment .ply, a picture each) from codes, shapes and poses."""
+    """Generate clothed bodies (body and garment .ply, a picture each) from codes, shapes and poses;
+    garment vertices inside the body are pushed out (the collision fix)."""
+    import numpy as np
+
+    from core.meshio import write_ply
+    from model.generate import compose
     from model.generate.render import render_sample_png
     from model.generate.session import write_sample
 
     model, mesher = _setup(model_dir, resolution, device)
     for k in range(count):
-        meshes = mesher.meshes(_resolve(model, sample, seed + k))
+        s = _resolve(model, sample, seed + k)
+        meshes = mesher.meshes(s)
         paths = write_sample(meshes, out, f"sample{k:03d}")
         paths.append(render_sample_png(meshes.body, meshes.garment, out / f"sample{k:03d}.png"))
+        if unified:
+            v, f = compose.unified_mesh(model, s.z_i, s.z_c, mesher.grid)
+            posed = not np.allclose(s.theta, 0.0)
+            v = compose.deform_vertices(model, v, s.z_i, s.z_c, s.beta_s, s.theta if posed else None,
+                                        mesher.rest_joints(s.beta_s) if posed else None)
+            paths.append(out / f"sample{k:03d}_clothed.ply")
+            write_ply(paths[-1], v, f)
         typer.echo("\n".join(str(p) for p in paths))
 
 

@@ -136,11 +136,13 @@ def test_canon_fields_shards_and_train_follow(run):
     assert set(index.kinds) == {"identity_sdf", "clothing_udf", "shape_pairs", "skinning", "pose"}
     assert index.vocabulary["pose"] == ["walk"] and index.vocabulary["garment"] == ["x000"]
     assert index.vocabulary["identity"] == ["id000", "id001"]
-    # The trained model loads back and has one code per identity and per garment sample.
+    # The trained model loads back with one code per identity and one per garment design: both
+    # bodies wear design x000, so they share its clothing code (the fit on each body is left to
+    # the shape space).
     from model.train.checkpoint import load_model
 
     model = load_model(_one(root, "train") / "model")
-    assert len(model.identity_codes) == 2 and len(model.garment_codes) == 2
+    assert len(model.identity_codes) == 2 and model.garment_codes.names == ["x000"]
     res = CliRunner().invoke(app, ["data", "outputs", str(wf), "train"])
     assert res.exit_code == 0 and str(_one(root, "train")) in res.output
     # A rerun finds every sample done.
@@ -148,7 +150,7 @@ def test_canon_fields_shards_and_train_follow(run):
     assert all(r["cached"] == r["total"] for r in again["stages"].values()), again["stages"]
 
 
-def test_final_checks_on_the_data(run):
+def test_final_checks_on_the_data(run, body_model):
     import igl
 
     _, root, _ = run
@@ -177,3 +179,21 @@ def test_final_checks_on_the_data(run):
     # Skinning weights are a partition of unity.
     for rec in skin:
         assert rec["weights"].min() >= 0 and np.allclose(rec["weights"].sum(1), 1, atol=1e-4)
+    # One frame: skinning points lie where the skinning field is evaluated, on the mean-shape
+    # body (group 0: surface) and on each garment's mean-shape mesh (group 254), whatever the
+    # body's own shape.
+    mv = body_model.mean_body().rest_vertices[0].double().numpy()
+    mf = np.asarray(body_model.shell_faces, np.int64)
+    canon = {json.loads((d / "manifest.json").read_text())["sample_id"]: d for d in _all(root, "canon")}
+    for d in _all(root, "fields"):
+        sid = json.loads((d / "manifest.json").read_text())["sample_id"]
+        with np.load(d / "skinning.npz") as z:
+            p, group = z["points"].astype(np.float64), z["group"]
+        if sid in canon:
+            gv, gf, _ = read_ply(canon[sid] / "mean_shape.ply")
+            target, faces, on = gv.astype(np.float64), gf.astype(np.int64), group == 254
+        else:
+            target, faces, on = mv, mf, group == 0
+        assert on.sum() > 100
+        d2, _, _ = igl.point_mesh_squared_distance(p[on], target, faces)
+        assert np.sqrt(d2).max() < 1e-4, sid

@@ -1,6 +1,7 @@
 """Clothed bodies from codes: canonical meshes extracted from the implicit fields (body from the
 identity SDF, garment from the clothing UDF, separately), then their vertices carried to any
-shape and pose by the deformation fields (``FourSpaceModel.deform``)."""
+shape and pose by the deformation fields (``FourSpaceModel.deform``), then the collision fix
+(garment vertices inside the body pushed out)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -26,6 +27,7 @@ class ClothedBody:
     z_c: torch.Tensor
     beta_s: np.ndarray
     theta: np.ndarray | None
+    pushed_out: int = 0  # garment vertices the collision fix moved out of the body
 
 
 def body_mesh(model: FourSpaceModel, z_i: torch.Tensor, grid: GridConfig,
@@ -41,6 +43,15 @@ def garment_mesh(model: FourSpaceModel, z_c: torch.Tensor, grid: GridConfig, z_i
     zc = z_c.to(model.device)
     zi = None if z_i is None else z_i.to(model.device)
     return extract_udf(lambda p: model.garment_udf(p[None], zc, zi)[0], grid, cfg, model.device)
+
+
+def unified_mesh(model: FourSpaceModel, z_i: torch.Tensor, z_c: torch.Tensor, grid: GridConfig,
+                 cfg: UDFExtractConfig = UDFExtractConfig()) -> Mesh:
+    """The canonical clothed body as one surface: MeshUDF extraction of the unified field
+    min(|f_i|, f_c) (the paper's single clothed-human field; body and garment meshes stay
+    separate in `clothed_body`)."""
+    zi, zc = z_i.to(model.device), z_c.to(model.device)
+    return extract_udf(lambda p: model.unified_udf(p[None], zi, zc)[0], grid, cfg, model.device)
 
 
 def deform_vertices(model: FourSpaceModel, vertices: np.ndarray, z_i: torch.Tensor, z_c: torch.Tensor,
@@ -64,8 +75,15 @@ def deform_vertices(model: FourSpaceModel, vertices: np.ndarray, z_i: torch.Tens
 
 def clothed_body(model: FourSpaceModel, z_i: torch.Tensor, z_c: torch.Tensor, beta_s: np.ndarray,
                  theta: np.ndarray | None, rest_joints: np.ndarray | None, grid: GridConfig,
-                 canonical: tuple[Mesh, Mesh] | None = None) -> ClothedBody:
-    """Extract (or reuse ``canonical`` = (body, garment)) and deform both meshes."""
+                 canonical: tuple[Mesh, Mesh] | None = None, margin: float = 0.003) -> ClothedBody:
+    """Extract (or reuse ``canonical`` = (body, garment)) and deform both meshes; then the
+    collision fix (`model.extract.collision.push_out`, `margin` m): garment vertices inside the
+    deformed body are pushed out along its normal."""
+    from model.extract.collision import push_out
+
     body, garment = canonical or (body_mesh(model, z_i, grid), garment_mesh(model, z_c, grid, z_i))
-    posed = [(deform_vertices(model, m[0], z_i, z_c, beta_s, theta, rest_joints), m[1]) for m in (body, garment)]
-    return ClothedBody(body=posed[0], garment=posed[1], z_i=z_i, z_c=z_c, beta_s=beta_s, theta=theta)
+    (bv, bf), (gv, gf) = [(deform_vertices(model, m[0], z_i, z_c, beta_s, theta, rest_joints), m[1])
+                          for m in (body, garment)]
+    gv, moved = push_out(gv, bv, bf, margin)
+    return ClothedBody(body=(bv, bf), garment=(gv.astype(np.float32), gf), z_i=z_i, z_c=z_c, beta_s=beta_s,
+                       theta=theta, pushed_out=moved)

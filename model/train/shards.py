@@ -7,10 +7,11 @@
 Record kinds map to training stages: identity_sdf -> identity, clothing_udf -> clothing,
 shape_pairs -> shape, skinning -> skinning, pose -> pose. Objects:
 - identities: the dataset's identity vocabulary (an identity's code index = its label code);
-- garments: one per fields sample that has a clothing-UDF record (`<design>__<body>`, the part of
-  a record's sample id before "/"): a made-to-measure garment transferred to the mean shape
-  still fits like its own body's, so each is its own object; the design id stays in the
-  `garment` label for analysis.
+- garments: one per garment *design* (the part of a record's sample id before "__", which the
+  `garment` label also holds): every body a design is made to measure for contributes its
+  canonicalised garment (on the mean shape) to the same clothing code, so the clothing space holds
+  designs and the fit of a design on a body is left to the shape space (the paper's
+  disentanglement; one code per (design, body) pair would let a code absorb the body).
 Pose samples use the mean-shape points as x^c (the model shapes, then poses them); the posed
 UDF queries of pose records are not used (the contract's UDF-consistency term wants canonical
 queries, which these shards do not hold). UDF gradients on the garment surface (udf 0) are
@@ -37,8 +38,8 @@ STAGE_KINDS = {"identity": "identity_sdf", "clothing": "clothing_udf", "shape": 
 
 
 def garment_object(sample_id: str) -> str:
-    """The garment object of a record: its fields sample (`<design>__<body>/<record>` -> before "/")."""
-    return sample_id.split("/", 1)[0]
+    """The garment object of a record: its design (`<design>__<body>/<record>` -> `<design>`)."""
+    return sample_id.split("/", 1)[0].split("__", 1)[0]
 
 
 class _Endless(IterableDataset):
@@ -104,8 +105,8 @@ class ShardData:
     def _garment(self, item: Mapping[str, Any]) -> torch.Tensor:
         name = garment_object(item["sample_id"])
         if name not in self._garment_index:
-            raise DataError(f"{self.root}: record {item['sample_id']} belongs to garment {name!r}, which has no "
-                            "clothing_udf record (its code would never be trained)")
+            raise DataError(f"{self.root}: record {item['sample_id']} belongs to garment design {name!r}, which has "
+                            "no clothing_udf record (its code would never be trained)")
         return torch.tensor(self._garment_index[name], dtype=torch.int64)
 
     def _identity(self, item):

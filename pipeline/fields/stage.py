@@ -4,12 +4,12 @@ records (one .npz per record kind, laid out as `core.shards.schema`).
 Two sample kinds, so that each object contributes its points once:
   body `<body id>` (one per `bodies` sample):
     identity_sdf.npz  SDF samples of the mean-shape identity body
-    skinning.npz      points near the aligned rest body with its weights
+    skinning.npz      points near the mean body (the canonical frame) with this body's vertex weights
     shape_pairs.npz   mean body <-> aligned body correspondences (+ beta_s)
   garment `<design>__<body>` (one per `canon` sample):
     clothing_udf.npz  UDF samples (+ gradients) of the garment on the mean shape, uniform points
                       over the mean body's box and (udf.body_near_count) points near its skin
-    skinning.npz      points on the garment with its transferred weights
+    skinning.npz      points on the garment at the mean shape with its transferred weights
     shape_pairs.npz   mean-shape garment <-> garment on its body (+ beta_s)
     pose_<name>.npz   per pose: x^c / x^p / mean-shape points of body and garment, posed UDF
                       queries (+ theta, beta_s, rest_joints)
@@ -57,7 +57,9 @@ def labels_of(body, garment: str | None = None, pose: str | None = None) -> dict
 @register
 class Fields(Stage):
     name = "fields"
-    code_version = "2"  # 2: every record draws from its own stream (ctx.rng), not one shared by all samples
+    # 2: every record draws from its own stream (ctx.rng), not one shared by all samples; 3: skinning
+    # samples at the mean shape (where the field is evaluated), not on the shaped body and garment
+    code_version = "3"
     Config = FieldsStageConfig
     inputs = ("canon", "bodies")
     dependencies = ("numpy", "torch", "warp-lang", "libigl")
@@ -103,7 +105,10 @@ class Fields(Stage):
         sdf = identity_sdf_samples(ident, body.faces, ctx.rng("identity_sdf"), cfg.sdf, sign=cfg.sign, **query)
         write_record(ctx.out_dir, "identity_sdf", "identity_sdf", sdf, labels, table)
         aligned = alignment_to_mean(body.joints, mean.joints).points(body.vertices)
-        skin = skinning_samples(aligned, body.faces, body.weights, ctx.rng("skinning"),
+        # The skinning field is evaluated at canonical (mean-shape) points (FourSpaceModel.deform:
+        # weights of x_d), so it is sampled there: on the mean body, with the body's vertex
+        # weights (Anny's weights are per vertex, the same for every shape).
+        skin = skinning_samples(mean.vertices, mean.faces, body.weights, ctx.rng("skinning"),
                                 dataclasses.replace(cfg.skinning, garment_count=0), **query)
         write_record(ctx.out_dir, "skinning", "skinning", skin, labels, table)
         pairs = shape_pairs(mean.vertices, aligned, body.faces, ctx.rng("shape_pairs"), cfg.shape)
@@ -130,8 +135,9 @@ class Fields(Stage):
         # Body counts 0: only garment points, with their transferred weights (the body's own
         # record has the body).
         skin_cfg = dataclasses.replace(cfg.skinning, surface_count=0, near_counts=(), near_sigmas=())
-        skin = skinning_samples(c["body"], bf, mean.weights, ctx.rng("skinning"), skin_cfg,
-                                garment_vertices=c["garment"], garment_faces=gf, garment_weights=c["weights"], **query)
+        skin = skinning_samples(mean.vertices, bf, mean.weights, ctx.rng("skinning"), skin_cfg,
+                                garment_vertices=c["mean_garment"], garment_faces=gf, garment_weights=c["weights"],
+                                **query)  # on the garment at the mean shape, where the field is evaluated
         write_record(ctx.out_dir, "skinning", "skinning", skin, labels, table)
         for p, name in enumerate(c["poses"].tolist()):
             rec = pose_samples(c["body"], c["posed_body"][p], bf, ctx.rng(f"pose_{name}"), cfg.pose,

@@ -71,9 +71,11 @@ def check_required(require: tuple[str, ...], kinds: set[str], usable: dict[str, 
 
 def reference_meshes(data, bodies, canons, ctx=None) -> dict:
     """Training meshes by the train_small keys: identity/<k> (mean-shape identity body, shell
-    faces) and garment/<name> (the canonical garment on the mean shape). ctx: the stage context
-    (its body-model cache setting), or None for the default."""
+    faces) and garment/<design> (the design's canonical garment on the mean shape, as made for
+    the first of its bodies). ctx: the stage context (its body-model cache setting), or None for
+    the default."""
     from core.meshio import read_ply
+    from model.train.shards import garment_object
     from pipeline.bodies import artifact as body_files
     from pipeline.canon import artifact as canon_files
 
@@ -83,10 +85,11 @@ def reference_meshes(data, bodies, canons, ctx=None) -> dict:
         label = body_files.BodyArtifact(art).labels["identity"]
         if label in data.identities and f"identity/{data.identities.index(label)}" not in meshes:
             meshes[f"identity/{data.identities.index(label)}"] = (read_ply(art.file(body_files.IDENTITY_ON_MEAN))[0], shell)
-    for art in canons:
-        if art.sample_id in data.garments:
+    for art in sorted(canons, key=lambda a: a.sample_id):  # a design's reference: its first body's garment
+        design = garment_object(art.sample_id)
+        if design in data.garments and f"garment/{design}" not in meshes:
             v, f, _ = read_ply(art.file(canon_files.MEAN_SHAPE))
-            meshes[f"garment/{art.sample_id}"] = (v, f)
+            meshes[f"garment/{design}"] = (v, f)
     return meshes
 
 

@@ -30,9 +30,12 @@ def test_help(command):
 
 def test_generate_interpolate_edit_animate(model_dir, tmp_path):
     sample = json.dumps({"identity": "random", "garment": 1, "shape": {"height": 0.7}, "pose": "walk"})
-    res = runner.invoke(app, ["generate", str(model_dir), str(tmp_path / "g"), "--sample", sample, "--resolution", "40"])
+    res = runner.invoke(app, ["generate", str(model_dir), str(tmp_path / "g"), "--sample", sample, "--resolution", "40",
+                              "--unified"])
     assert res.exit_code == 0, res.output
+    assert (tmp_path / "g" / "sample000_clothed.ply").stat().st_size > 1000  # the unified field's one surface
     assert (tmp_path / "g" / "sample000_body.ply").is_file() and (tmp_path / "g" / "sample000.png").is_file()
+    _assert_garment_outside(tmp_path / "g" / "sample000")
     res = runner.invoke(app, ["interpolate", str(model_dir), str(tmp_path / "i"), "--space", "shape",
                               "--b", '{"shape": {"weight": 1.0}}', "--steps", "3", "--resolution", "40"])
     assert res.exit_code == 0, res.output
@@ -45,6 +48,21 @@ def test_generate_interpolate_edit_animate(model_dir, tmp_path):
                               "--resolution", "40"])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "a" / "frame0001_body.ply").is_file()
+    _assert_garment_outside(tmp_path / "a" / "frame0001")
+
+
+def _assert_garment_outside(stem) -> None:
+    """The collision fix ran: no vertex of <stem>_garment.ply is inside <stem>_body.ply."""
+    import igl
+    import numpy as np
+
+    from core.meshio import read_ply
+
+    bv, bf, _ = read_ply(f"{stem}_body.ply")
+    gv, _, _ = read_ply(f"{stem}_garment.ply")
+    assert len(gv) > 0
+    w = igl.fast_winding_number(bv.astype(np.float64), bf.astype(np.int64), gv.astype(np.float64))
+    assert (np.abs(w) <= 0.5).all()
 
 
 def test_errors_are_messages(model_dir, tmp_path):

@@ -50,7 +50,7 @@ def shard_root(tmp_path_factory):
 def test_objects_are_identities_and_garment_samples(shard_root):
     data = ShardData(shard_root)
     assert data.identities == ["id0", "id1"]  # the identity vocabulary: code index = label code
-    assert data.garments == ["x000__b0", "x000__b1"]  # one object per made-to-measure garment
+    assert data.garments == ["x000"]  # one object per design, whatever bodies it was made for
     assert data.stage("shape") is None  # no shape_pairs records
 
 
@@ -64,7 +64,7 @@ def test_samples_follow_the_contract(shard_root, stage):
 def test_fields_are_mapped(shard_root):
     data = ShardData(shard_root)
     pose = next(iter(data.stage("pose", {"x_c": 25})))
-    assert int(pose["garment"]) == 1 and int(pose["identity"]) == 1
+    assert int(pose["garment"]) == 0 and int(pose["identity"]) == 1
     assert pose["garment_mask"].dtype == torch.bool
     clothing = next(iter(data.stage("clothing", {"points": 50})))
     on = clothing["udf"] == 0
@@ -92,4 +92,4 @@ def test_nabc_model_train_reads_a_shard_dataset(shard_root, tmp_path):
                                    "--stage", "identity", "--stage", "skinning"])
     assert res.exit_code == 0, res.output
     model = load_model(tmp_path / "m")
-    assert model.identity_codes.names == ["id0", "id1"] and model.garment_codes.names == ["x000__b0", "x000__b1"]
+    assert model.identity_codes.names == ["id0", "id1"] and model.garment_codes.names == ["x000"]
