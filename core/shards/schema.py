@@ -1,4 +1,5 @@
-"""The shard schema (version 2: pose records carry the mean-shape points and rest joints): record kinds, their fields, dtypes, shapes and value rules.
+"""The shard schema (version 3: pose records also carry each point unposed by reverse LBS; 2: the
+mean-shape points and rest joints): record kinds, their fields, dtypes, shapes and value rules.
 
 A record is one sample of one kind (e.g. the SDF samples of one identity body). Its fields belong
 to a group: "points" and "queries" fields have a leading axis of the record's point (query) count
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 FORMAT = "nabc-shards"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 LABELS = ("identity", "shape", "garment", "pose")
 GROUPS = ("points", "queries", "record")
 N_JOINTS = 20  # model.body.spaces.POSE_JOINTS
@@ -89,6 +90,9 @@ KINDS: dict[str, RecordKind] = {k.name: k for k in (
         _f("canonical", "float32", (3,), P, "finite", "x^c on the canonical body-with-shape / garment (m)"),
         _f("posed", "float32", (3,), P, "finite", "x^p the same points posed (m)"),
         _f("mean", "float32", (3,), P, "finite", "the same material points at the mean shape, rest pose (m)"),
+        _f("unposed", "float32", (3,), P, "finite", "the same points of the posed drape unposed by reverse LBS "
+           "(rest pose, the body's shape: the garment's pose-dependent folds in the canonical pose; body points "
+           "as canonical) (m)"),
         _f("part", "uint8", (), P, "part:2", "0 body, 1 garment"),
         _f("query", "float32", (3,), Q, "finite", "posed-space UDF query points (m)"),
         _f("query_udf", "float32", (), Q, "udf", "UDF of the posed surface, clipped at params.clip"),

@@ -99,6 +99,14 @@ class PoseStage(StageConfig):
     """max(0, eps - f_i(x_c + dx_p)) on garment points: cloth stays outside the body."""
     collision_eps: float = 0.002
     """eps (m) of the collision term."""
+    unposed_weight: float = 1.0
+    """|x_s - x_u|: the shaped, displaced canonical point against the posed drape unposed by reverse
+    LBS (shard pose records; absent in sources without them)."""
+    posed_udf_weight: float = 0.5
+    """|dist(q_p, deformed clothed points) - UDF_p(q_p)| for posed-space queries q_p with their exact
+    posed distances (shard pose records)."""
+    posed_udf_max: float = 0.05
+    """posed queries farther than this (m) from the posed surface are left out of posed_udf."""
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -50,6 +50,12 @@ pose       (pose displacement: canonical <-> posed correspondences of one clothe
     "x_c"           float32 (N, 3)  canonical points (mean shape, rest pose)
     "x_p"           float32 (N, 3)  where they are on the posed, shaped body
     "garment_mask"  bool (N,)       True where x_c is a garment point (collision applies)
+    "x_u"           float32 (N, 3)  optional: where the posed point is unposed by reverse LBS (rest
+                                    pose, shape beta_s; the target of x_s: the pose's folds
+                                    before skinning)
+    optional, posed-space UDF queries (both or none):
+    "query_p"       float32 (M, 3)  posed-space points near the posed clothed body
+    "query_udf"     float32 (M,)    their exact unsigned distance to it (clipped)
     optional, for the UDF-consistency term (all three or none):
     "udf_points"    float32 (M, 3)  canonical query points near the garment
     "udf"           float32 (M,)    their unsigned distance to the canonical garment
@@ -79,7 +85,8 @@ SCHEMA: dict[str, dict[str, tuple[tuple, str]]] = {
     "pose": {"identity": ((), "int"), "garment": ((), "int"), "beta_s": ((6,), "float"),
              "theta": ((20, 3), "float"), "rest_joints": ((20, 3), "float"),
              "x_c": ((None, 3), "float"), "x_p": ((None, 3), "float"),
-             "garment_mask": ((None,), "bool"), "udf_points": ((None, 3), "float"),
+             "garment_mask": ((None,), "bool"), "x_u": ((None, 3), "float"),
+             "query_p": ((None, 3), "float"), "query_udf": ((None,), "float"), "udf_points": ((None, 3), "float"),
              "udf": ((None,), "float"), "surface_p": ((None, 3), "float")},
 }
 REQUIRED: dict[str, tuple[str, ...]] = {
@@ -94,7 +101,8 @@ POINT_GROUPS: dict[str, dict[str, tuple[str, ...]]] = {
     "clothing": {"points": ("points", "udf", "grad")},
     "shape": {"points": ("points_mean", "points_shaped")},
     "skinning": {"points": ("points", "weights")},
-    "pose": {"x_c": ("x_c", "x_p", "garment_mask"), "udf_points": ("udf_points", "udf"),
+    "pose": {"x_c": ("x_c", "x_p", "garment_mask", "x_u"), "query_p": ("query_p", "query_udf"),
+             "udf_points": ("udf_points", "udf"),
              "surface_p": ("surface_p",)},
 }
 

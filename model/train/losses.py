@@ -70,7 +70,8 @@ def _nearest(query: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
 
 
 def pose_terms(model: FourSpaceModel, batch: dict, cfg: PoseStage) -> dict[str, torch.Tensor]:
-    """landmark, displacement, collision and (with UDF queries) udf_consistency terms."""
+    """landmark, displacement, collision and, where the batch has them, udf_consistency (canonical
+    queries), unposed (reverse-LBS targets) and posed_udf (posed queries) terms."""
     z_i, z_c = (z.detach() for z in model.codes(batch["identity"], batch["garment"]))
     args = (z_i, z_c, batch["beta_s"], batch["theta"], batch["rest_joints"])
     # 1. Correspondences: posed canonical points against their posed positions.
@@ -85,6 +86,17 @@ def pose_terms(model: FourSpaceModel, batch: dict, cfg: PoseStage) -> dict[str, 
     if "udf_points" in batch:
         posed_q = model.deform(batch["udf_points"], *args)["x_p"]
         terms["udf_consistency"] = (_nearest(posed_q, batch["surface_p"]) - batch["udf"]).abs().mean()
+    # 4. The unposed drape (canon's reverse LBS of the simulated pose): the pose's folds before
+    # skinning, a direct target for x_s that LBS cannot blur.
+    if "x_u" in batch:
+        terms["unposed"] = (out["x_s"] - batch["x_u"]).norm(dim=-1).mean()
+    # 5. Posed distances: posed-space queries keep their exact distance (from the shards) to the
+    # posed clothed body, here the deformed canonical points (near the surface only, where the
+    # cloud's spacing is small against the distance).
+    if "query_p" in batch:
+        near = (batch["query_udf"] < cfg.posed_udf_max).float()
+        err = (_nearest(batch["query_p"], out["x_p"]) - batch["query_udf"]).abs()
+        terms["posed_udf"] = (err * near).sum() / near.sum().clamp_min(1.0)
     return terms
 
 
@@ -99,7 +111,8 @@ WEIGHTS = {
     "shape": {"points": "points_weight"},
     "skinning": {"weights": "weights_weight"},
     "pose": {"landmark": "landmark_weight", "displacement": "displacement_weight",
-             "collision": "collision_weight", "udf_consistency": "udf_consistency_weight"},
+             "collision": "collision_weight", "udf_consistency": "udf_consistency_weight",
+             "unposed": "unposed_weight", "posed_udf": "posed_udf_weight"},
 }
 
 

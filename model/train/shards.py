@@ -12,9 +12,9 @@ shape_pairs -> shape, skinning -> skinning, pose -> pose. Objects:
   canonicalised garment (on the mean shape) to the same clothing code, so the clothing space holds
   designs and the fit of a design on a body is left to the shape space (the paper's
   disentanglement; one code per (design, body) pair would let a code absorb the body).
-Pose samples use the mean-shape points as x^c (the model shapes, then poses them); the posed
-UDF queries of pose records are not used (the contract's UDF-consistency term wants canonical
-queries, which these shards do not hold). UDF gradients on the garment surface (udf 0) are
+Pose samples use the mean-shape points as x^c (the model shapes, then poses them), the posed drape
+unposed by reverse LBS as x^u, and the posed-space UDF queries with their exact distances as
+query_p / query_udf (the posed_udf term). UDF gradients on the garment surface (udf 0) are
 zeroed, as the contract asks: there the sign of a UDF gradient is undefined.
 Streaming: every stage reads its shards through ``ShardDataset`` (shuffled across shards,
 checked when opened), epoch after epoch, so a dataset larger than memory trains too.
@@ -90,8 +90,9 @@ class ShardData:
             return None
         first = next(iter(POINT_GROUPS[name]))
         n = int((points or {}).get(first, 4096))
+        queries = int((points or {}).get("query_p", 1024)) if name == "pose" else 1
         ds = ShardDataset(self.root, kind, seed=self.seed + list(STAGE_KINDS).index(name), points_per_record=n,
-                          queries_per_record=1, verify_sha=self.verify_sha, rank=self.rank,
+                          queries_per_record=queries, verify_sha=self.verify_sha, rank=self.rank,
                           world_size=self.world_size)
         return _Endless(ds, getattr(self, f"_{name}"))
 
@@ -127,4 +128,5 @@ class ShardData:
     def _pose(self, item):
         return {"identity": self._code(item, "identity"), "garment": self._garment(item), "beta_s": item["beta_s"],
                 "theta": item["theta"], "rest_joints": item["rest_joints"], "x_c": item["mean"],
-                "x_p": item["posed"], "garment_mask": item["part"] == 1}
+                "x_p": item["posed"], "garment_mask": item["part"] == 1, "x_u": item["unposed"],
+                "query_p": item["query"], "query_udf": item["query_udf"]}

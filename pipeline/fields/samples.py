@@ -135,16 +135,20 @@ def pose_samples(canonical_body: np.ndarray, posed_body: np.ndarray, body_faces:
                  rng: np.random.Generator, cfg: PoseSampleConfig = PoseSampleConfig(), *,
                  garment_canonical: np.ndarray | None = None, garment_posed: np.ndarray | None = None,
                  garment_faces: np.ndarray | None = None, mean_body: np.ndarray | None = None,
-                 garment_mean: np.ndarray | None = None, **query_kw) -> dict[str, np.ndarray]:
+                 garment_mean: np.ndarray | None = None, garment_unposed: np.ndarray | None = None,
+                 **query_kw) -> dict[str, np.ndarray]:
     """Pose correspondences: canonical (N, 3) x^c on the canonical body-with-shape and garment,
     posed (N, 3) x^p the same material points posed, mean (N, 3) the same points at the mean
     shape (on mean_body (V, 3) / garment_mean (M, 3), same topologies; canonical if not given),
-    part (N,) uint8 (0 body, 1 garment); and query (M, 3) posed-space points with query_udf
+    unposed (N, 3) the same points of the posed drape unposed by reverse LBS (garment_unposed
+    (M, 3); body points and, without it, garment points: canonical), part (N,) uint8 (0 body,
+    1 garment); and query (M, 3) posed-space points with query_udf
     (M,) (clipped) and query_gradient (M, 3) of the posed surface, query_group (M,) uint8."""
     face, bary = sample_surface(canonical_body, body_faces, cfg.body_surface_count, rng)
     canon = [surface_points(canonical_body, body_faces, face, bary)]
     posed = [surface_points(posed_body, body_faces, face, bary)]
     mean = [surface_points(canonical_body if mean_body is None else mean_body, body_faces, face, bary)]
+    unposed = [canon[0]]
     part = [np.zeros(len(face), np.uint8)]
     surf_v, surf_f = np.asarray(posed_body, np.float64), np.asarray(body_faces, np.int64)
     if garment_canonical is not None:
@@ -153,6 +157,8 @@ def pose_samples(canonical_body: np.ndarray, posed_body: np.ndarray, body_faces:
         posed.append(surface_points(garment_posed, garment_faces, gface, gbary))
         mean.append(surface_points(garment_canonical if garment_mean is None else garment_mean, garment_faces,
                                     gface, gbary))
+        unposed.append(surface_points(garment_canonical if garment_unposed is None else garment_unposed,
+                                      garment_faces, gface, gbary))
         part.append(np.ones(len(gface), np.uint8))
         gv, gf = np.asarray(garment_posed, np.float64), np.asarray(garment_faces, np.int64)
         if cfg.query_surface == "garment":
@@ -161,5 +167,6 @@ def pose_samples(canonical_body: np.ndarray, posed_body: np.ndarray, body_faces:
             surf_v, surf_f = np.concatenate([surf_v, gv]), np.concatenate([surf_f, gf + len(surf_v)])
     udf = clothing_udf_samples(surf_v, surf_f, rng, cfg.query_mix, **query_kw)
     return {"canonical": np.concatenate(canon).astype(F32), "posed": np.concatenate(posed).astype(F32),
-            "mean": np.concatenate(mean).astype(F32), "part": np.concatenate(part), "query": udf["points"], "query_udf": udf["udf"],
+            "mean": np.concatenate(mean).astype(F32), "unposed": np.concatenate(unposed).astype(F32),
+            "part": np.concatenate(part), "query": udf["points"], "query_udf": udf["udf"],
             "query_gradient": udf["gradient"], "query_group": udf["group"]}

@@ -11,8 +11,8 @@ Two sample kinds, so that each object contributes its points once:
                       over the mean body's box and (udf.body_near_count) points near its skin
     skinning.npz      points on the garment at the mean shape with its transferred weights
     shape_pairs.npz   mean-shape garment <-> garment on its body (+ beta_s)
-    pose_<name>.npz   per pose: x^c / x^p / mean-shape points of body and garment, posed UDF
-                      queries (+ theta, beta_s, rest_joints)
+    pose_<name>.npz   per pose: x^c / x^p / mean-shape / unposed (canon's reverse-LBS drape)
+                      points of body and garment, posed UDF queries (+ theta, beta_s, rest_joints)
   labels.json         per file its record kind, labels (identity, shape, garment, pose ids), rows
                       and the UDF clip of clipped kinds
 Everything is in the aligned frame of DESIGN.md section 3 (the identity body is at the mean
@@ -58,7 +58,8 @@ def labels_of(body, garment: str | None = None, pose: str | None = None) -> dict
 class Fields(Stage):
     name = "fields"
     # 2: every record draws from its own stream (ctx.rng), not one shared by all samples; 3: skinning
-    # samples at the mean shape (where the field is evaluated), not on the shaped body and garment
+    # samples at the mean shape (where the field is evaluated), not on the shaped body and garment,
+    # and pose records carry the canonicalised posed drape (schema 3)
     code_version = "3"
     Config = FieldsStageConfig
     inputs = ("canon", "bodies")
@@ -142,7 +143,8 @@ class Fields(Stage):
         for p, name in enumerate(c["poses"].tolist()):
             rec = pose_samples(c["body"], c["posed_body"][p], bf, ctx.rng(f"pose_{name}"), cfg.pose,
                                garment_canonical=c["garment"], garment_posed=c["posed"][p], garment_faces=gf,
-                               mean_body=mean.vertices, garment_mean=c["mean_garment"], **query)
+                               mean_body=mean.vertices, garment_mean=c["mean_garment"],
+                               garment_unposed=c["canonical"][p], **query)
             rec.update(theta=c["theta"][p].astype(F32), beta_s=beta_s.astype(F32),
                        rest_joints=c["rest_joints"].astype(F32))
             write_record(ctx.out_dir, f"pose_{name}", "pose", rec, {**labels, "pose": name}, table,

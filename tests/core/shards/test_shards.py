@@ -38,7 +38,8 @@ def pose_record(i: int, rng: np.random.Generator) -> Record:
     q = rng.normal(size=(15, 3))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     arrays = {"canonical": rng.normal(size=(25, 3)).astype(np.float32), "posed": rng.normal(size=(25, 3)).astype(np.float32),
-              "mean": rng.normal(size=(25, 3)).astype(np.float32), "part": (np.arange(25) % 2).astype(np.uint8), "query": rng.normal(size=(15, 3)).astype(np.float32),
+              "mean": rng.normal(size=(25, 3)).astype(np.float32),
+              "unposed": rng.normal(size=(25, 3)).astype(np.float32), "part": (np.arange(25) % 2).astype(np.uint8), "query": rng.normal(size=(15, 3)).astype(np.float32),
               "query_udf": rng.uniform(0, 0.1, 15).astype(np.float32), "query_gradient": q.astype(np.float32),
               "query_group": np.zeros(15, np.uint8), "theta": rng.normal(size=(20, 3)).astype(np.float32),
               "beta_s": rng.uniform(0, 1, 6).astype(np.float32),
