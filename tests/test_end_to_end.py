@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from core.mesh import largest_component_faces
 from core.meshio import read_ply
@@ -197,3 +198,29 @@ def test_final_checks_on_the_data(run, body_model):
         assert on.sum() > 100
         d2, _, _ = igl.point_mesh_squared_distance(p[on], target, faces)
         assert np.sqrt(d2).max() < 1e-4, sid
+
+
+def test_the_skinning_field_trained_from_the_shards_reproduces_the_body_weights(run, body_model, tmp_path):
+    """Frames agree end to end: a skinning field trained only on the pipeline's shards, evaluated
+    where `FourSpaceModel.deform` evaluates it (mean-shape points), gives Anny's weights there.
+    Tolerance as in tests/model/train/test_stages.py: on the 13,718 mean-body vertices a mean L1
+    (summed over the 20 joints) below 0.25, the dominant joint right on > 85%."""
+    import dataclasses
+
+    from model.train.shards import ShardData
+    from model.train.small import small_train_config
+    from model.train.trainer import train
+
+    _, root, _ = run
+    cfg = small_train_config()
+    cfg = dataclasses.replace(cfg, stages=("skinning",), checkpoint_every=10 ** 9,
+                              skinning=dataclasses.replace(cfg.skinning, steps=300, points=2048))
+    res = train(cfg, ShardData(_one(root, "shards") / "dataset"), tmp_path / "skin", progress=False)
+    mean = body_model.mean_body().rest_vertices[0].float()
+    with torch.no_grad():
+        w = res.model.skinning(mean[None])[0].numpy()
+    truth = body_model.skin_weights.detach().double().numpy()  # (V, 20) over POSE_JOINTS
+    l1 = np.abs(w - truth).sum(1)
+    agree = (w.argmax(1) == truth.argmax(1)).mean()
+    print(f"shard-trained skinning on the mean body: mean L1 {l1.mean():.3f}, dominant joint {agree:.3f}")
+    assert l1.mean() < 0.25 and agree > 0.85
