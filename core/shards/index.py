@@ -2,8 +2,9 @@
 file, sha256, size, record count, point counts and the labels of every record; the vocabularies
 that map label codes to the DAG's ids (identity, shape, garment, pose).
 
-    {"format": "nabc-shards", "schema_version": 1,
+    {"format": "nabc-shards", "schema_version": 3,
      "vocabulary": {"identity": ["b000", ...], "shape": [...], "garment": [...], "pose": [...]},
+     "held_out": {"identity": ["b003"], "garment": ["x007"], "pose": ["sit"]},   (optional)
      "kinds": {"identity_sdf": {"params": {}, "records": 12, "shards": [
          {"file": "identity_sdf/00000.safetensors", "sha256": "...", "bytes": 123, "records": 4,
           "counts": {"points": 1000000}, "samples": ["b000", ...],
@@ -52,6 +53,8 @@ class DatasetIndex:
     vocabulary: dict[str, list[str]] = field(default_factory=lambda: {k: [] for k in schema.LABELS})
     kinds: dict[str, KindIndex] = field(default_factory=dict)
     schema_version: int = schema.SCHEMA_VERSION
+    #: label -> names held out of training (identities, garment designs, poses; see ShardData)
+    held_out: dict[str, list[str]] = field(default_factory=dict)
 
     def to_json(self) -> str:
         """Indented JSON with one line per shard entry (the label lists stay readable)."""
@@ -64,7 +67,8 @@ class DatasetIndex:
             kinds.append(f'  {line(name)}: {{"params": {line(k.params)}, "records": {k.records}, '
                          f'"shards": [\n{shards}\n  ]}}')
         return (f'{{"format": {line(schema.FORMAT)}, "schema_version": {self.schema_version},\n'
-                f' "vocabulary": {line(self.vocabulary)},\n "kinds": {{\n' + ",\n".join(kinds) + "\n }}\n")
+                f' "vocabulary": {line(self.vocabulary)},\n "held_out": {line(self.held_out)},\n'
+                ' "kinds": {\n' + ",\n".join(kinds) + "\n }}\n")
 
     @staticmethod
     def from_json(text: str, name: str = INDEX_NAME) -> "DatasetIndex":
@@ -77,7 +81,12 @@ class DatasetIndex:
                                   f"{schema.SCHEMA_VERSION}")
             kinds = {k: KindIndex(params=dict(v.get("params", {})), shards=[ShardEntry(**s) for s in v["shards"]])
                      for k, v in raw["kinds"].items()}
-            return DatasetIndex(vocabulary={k: list(v) for k, v in raw["vocabulary"].items()}, kinds=kinds)
+            held = {k: [str(n) for n in v] for k, v in raw.get("held_out", {}).items()}
+            unknown = sorted(set(held) - set(schema.LABELS))
+            if unknown:
+                raise DatasetIndexError(f"{name}: held_out names unknown label(s) {unknown}; labels: {schema.LABELS}")
+            return DatasetIndex(vocabulary={k: list(v) for k, v in raw["vocabulary"].items()}, kinds=kinds,
+                                held_out=held)
         except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as exc:
             raise DatasetIndexError(f"{name}: malformed index ({type(exc).__name__}: {exc})") from None
 

@@ -6,7 +6,7 @@
 
 Record kinds map to training stages: identity_sdf -> identity, clothing_udf -> clothing,
 shape_pairs -> shape, skinning -> skinning, pose -> pose. Objects:
-- identities: the dataset's identity vocabulary (an identity's code index = its label code);
+- identities: the dataset's identity vocabulary, less the held-out ones in the train split;
 - garments: one per garment *design* (the part of a record's sample id before "__", which the
   `garment` label also holds): every body a design is made to measure for contributes its
   canonicalised garment (on the mean shape) to the same clothing code, so the clothing space holds
@@ -42,12 +42,16 @@ def garment_object(sample_id: str) -> str:
     return sample_id.split("/", 1)[0].split("__", 1)[0]
 
 
-class _Endless(IterableDataset):
-    """Epoch after epoch of a ShardDataset, each item converted by `convert`."""
+SPLITS = ("train", "held_out", "all")
 
-    def __init__(self, dataset: ShardDataset, convert: Callable[[dict], dict]) -> None:
+
+class _Endless(IterableDataset):
+    """Epoch after epoch of a ShardDataset, each item that `keep` accepts converted by `convert`."""
+
+    def __init__(self, dataset: ShardDataset, convert: Callable[[dict], dict],
+                 keep: Callable[[dict], bool] = lambda item: True) -> None:
         super().__init__()
-        self.dataset, self.convert = dataset, convert
+        self.dataset, self.convert, self.keep = dataset, convert, keep
 
     def __iter__(self) -> Iterator[dict]:
         epoch = 0
@@ -55,6 +59,8 @@ class _Endless(IterableDataset):
             self.dataset.set_epoch(epoch)
             got = False
             for item in self.dataset:
+                if not self.keep(item):
+                    continue
                 got = True
                 yield self.convert(item)
             if not got:
@@ -70,17 +76,47 @@ class ShardData:
         seed: base seed of the readers' shuffles (the stage's seed is added per stage).
         verify_sha: check each shard's sha256 when it is opened.
         rank / world_size: this process's share of the shards in a distributed run.
+        split: "train" (default) skips every record with a label the index holds out (a held-out
+            identity, garment design or pose; see the shards stage's `held_out`), "held_out"
+            serves only those, "all" everything. The code tables (identities, garments) hold
+            the split's objects.
     """
 
     def __init__(self, root: Path | str, *, seed: int = 0, verify_sha: bool = True, rank: int = 0,
-                 world_size: int = 1) -> None:
+                 world_size: int = 1, split: str = "train") -> None:
+        if split not in SPLITS:
+            raise DataError(f"split must be one of {SPLITS}, got {split!r}")
         self.root = Path(root)
         self.index = read_index(self.root)  # raises DatasetIndexError naming the file and problem
+        if split == "held_out" and not self.index.held_out:
+            raise DataError(f"{self.root}: this dataset has no held-out split (index.json 'held_out'); build it "
+                            "with [stages.shards] held_out = {{ identities = 0.2, designs = 0.2, poses = 0.2 }}")
         self.seed, self.verify_sha, self.rank, self.world_size = seed, verify_sha, rank, world_size
-        self.identities = list(self.index.vocabulary["identity"])
-        udf = self.index.kinds.get("clothing_udf")
-        self.garments = sorted({garment_object(s) for sh in udf.shards for s in sh.samples}) if udf else []
+        self.split = split
+        self._held = {label: set(names) for label, names in self.index.held_out.items()}
+        identities, designs = set(), set()
+        for kind, k in self.index.kinds.items():  # the split's objects, from the index's record labels
+            for sh in k.shards:
+                for i, sample in enumerate(sh.samples):
+                    names = {label: self.index.label_name(label, int(codes[i])) for label, codes in sh.labels.items()}
+                    if self._in_split(names):
+                        identities.add(names.get("identity"))
+                        if kind == "clothing_udf":
+                            designs.add(garment_object(sample))
+        self.identities = [n for n in self.index.vocabulary["identity"] if n in identities]
+        self._identity_index = {n: k for k, n in enumerate(self.identities)}
+        self.garments = sorted(designs)
         self._garment_index = {g: k for k, g in enumerate(self.garments)}
+
+    def _in_split(self, names: Mapping[str, str | None]) -> bool:
+        """Whether a record with these label names belongs to this split."""
+        held = any(n is not None and n in self._held.get(label, ()) for label, n in names.items())
+        return self.split == "all" or held == (self.split == "held_out")
+
+    def _keep(self, item: Mapping[str, Any]) -> bool:
+        names = {label: self.index.label_name(label, int(item[label])) for label in ("identity", "garment", "pose")
+                 if label in item}
+        return self._in_split(names)
 
     def stage(self, name: str, points: Mapping[str, int] | None = None) -> IterableDataset | None:
         if name not in STAGE_KINDS:
@@ -94,14 +130,15 @@ class ShardData:
         ds = ShardDataset(self.root, kind, seed=self.seed + list(STAGE_KINDS).index(name), points_per_record=n,
                           queries_per_record=queries, verify_sha=self.verify_sha, rank=self.rank,
                           world_size=self.world_size)
-        return _Endless(ds, getattr(self, f"_{name}"))
+        return _Endless(ds, getattr(self, f"_{name}"), self._keep)
 
     # One converter per stage: shard item (tensors + label codes + sample_id) -> contract sample.
     def _code(self, item: Mapping[str, Any], label: str) -> torch.Tensor:
+        """The identity code index of a record (its position in `identities`)."""
         code = int(item[label])
         if code < 0:
             raise DataError(f"{self.root}: record {item['sample_id']} has no {label} label")
-        return torch.tensor(code, dtype=torch.int64)
+        return torch.tensor(self._identity_index[self.index.label_name(label, code)], dtype=torch.int64)
 
     def _garment(self, item: Mapping[str, Any]) -> torch.Tensor:
         name = garment_object(item["sample_id"])

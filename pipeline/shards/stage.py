@@ -3,7 +3,8 @@
 Files (one sample, `dataset`):
   dataset/          the shard dataset (index.json, <kind>/<n>.safetensors); see pipeline.shards
   verify.json       the verification report of the written dataset
-The dataset is written from the fields samples that exist (rejected upstream samples are
+With `held_out` shares, some identities, garment designs and poses are marked held out in the
+index (training skips their records, evaluation reads them). The dataset is written from the fields samples that exist (rejected upstream samples are
 listed as missing inputs and left out); identities seen on several bodies (grid runs) keep
 their first identity-SDF record only, so one identity is one object of the identity space.
 Rerunning after more fields samples complete rebuilds the dataset (an aggregate is current only
@@ -25,9 +26,37 @@ CLIPPED = ("clothing_udf", "pose")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
+class HeldOutConfig:
+    """Shares of the dataset's identities, garment designs and poses held out of training (drawn
+    with the workflow's seed; at least one of each where the share is > 0 and two or more exist,
+    never all). Training (`ShardData`, split "train") skips every record with a held-out label;
+    evaluation reads them (split "held_out")."""
+
+    identities: float = doc_field("share of the identities held out", 0.0)
+    designs: float = doc_field("share of the garment designs held out", 0.0)
+    poses: float = doc_field("share of the poses held out", 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("identities", "designs", "poses"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"held_out.{name} must be in [0, 1), got {getattr(self, name)}")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class ShardsStageConfig:
     shard: ShardConfig = doc_field("shard sizes", default_factory=ShardConfig)
     one_record_per_identity: bool = doc_field("keep one identity-SDF record per identity label", True)
+    held_out: HeldOutConfig = doc_field("the held-out split (none by default)", default_factory=HeldOutConfig)
+
+
+def held_out_names(names: list[str], share: float, rng) -> list[str]:
+    """round(share x n) of `names` (sorted first, so the draw depends only on the set), at least
+    one when share > 0 and n >= 2, at most n - 1."""
+    names = sorted(set(names))
+    if share <= 0 or len(names) < 2:
+        return []
+    k = min(max(1, round(share * len(names))), len(names) - 1)
+    return sorted(rng.choice(names, size=k, replace=False).tolist())
 
 
 @register
@@ -52,7 +81,13 @@ class Shards(Stage):
         tables = [read_table(a) for a in arts]
         clip = self._clip(tables)
         seen_identities: set[str] = set()
+        labels = [e["labels"] for t in tables for e in t.values()]
+        rng = ctx.shared_rng("held_out")
+        held = {label: held_out_names([lab[label] for lab in labels if lab.get(label)], share, rng)
+                for label, share in (("identity", cfg.held_out.identities), ("garment", cfg.held_out.designs),
+                                     ("pose", cfg.held_out.poses))}
         with DatasetWriter(ctx.out_dir / "dataset", cfg.shard, params={k: {"clip": clip} for k in CLIPPED}) as w:
+            w.index.held_out = {k: v for k, v in held.items() if v}
             for art, table in zip(arts, tables):
                 for name in sorted(table):
                     entry = table[name]
@@ -69,6 +104,7 @@ class Shards(Stage):
             raise RuntimeError(f"the written dataset fails verification: {report.summary()}")
         kinds = w.index.kinds
         return {"fields_samples": len(arts), "shards": sum(len(k.shards) for k in kinds.values()),
+                **{f"held_out_{label}": len(v) for label, v in held.items()},
                 "bytes": sum(s.bytes for k in kinds.values() for s in k.shards),
                 **{f"records_{name}": sum(s.records for s in k.shards) for name, k in kinds.items()}}
 

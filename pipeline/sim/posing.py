@@ -130,7 +130,8 @@ def _chain(garment, body, names, thetas, cfg: PoseConfig, device, progress) -> l
     return out
 
 
-def _checked(job: PoseJob) -> tuple[list[str], np.ndarray]:
+def check_job(job: PoseJob) -> tuple[list[str], np.ndarray]:
+    """(target names, thetas (K, J, 3)) of a job; ValueError for a static body, a bad garment or bad targets."""
     if not job.body.posable:
         raise ValueError("posing needs a posable body (SimBody.from_model)")
     validate_cloth(job.garment)
@@ -145,7 +146,7 @@ def pose_batch(jobs: Sequence[PoseJob], device: str = "cpu", progress: Progress 
     failure ends its list early). Jobs with the same settings run as the worlds of one model
     (every target a world; in parallel on a GPU); a world's result does not depend on the others.
     ValueError for bad inputs (raised before anything is simulated)."""
-    parsed = [_checked(j) for j in jobs]
+    parsed = [check_job(j) for j in jobs]
     out: list = [None] * len(jobs)
     groups: dict[PoseConfig, list[int]] = {}
     for k, job in enumerate(jobs):

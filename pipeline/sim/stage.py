@@ -68,8 +68,8 @@ class DrapeStageConfig:
     quality: QualityThresholds = doc_field("quality gate", default_factory=QualityThresholds)
     preview: bool = doc_field("write drape.png", True)
     batch_size: int = doc_field("garments per Newton model (worlds simulated together, one task): 1 on the CPU "
-                                "unless set; batches are fixed chunks of the plan, so a sample's batch is "
-                                "part of its inputs", 1)
+                                "unless set; batches are fixed chunks of the plan, and a world's result does "
+                                "not depend on its batch mates", 1)
 
     def __post_init__(self) -> None:
         if self.batch_size < 1:
@@ -165,9 +165,9 @@ class PoseStageConfig:
 
     def __post_init__(self) -> None:
         from model.body.poses import POSE_NAMES
+
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
-
         bad = [p for p in self.poses if p not in POSE_NAMES]
         if bad:
             raise ValueError(f"poses: unknown pose(s) {bad}; named poses: {list(POSE_NAMES)}")
@@ -222,15 +222,17 @@ class Pose(Stage):
     def run_batch(self, cfg: PoseStageConfig, inputs, ctxs):
         """Every pose of every member's garment as a world of one Newton model per setting
         (`pose_and_judge_batch`); a member whose inputs cannot be read fails alone."""
-        from .posing import PoseJob, pose_and_judge_batch
+        from .posing import PoseJob, check_job, pose_and_judge_batch
 
         jobs, members, out = [], [], [None] * len(ctxs)
         for k, (inp, ctx) in enumerate(zip(inputs, ctxs)):
             try:
                 body, model = _posable_body(inp["bodies"][0], ctx)
                 drape = inp["drape"][0]
-                jobs.append(PoseJob(files.read_garment(drape), body, _targets(cfg, ctx.shared_rng),
-                                    with_drape_contact(cfg.sim, drape.metrics)))
+                job = PoseJob(files.read_garment(drape), body, _targets(cfg, ctx.shared_rng),
+                              with_drape_contact(cfg.sim, drape.metrics))
+                check_job(job)  # a bad garment fails its member, not the batch
+                jobs.append(job)
                 members.append((k, model))
             except Exception as exc:  # that member's own bad input
                 out[k] = exc

@@ -93,3 +93,32 @@ def test_nabc_model_train_reads_a_shard_dataset(shard_root, tmp_path):
     assert res.exit_code == 0, res.output
     model = load_model(tmp_path / "m")
     assert model.identity_codes.names == ["id0", "id1"] and model.garment_codes.names == ["x000"]
+
+
+def test_a_held_out_split_keeps_its_records_out_of_training(tmp_path):
+    from core.shards.writer import DatasetWriter
+
+    rng = np.random.default_rng(1)
+    with DatasetWriter(tmp_path / "d", ShardConfig(max_records=1), PARAMS) as w:
+        for i in range(3):
+            w.add("identity_sdf", _identity_record(i, rng))
+        for k, name in enumerate(["x000__b0", "x001__b1", "x000__b2"]):
+            w.add("clothing_udf", _udf_record(name, f"id{k}", rng))
+        w.index.held_out = {"identity": ["id2"], "garment": ["x001"]}
+    train = ShardData(tmp_path / "d")
+    assert train.identities == ["id0", "id1"] and train.garments == ["x000"]
+    seen = {int(next(it)["object"]) for it in [iter(train.stage("identity", {"points": 8}))] for _ in range(12)}
+    assert seen == {0, 1}  # id2's SDF is never served
+    clothing = iter(train.stage("clothing", {"points": 8}))
+    assert {int(next(clothing)["identity"]) for _ in range(6)} == {0}  # only x000 on b0 (id0)
+    held = ShardData(tmp_path / "d", split="held_out")
+    assert held.identities == ["id1", "id2"] and held.garments == ["x000", "x001"]
+    everything = ShardData(tmp_path / "d", split="all")
+    assert everything.identities == ["id0", "id1", "id2"] and everything.garments == ["x000", "x001"]
+
+
+def test_a_dataset_without_a_split_says_so(shard_root):
+    with pytest.raises(DataError, match="no held-out split"):
+        ShardData(shard_root, split="held_out")
+    with pytest.raises(DataError, match="split must be one of"):
+        ShardData(shard_root, split="test")
