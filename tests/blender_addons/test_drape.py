@@ -57,6 +57,7 @@ OUT["last_job"] = importlib.import_module(ADDON + ".command").LAST_JOB
 '''
 
 
+@pytest.mark.slow  # ~2 min (a full drape in Blender's process tree); the default run keeps under 15 min
 def test_drape_comes_back_skinned_to_the_bodys_armature(addon_zip, tmp_path):
     out = run_session(tmp_path, addon_zip, _SESSION, timeout=590)
     assert out["body"]["ok"] and out["garment"]["ok"], (out["body"], out["garment"])
