@@ -6,10 +6,10 @@ made inactive (the solver skips them) while the model steps the others.
 
 Why on the device: a GPU run that copied every world's positions to the host after every frame
 spent its time in copies and synchronisation. Here the host reads a few (W,) arrays every
-`check_every` frames (to stop when every world has finished) and the snapshot once at the end.
+`motion.POLL_EVERY` frames (to stop when every world has finished) and the snapshot once at the end.
 Each decision is taken per world and per frame on the device, with the former host checks'
 semantics (float64 arithmetic on the float32 state), so a world's result depends neither on
-`check_every` nor on the other worlds of its batch.
+the polling rate nor on the other worlds of its batch.
 """
 from __future__ import annotations
 
@@ -231,16 +231,18 @@ class Monitor:
         """(W,) bool: the worlds that have finished (failed, met the goal or skipped)."""
         return self.done.numpy() != -1
 
-    def failure(self, w: int, phase: str) -> str | None:
-        """Why world `w` failed in this phase (the host guard's wording), or None."""
-        frame = int(self.fail_frame.numpy()[w])
-        if frame < 0:
-            return None
-        code, value, g = int(self.fail_code.numpy()[w]), float(self.fail_value.numpy()[w]), self.guard
-        why = {NAN: "nan: non-finite cloth positions or velocities",
-               SPEED: f"explosion: vertex speed {value:.3g} m/s > {g.max_speed:g}",
-               EXTENT: f"explosion: cloth {value:.3g} m outside the body's bounding box (> {g.max_extent:g})"}[code]
-        return f"{why} ({phase} frame {frame})"
+    def failures(self, phase: str) -> list[str | None]:
+        """Per world: why it failed in this phase (the host guard's wording), or None (one read)."""
+        g, out = self.guard, []
+        for frame, code, value in zip(self.fail_frame.numpy(), self.fail_code.numpy(), self.fail_value.numpy()):
+            if frame < 0:
+                out.append(None)
+                continue
+            why = {NAN: "nan: non-finite cloth positions or velocities",
+                   SPEED: f"explosion: vertex speed {value:.3g} m/s > {g.max_speed:g}",
+                   EXTENT: f"explosion: cloth {value:.3g} m outside the body's bounding box (> {g.max_extent:g})"}
+            out.append(f"{why[int(code)]} ({phase} frame {int(frame)})")
+        return out
 
     def positions(self) -> list[np.ndarray]:
         """Per world (N_w, 3) float64: the frozen snapshot of a finished world, else the current

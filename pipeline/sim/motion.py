@@ -150,9 +150,9 @@ def run_phase(sim, run, phase: str, goal, max_frames: int,
                 run.progress(phase, frame, {"finished": int(finished.sum())})
             if finished.all():
                 break
-    for w in range(len(run.failure)):
+    for w, why in enumerate(mon.failures(phase)):
         if run.failure[w] is None:
-            run.failure[w] = mon.failure(w, phase)
+            run.failure[w] = why
     end = PhaseEnd(mon.goal_frames(), mon.end_frames(), mon.moving_fractions(), mon.gaps())
     return mon.positions(), end
 

@@ -248,10 +248,6 @@ class ClothSim:
         q = self.state0.particle_q.numpy().astype(np.float64)
         return [q[o:o + n] for o, n in zip(self.offsets, self.sizes)]
 
-    def velocities(self) -> list[np.ndarray]:
-        qd = self.state0.particle_qd.numpy().astype(np.float64)
-        return [qd[o:o + n] for o, n in zip(self.offsets, self.sizes)]
-
     def set_body(self, world: int, vertices: np.ndarray, velocities: np.ndarray | None = None) -> None:
         """Move world `world`'s body collider to `vertices` (V, 3) (same topology) with surface
         velocities (V, 3) m/s (friction and damping see the skin move); refits its BVH."""
