@@ -1,4 +1,4 @@
-"""`nabc model ...`: train, generate, interpolate, edit and animate four-space models.
+"""`nabc model ...`: train, evaluate, generate, interpolate, edit and animate four-space models.
 
 Samples are given as JSON: {"identity": 0 | "name" | "random" | "mean" | [codes] | "file.npy",
 "garment": (same), "shape": "mean" | {"height": 0.8, ...} | [6 values], "pose": "t_pose" |
@@ -12,7 +12,7 @@ from typing import Annotated, Optional
 import typer
 
 app = typer.Typer(no_args_is_help=True, add_completion=False,
-                  help="Four-space implicit model: train, generate, interpolate, edit, animate.")
+                  help="Four-space implicit model: train, eval, generate, interpolate, edit, animate.")
 
 ModelArg = Annotated[Path, typer.Argument(help="model folder (model.safetensors + model.json), e.g. a training out dir")]
 OutArg = Annotated[Path, typer.Argument(help="output folder")]
@@ -232,6 +232,36 @@ def animate(
         frames.append((m.body, m.garment))
     pick = np.linspace(0, len(frames) - 1, min(8, len(frames))).round().astype(int)
     typer.echo(str(render_strip_png([frames[i] for i in pick], out / "animation.png")))
+
+
+@app.command("eval")
+def eval_cmd(
+    model_dir: ModelArg,
+    dataset: Annotated[Path, typer.Argument(help="the shard dataset the model was trained on, with a held-out split "
+                                                 "(a folder with index.json; see [stages.shards] held_out)")],
+    out: Annotated[Optional[Path], typer.Option(help="output folder (default: MODEL_DIR/eval)")] = None,
+    fit_steps: Annotated[int, typer.Option(min=0, help="optimiser steps per fitted code")] = 300,
+    fit_points: Annotated[int, typer.Option(min=1, help="samples per fitting step")] = 8192,
+    max_per_space: Annotated[int, typer.Option(min=1, help="at most this many samples per space")] = 16,
+    pictures: Annotated[bool, typer.Option(help="a picture per sample (reconstruction by error | reference)")] = True,
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+) -> None:
+    """Reconstruct the dataset's held-out identities, shapes, garment designs and poses with the
+    networks frozen (codes fitted to the held-out samples) and report per space chamfer (cm, both
+    directions), normal consistency and F-score at 1 cm: OUT/eval.json, OUT/eval.txt, OUT/pictures."""
+    from model.eval.evaluate import EvalConfig, evaluate, summary_table
+    from model.eval.fit import FitConfig
+    from model.train.checkpoint import CheckpointError, load_model
+
+    try:
+        model = load_model(model_dir, device)
+        cfg = EvalConfig(fit=FitConfig(steps=fit_steps, points=fit_points, seed=seed), resolution=resolution,
+                         max_per_space=max_per_space, pictures=pictures)
+        report = evaluate(model, dataset, out or model_dir / "eval", cfg)
+    except (CheckpointError, ValueError, OSError) as exc:  # bad dataset/index/shard errors are ValueErrors
+        _fail(str(exc))
+    typer.echo(summary_table(report["summary"]), nl=False)
+    typer.echo(f"eval.json, eval.txt and pictures in {out or model_dir / 'eval'}")
 
 
 if __name__ == "__main__":

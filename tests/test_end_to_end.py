@@ -224,3 +224,45 @@ def test_the_skinning_field_trained_from_the_shards_reproduces_the_body_weights(
     agree = (w.argmax(1) == truth.argmax(1)).mean()
     print(f"shard-trained skinning on the mean body: mean L1 {l1.mean():.3f}, dominant joint {agree:.3f}")
     assert l1.mean() < 0.25 and agree > 0.85
+
+
+def test_held_out_evaluation_fits_the_unseen_identity(run, tmp_path):
+    """The same workflow with one of its two identities held out (on a copy of the store, so
+    only shards and train rerun): the model never gets that identity's code, and `nabc model
+    eval` fits one to its samples and reports every space it has held-out records for; the
+    original dataset, without a split, is refused with the fix named."""
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from model.train.checkpoint import load_model
+    from pipeline.cli import app
+
+    wf, root, _ = run
+    shutil.copytree(root, tmp_path / "store")
+    held = write_workflow(tmp_path, WORKFLOW.replace("[stages.shards]\n", "[stages.shards]\nheld_out = { identities = 0.5 }\n"))
+    report = run_workflow(load_workflow(held), RunOptions(progress=False, workers=1))
+    assert report["stages"]["bodies"]["cached"] == 2 and report["stages"]["train"]["ok"] == 1, report["problems"]
+    dataset = _newest(_all(tmp_path / "store", "shards")) / "dataset"  # copies keep their times: the new one
+    index = json.loads((dataset / "index.json").read_text())
+    (unseen,) = index["held_out"]["identity"]
+    model_dir = _newest(_all(tmp_path / "store", "train")) / "model"
+    assert unseen not in load_model(model_dir).identity_codes.names
+    out = tmp_path / "eval"
+    res = CliRunner().invoke(app, ["model", "eval", str(model_dir), str(dataset), "--out", str(out),
+                                   "--fit-steps", "30", "--fit-points", "2048", "--resolution", "48",
+                                   "--max-per-space", "1"])
+    assert res.exit_code == 0, res.output
+    ev = json.loads((out / "eval.json").read_text())
+    assert set(ev["summary"]) == {"identity", "shape", "pose"}  # one design, one pose: neither held out
+    assert list(ev["fitted_codes"]) == [f"identity/{unseen}"]
+    for row in ev["samples"]:
+        assert np.isfinite(row["chamfer_cm"]) and 0 <= row["f_score"] <= 1 and (out / row["picture"]).is_file()
+    assert "chamfer_cm" in (out / "eval.txt").read_text()
+    refused = CliRunner().invoke(app, ["model", "eval", str(model_dir), str(_one(root, "shards") / "dataset")])
+    assert refused.exit_code == 2 and "held_out" in refused.output and "no held-out split" in refused.output
+
+
+def _newest(folders: list[Path]) -> Path:
+    """The most recently written of several artifact folders."""
+    return max(folders, key=lambda d: (d / "manifest.json").stat().st_mtime)

@@ -1,0 +1,89 @@
+"""The held-out records of a shard dataset, grouped by the space they test.
+
+    split = read_held_out("runs/demo/shards/<key>/dataset")
+    split.identities["id003"], split.designs["x007"], split.shapes, split.poses
+
+The shards stage marks identities, garment designs and poses held out (index.json `held_out`);
+training never sees a record with one of those labels (model.train.shards, split "train"). Here:
+- identities: each held-out identity's SDF samples (its body on the mean shape);
+- designs: each held-out design's UDF samples on the mean shape, as made for its first body;
+- shapes: the shape correspondences of each held-out identity's bodies, one record per
+  (identity, shape) (their shaped surfaces);
+- poses: every pose record with a held-out label (pose, identity or design).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from core.shards.index import read_index
+from core.shards.shard import open_shard
+from model.train.data import DataError
+from model.train.shards import garment_object
+
+
+@dataclass
+class HeldOutRecord:
+    """One record: its sample id, label names (identity, shape, garment, pose; None where not
+    applicable) and arrays (numpy, the record's full point sets)."""
+
+    sample_id: str
+    labels: dict[str, str | None]
+    arrays: dict[str, np.ndarray]
+
+
+@dataclass
+class HeldOutSplit:
+    """A dataset's held-out records by space (see the module doc)."""
+
+    root: Path
+    held_out: dict[str, list[str]]
+    clip: float
+    identities: dict[str, HeldOutRecord] = field(default_factory=dict)
+    designs: dict[str, HeldOutRecord] = field(default_factory=dict)
+    shapes: dict[tuple[str, str | None], HeldOutRecord] = field(default_factory=dict)
+    poses: list[HeldOutRecord] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.identities) + len(self.designs) + len(self.shapes) + len(self.poses)
+
+
+def _records(root: Path, index, kind: str, verify_sha: bool):
+    """Every record of a kind, in index order: (sample id, label names, arrays)."""
+    k = index.kinds.get(kind)
+    for entry in (k.shards if k else []):
+        shard = open_shard(root, entry, kind, verify_sha=verify_sha)
+        for i, sample in enumerate(entry.samples):
+            names = {label: index.label_name(label, code) for label, code in shard.labels(i).items()}
+            yield HeldOutRecord(sample, names, {n: np.array(a) for n, a in shard.record(i).items()})
+
+
+def read_held_out(root: Path | str, verify_sha: bool = True) -> HeldOutSplit:
+    """The held-out records of the dataset at root; DataError naming the file and the fix when
+    it has no held-out split."""
+    root = Path(root)
+    index = read_index(root)
+    if not any(index.held_out.values()):
+        raise DataError(f"{root / 'index.json'}: this dataset has no held-out split ('held_out' is empty), so "
+                        "there is nothing unseen to evaluate on; rebuild the shards with [stages.shards] held_out = "
+                        "{ identities = 0.2, designs = 0.2, poses = 0.2 } and train on the result")
+    held = {label: set(names) for label, names in index.held_out.items()}
+    is_held = lambda label, name: name is not None and name in held.get(label, ())  # noqa: E731
+    clip = float(index.kinds["clothing_udf"].params.get("clip", 0.1)) if "clothing_udf" in index.kinds else 0.1
+    split = HeldOutSplit(root=root, held_out={k: list(v) for k, v in index.held_out.items()}, clip=clip)
+    for rec in _records(root, index, "identity_sdf", verify_sha):
+        if is_held("identity", rec.labels["identity"]):
+            split.identities.setdefault(rec.labels["identity"], rec)
+    for rec in _records(root, index, "clothing_udf", verify_sha):
+        design = garment_object(rec.sample_id)
+        if is_held("garment", design):
+            split.designs.setdefault(design, rec)
+    for rec in _records(root, index, "shape_pairs", verify_sha):
+        if is_held("identity", rec.labels["identity"]):  # one body per (identity, shape)
+            split.shapes.setdefault((rec.labels["identity"], rec.labels["shape"]), rec)
+    for rec in _records(root, index, "pose", verify_sha):
+        if any(is_held(label, rec.labels.get(label)) for label in ("identity", "garment", "pose")):
+            split.poses.append(rec)
+    return split
