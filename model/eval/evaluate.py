@@ -19,7 +19,6 @@ reference points).
 """
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -32,7 +31,7 @@ import torch
 from core.config import config_to_data
 from core.files import write_json_atomic, write_text_atomic
 from model.eval.fit import FitConfig, fit_code
-from model.eval.heldout import HeldOutRecord, HeldOutSplit, read_held_out
+from model.eval.heldout import HeldOutSplit, read_held_out
 from model.eval.metrics import F_THRESHOLD, nearest, surface_from_distance_samples, surface_metrics
 from model.extract.grid import GridConfig
 from model.generate import compose

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.mesh import sample_surface, surface_points, vertex_normals
+from core.mesh import sample_surface, surface_points
 from model.eval.metrics import largest_component_share, surface_from_distance_samples, surface_metrics
 
 
