@@ -49,13 +49,25 @@ def _resolve(model, text: Optional[str], seed: int):
         _fail(str(exc))
 
 
+def _config_data(path: Path) -> dict:
+    """A config file's data: TOML (.toml, comments allowed) or JSON."""
+    import json
+    import tomllib
+
+    try:
+        return tomllib.loads(path.read_text()) if path.suffix == ".toml" else json.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not valid {'TOML' if path.suffix == '.toml' else 'JSON'} ({exc})") from None
+
+
 @app.command()
 def train(
     data: Annotated[Path, typer.Argument(help="a shard dataset (a folder with index.json, e.g. the `shards` stage's "
                                               "dataset/), an npz folder (<root>/names.json + <root>/<stage>/*.npz), "
                                               "or 'demo' to build demo data")],
     out: OutArg,
-    config: Annotated[Optional[Path], typer.Option(help="TrainConfig JSON (default: the small CPU config)")] = None,
+    config: Annotated[Optional[Path], typer.Option(help="TrainConfig as .json or .toml, e.g. workflows/midgrid_train.toml "
+                                                        "(default: the small CPU config)")] = None,
     stage: Annotated[Optional[list[str]], typer.Option(help="run only these stages (repeatable)")] = None,
     resume: Annotated[bool, typer.Option(help="continue from out's latest checkpoint")] = True,
     device: Annotated[str, typer.Option(help="cpu or cuda (under torchrun each process takes GPU LOCAL_RANK)")] = "cpu",
@@ -77,7 +89,7 @@ def train(
     from model.train.trainer import train as run
 
     try:
-        cfg = build_config(TrainConfig, json.loads(config.read_text())) if config else small_train_config()
+        cfg = build_config(TrainConfig, _config_data(config)) if config else small_train_config()
         if str(data) == "demo":
             from pipeline.training.demo_data import make_demo_data
 
@@ -232,6 +244,26 @@ def animate(
         frames.append((m.body, m.garment))
     pick = np.linspace(0, len(frames) - 1, min(8, len(frames))).round().astype(int)
     typer.echo(str(render_strip_png([frames[i] for i in pick], out / "animation.png")))
+
+
+@app.command()
+def export(
+    model_dir: ModelArg, out: OutArg,
+    bf16: Annotated[bool, typer.Option(help="store the weights and codes as bfloat16 (half the size; loads back "
+                                            "into float32 networks)")] = True,
+) -> None:
+    """Copy a trained model (model.safetensors + model.json) to OUT, without its checkpoints,
+    optionally in bfloat16: the form to ship or hand to the add-on."""
+    import torch
+
+    from model.train.checkpoint import CheckpointError, load_model, save_model
+
+    try:
+        folder = save_model(load_model(model_dir), out, torch.bfloat16 if bf16 else None)
+    except (CheckpointError, OSError) as exc:
+        _fail(str(exc))
+    size = (folder / "model.safetensors").stat().st_size
+    typer.echo(f"{folder / 'model.safetensors'}: {size / 1e6:.1f} MB")
 
 
 @app.command("eval")

@@ -34,3 +34,29 @@ def test_gpu_small_plans_and_batches_its_drapes(tmp_path):
     report = run_workflow(wf, RunOptions(progress=False, dry_run=True))
     counts = {s: r["to_run"] for s, r in report["stages"].items()}
     assert counts == {"bodies": 4, "patterns": 16, "drape": 16, "pose": 16, "canon": 16, "fields": 20, "shards": 1}
+
+
+def test_midgrid_holds_out_a_split_and_its_recipe_loads(tmp_path):
+    """The shipped checkpoint's dataset (12 designs of each of the 9 types, a held-out split) and
+    its training recipe (the paper-size networks) as `nabc model train --config` reads it."""
+    import dataclasses
+    from collections import Counter
+
+    import numpy as np
+
+    from core.config import build_config
+    from model.nets.model import ModelConfig
+    from model.train.config import TrainConfig
+    from pipeline.model_cli import _config_data
+    from pipeline.patterns import GARMENT_TYPES, sample_designs
+
+    wf = load_workflow(WORKFLOWS / "midgrid.toml")
+    patterns = wf.stages["patterns"].config
+    types = Counter(d.garment_type for d in sample_designs(patterns.design_block(), np.random.default_rng(0)))
+    assert set(types) == set(GARMENT_TYPES) and set(types.values()) == {12}
+    assert wf.stages["shards"].config.held_out.poses > 0 and wf.stages["shards"].config.held_out.identities > 0
+    wf = dataclasses.replace(wf, run=dataclasses.replace(wf.run, root=str(tmp_path / "store"), device="cpu"))
+    counts = {s: r["to_run"] for s, r in run_workflow(wf, RunOptions(progress=False, dry_run=True))["stages"].items()}
+    assert counts == {"bodies": 24, "patterns": 216, "drape": 216, "pose": 216, "canon": 216, "fields": 240, "shards": 1}
+    recipe = build_config(TrainConfig, _config_data(WORKFLOWS / "midgrid_train.toml"))
+    assert recipe.model == ModelConfig() and recipe.clothing.steps > recipe.identity.steps

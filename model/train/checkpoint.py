@@ -66,11 +66,16 @@ def _load_json(path: Path) -> Any:
 
 
 # --- models ----------------------------------------------------------------------------------
-def save_model(model: FourSpaceModel, folder: str | Path) -> Path:
-    """Write model.safetensors and model.json into folder; returns folder."""
+def save_model(model: FourSpaceModel, folder: str | Path, dtype: torch.dtype | None = None) -> Path:
+    """Write model.safetensors and model.json into folder; returns folder. dtype: store the
+    floating-point tensors in this type (e.g. torch.bfloat16 for a shipped model at half the
+    size; `load_model` reads them back into float32 networks)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    _save_tensors(model.state_dict(), folder / "model.safetensors", {"format": FORMAT})
+    tensors = model.state_dict()
+    if dtype is not None:
+        tensors = {k: v.to(dtype) if v.is_floating_point() else v for k, v in tensors.items()}
+    _save_tensors(tensors, folder / "model.safetensors", {"format": FORMAT})
     write_json_atomic(folder / "model.json", {"format": FORMAT, "config": config_to_data(model.cfg),
                                        "identities": model.identity_codes.names,
                                        "garments": model.garment_codes.names})

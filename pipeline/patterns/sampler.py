@@ -20,7 +20,7 @@ import numpy as np
 
 from .programs import GARMENTS, Design
 
-BLOCK_KEYS = {"types", "count", "weights", "params", "ranges", "choices"}
+BLOCK_KEYS = {"types", "count", "weights", "balanced", "params", "ranges", "choices"}
 
 
 def _overrides(block: Mapping[str, Any], types: list[str]) -> dict[str, Any]:
@@ -95,5 +95,12 @@ def sample_designs(block: Mapping[str, Any], rng: np.random.Generator) -> list[D
             raise ValueError(f"design block: weights must be {len(types)} non-negative numbers, got {weights!r}")
         weights = w / w.sum()
     params = _overrides(block, types)
-    picks = rng.choice(len(types), size=count, p=weights)
+    if block.get("balanced", False):
+        if weights is not None:
+            raise ValueError("design block: give weights or balanced, not both")
+        # every type count // len(types) times (the first count % len(types) types once more), in a
+        # seeded order: a dataset with a guaranteed number of designs of each type
+        picks = rng.permutation(np.arange(count) % len(types))
+    else:
+        picks = rng.choice(len(types), size=count, p=weights)
     return [sample_design(types[int(k)], rng, params) for k in picks]

@@ -39,6 +39,7 @@ class PatternsConfig:
                                        ("tshirt", "skirt"))
     count: int = doc_field("number of sampled designs", 2)
     weights: tuple[float, ...] = doc_field("relative frequency of each type (empty: equal)", ())
+    balanced: bool = doc_field("the same number of sampled designs of every type (+-1), instead of random draws", False)
     params: dict[str, Any] = doc_field(
         "design parameter overrides: name or 'type.name' -> [lo, hi], [choices...] or a value", default_factory=dict)
     designs: tuple[dict[str, Any], ...] = doc_field(
@@ -56,6 +57,8 @@ class PatternsConfig:
                                  "params": dict(self.params)}
         if self.weights:
             block["weights"] = list(self.weights)
+        if self.balanced:
+            block["balanced"] = True
         return block
 
     def __post_init__(self) -> None:

@@ -40,6 +40,23 @@ def test_round_trip_gives_identical_outputs(trained):
     assert files == {"model.safetensors", "model.json", "optimizer.safetensors", "state.json"}
 
 
+def test_a_bf16_export_is_half_the_size_and_loads_back(trained, tmp_path):
+    from typer.testing import CliRunner
+
+    from pipeline.cli import app
+
+    res = CliRunner().invoke(app, ["model", "export", str(trained.out_dir), str(tmp_path / "ship")])
+    assert res.exit_code == 0, res.output
+    full, half = (d / "model.safetensors" for d in (trained.out_dir, tmp_path / "ship"))
+    assert half.stat().st_size < 0.55 * full.stat().st_size
+    model = load_model(tmp_path / "ship")
+    x = torch.randn(1, 500, 3) * 0.4
+    a = model.skinning(x)
+    b = trained.model.skinning(x)
+    assert a.dtype == torch.float32 and (a - b).abs().max() < 0.05  # bf16 weights: ~3 significant digits
+    assert not (tmp_path / "ship" / "checkpoints").exists()
+
+
 def test_resume_continues_where_it_stopped(demo, tmp_path):
     out = tmp_path / "run"
     train(dataclasses.replace(_cfg(10, 4), stages=("shape",)), demo[0], out, progress=False)

@@ -50,3 +50,16 @@ def test_bad_blocks_raise(block, match):
 def test_needs_a_generator():
     with pytest.raises(TypeError, match="Generator"):
         sample_designs({"types": ["tshirt"], "count": 1}, 0)
+
+
+def test_balanced_blocks_give_every_type_its_share():
+    from collections import Counter
+
+    designs = sample_designs({"types": "all", "count": 2 * len(GARMENT_TYPES) + 1, "balanced": True}, np.random.default_rng(3))
+    counts = Counter(d.garment_type for d in designs)
+    assert set(counts) == set(GARMENT_TYPES) and sorted(counts.values())[0] == 2 and max(counts.values()) == 3
+    again = sample_designs({"types": "all", "count": 2 * len(GARMENT_TYPES) + 1, "balanced": True}, np.random.default_rng(3))
+    assert [d.garment_type for d in again] == [d.garment_type for d in designs]  # seeded
+    with pytest.raises(ValueError, match="weights or balanced"):
+        sample_designs({"types": ["tank", "dress"], "weights": [1, 1], "balanced": True, "count": 2},
+                       np.random.default_rng(0))
