@@ -226,6 +226,44 @@ def test_the_skinning_field_trained_from_the_shards_reproduces_the_body_weights(
     assert l1.mean() < 0.25 and agree > 0.85
 
 
+def test_one_design_code_and_the_shape_space_carries_the_fit(run, tmp_path):
+    """Both bodies wear design x000 and share its one clothing code; a shape field trained on the
+    shards moves that one mean-shape garment to each body's shape, and the moved garment lies
+    closer to the garment as really draped on that body than the unmoved one does (measured on
+    the shards' garment correspondences: less than half the error). The design (its code and its
+    canonical mesh) is the same for both; only the fit differs."""
+    import dataclasses
+
+    from model.generate import compose
+    from model.train.shards import ShardData
+    from model.train.small import small_train_config
+    from model.train.trainer import train
+
+    _, root, _ = run
+    data = ShardData(_one(root, "shards") / "dataset")
+    assert data.garments == ["x000"]
+    cfg = small_train_config()
+    cfg = dataclasses.replace(cfg, stages=("shape",), checkpoint_every=10 ** 9,
+                              shape=dataclasses.replace(cfg.shape, steps=300, points=2048))
+    model = train(cfg, data, tmp_path / "shape", progress=False).model
+    pairs = [r for r in _records(root, "shape_pairs") if (r["part"] == 2).any()]  # the two garments
+    assert len(pairs) == 2
+    z_c = model.garment_codes.codes[:1].detach()
+    moved = []
+    for rec in pairs:
+        on = rec["part"] == 2
+        mean, shaped = rec["mean"][on], rec["shaped"][on]
+        pred = compose.deform_vertices(model, mean, model.identity_codes.codes[:1].detach(), z_c, rec["beta_s"], None, None)
+        err = np.linalg.norm(pred - shaped, axis=1).mean()
+        unmoved = np.linalg.norm(mean - shaped, axis=1).mean()
+        print(f"garment on beta_s {np.round(rec['beta_s'], 2)}: shape field error {1000 * err:.1f} mm, "
+              f"unmoved {1000 * unmoved:.1f} mm")
+        assert err < 0.5 * unmoved
+        moved.append(pred - mean)
+    # the two bodies' fits differ (measured: the garment moves ~6 and ~20 mm on average)
+    sizes = [np.linalg.norm(m, axis=1).mean() for m in moved]
+    assert abs(sizes[0] - sizes[1]) > 0.002
+
 def test_held_out_evaluation_fits_the_unseen_identity(run, tmp_path):
     """The same workflow with one of its two identities held out (on a copy of the store, so
     only shards and train rerun): the model never gets that identity's code, and `nabc model
