@@ -41,7 +41,7 @@ case "$cmd" in
   setup) echo "set up: $venv (activate with: source $venv/bin/activate)" ;;
   checkpoint)
          "$venv/bin/nabc" data run workflows/midgrid.toml "$@"
-         ds=$("$venv/bin/nabc" data outputs workflows/midgrid.toml shards)/dataset
+         ds=$("$venv/bin/nabc" data outputs workflows/midgrid.toml shards | cut -f2)/dataset
          "$venv/bin/nabc" model train "$ds" runs/midgrid_model --config workflows/midgrid_train.toml --device cuda
          "$venv/bin/nabc" model export runs/midgrid_model checkpoints/midgrid
          "$venv/bin/nabc" model eval checkpoints/midgrid "$ds" --device cuda --out checkpoints/midgrid/eval ;;
