@@ -22,7 +22,8 @@ def model_dir(demo, tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("command", ["train", "generate", "interpolate", "edit", "animate", "make-demo-data"])
+@pytest.mark.parametrize("command", ["train", "eval", "export", "generate", "interpolate", "edit", "animate",
+                                     "make-demo-data"])
 def test_help(command):
     res = runner.invoke(app, [command, "--help"])
     assert res.exit_code == 0 and "Usage" in res.output
@@ -72,3 +73,12 @@ def test_errors_are_messages(model_dir, tmp_path):
     assert res.exit_code == 2 and "out of range" in res.output
     res = runner.invoke(app, ["interpolate", str(model_dir), str(tmp_path / "o"), "--space", "colour"])
     assert res.exit_code == 2 and "space must be" in res.output
+
+
+def test_train_reads_a_toml_config_and_names_a_bad_one(tmp_path):
+    (tmp_path / "bad.toml").write_text("[clothing]\nsteps = \n")
+    res = runner.invoke(app, ["train", "demo", str(tmp_path / "o"), "--config", str(tmp_path / "bad.toml")])
+    assert res.exit_code == 2 and "bad.toml: not valid TOML" in res.output
+    (tmp_path / "typo.toml").write_text("[clothing]\nstepz = 3\n")
+    res = runner.invoke(app, ["train", "demo", str(tmp_path / "o"), "--config", str(tmp_path / "typo.toml")])
+    assert res.exit_code == 2 and "stepz" in res.output
