@@ -42,7 +42,7 @@ WORKFLOW = (
     'pose = { body_surface_count = 1000, garment_surface_count = 1000, '
     'query_mix = { surface_count = 0, near_counts = [500, 500, 100], uniform_count = 100 } }\n\n'
     '[stages.shards]\nshard = { max_records = 2 }\n\n'
-    '[stages.train]\nbudget_s = 15\nscale = 0.05\nresolution = 32\n')
+    '[stages.train]\nscale = 0.05\nresolution = 32\n')
 
 
 @pytest.fixture(scope="module")

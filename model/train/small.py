@@ -2,7 +2,7 @@
 model stage and the quickest end-to-end check.
 
     data, meshes = pipeline.training.demo_data.make_demo_data()   # or shards: ShardData(folder)
-    summary = train_small(data, out_dir="runs/small", budget_s=150, meshes=meshes)
+    summary = train_small(data, out_dir="runs/small", meshes=meshes)
 
 ``data`` is any ``TrainingData`` (shards, an npz folder, the demo data).
 """
@@ -86,12 +86,13 @@ def _evaluate(model, data, meshes: dict, out: Path, resolution: int) -> dict[str
     return metrics
 
 
-def train_small(data, out_dir: str | Path = "runs/small", budget_s: float = 150.0,
+def train_small(data, out_dir: str | Path = "runs/small", budget_s: float | None = None,
                 device: str = "cpu", resolution: int = 128, resume: bool = True,
                 progress: bool = False, threads: int | None = 1, scale: float = 1.0,
-                meshes: dict | None = None) -> dict[str, Any]:
-    """Train the small model within ``budget_s`` seconds (training only; extraction adds ~10 s
-    per mesh at resolution 128), extract and picture it.
+                meshes: dict | None = None, check=None) -> dict[str, Any]:
+    """Train the small model (every stage's steps; or within ``budget_s`` seconds, which makes
+    the model depend on the machine's speed), extract and picture it (extraction adds ~10 s per
+    mesh at resolution 128). ``check``: see ``trainer.train``.
 
     Writes into out_dir: the checkpoints and model (see model.train.checkpoint), curves.png,
     meshes/body_<identity>.ply and meshes/garment_<garment>.ply (canonical, mean shape),
@@ -119,7 +120,7 @@ def train_small(data, out_dir: str | Path = "runs/small", budget_s: float = 150.
         raise ValueError("train_small needs training data (shards, an npz folder or the demo data)")
     t_data = time.monotonic() - t0
     result = train(small_train_config(scale), data, out, device=device, budget_s=budget_s, resume=resume,
-                   progress=progress)
+                   progress=progress, check=check)
     t_train = time.monotonic() - t0 - t_data
     metrics = _evaluate(result.model, data, meshes, out, resolution)
     summary = {"data_seconds": round(t_data, 2), "train_seconds": round(t_train, 2),

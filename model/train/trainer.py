@@ -21,7 +21,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import torch
 
@@ -171,7 +171,8 @@ class _Run:
         if self.ranks.main:
             ckpt.save_checkpoint(self.out_dir, self.model, opt, self.state, keep=self.cfg.keep_checkpoints)
 
-    def run_stage(self, stage: str, source, opt_state: dict | None, deadline: float | None) -> None:
+    def run_stage(self, stage: str, source, opt_state: dict | None, deadline: float | None,
+                  check: Callable[[], None] | None = None) -> None:
         cfg = self.cfg.stage(stage)
         nets, codes = stage_parameters(self.model, stage)
         # 1. Only this stage's parameters take gradients (the frozen networks still pass them
@@ -209,6 +210,8 @@ class _Run:
             opt.step()
             late = deadline is not None and time.monotonic() > deadline
             if step % self.cfg.log_every == 0 or step == cfg.steps - 1:
+                if check is not None:
+                    check()  # a caller's safety net (e.g. the DAG's timeout) may stop the run here
                 # the mean loss over the ranks' batches; the ranks agree on stopping here too
                 # (a rank that stopped alone would leave the others waiting in the all-reduce)
                 values = [float(total.detach())] + [float(terms[k].detach()) for k in sorted(terms)]
@@ -254,7 +257,8 @@ def _prepare_out_dir(cfg: TrainConfig, out_dir: Path, resume: bool, write: bool 
 
 def train(cfg: TrainConfig, data: TrainingData, out_dir: str | Path, *, stages: tuple[str, ...] | None = None,
           resume: bool = True, device: str | torch.device = "cpu", budget_s: float | None = None,
-          progress: bool = True, distributed: bool | None = None) -> TrainResult:
+          progress: bool = True, distributed: bool | None = None,
+          check: Callable[[], None] | None = None) -> TrainResult:
     """Train (or resume) the four-space model in stages.
 
     Args:
@@ -263,7 +267,10 @@ def train(cfg: TrainConfig, data: TrainingData, out_dir: str | Path, *, stages: 
         stages: a subset of cfg.stages to run now (default all); completed stages are skipped.
         resume: continue from out_dir's latest checkpoint when there is one.
         device: "cpu" or "cuda[:k]" (under torchrun "cuda": each rank takes GPU LOCAL_RANK);
-        budget_s: total seconds, split by each stage's time_share.
+        budget_s: total seconds, split by each stage's time_share (None: every stage runs its
+            steps, so the model depends on the data and seed only, not on the machine's speed).
+        check: called every log_every steps; it may raise to stop the run (a wall-clock safety
+            net such as the DAG context's check_time), leaving the latest checkpoint to resume.
         distributed: None = data-parallel when launched by torchrun (or a process group
             exists), False = never, True = require it (see model.train.distributed).
     Returns TrainResult; the model is also in out_dir/model.safetensors + model.json.
@@ -295,7 +302,7 @@ def train(cfg: TrainConfig, data: TrainingData, out_dir: str | Path, *, stages: 
         if budget_s is not None:
             left = budget_s - (time.monotonic() - started)
             deadline = time.monotonic() + left * shares[stage] / sum(shares[s] for s in todo[k:])
-        run.run_stage(stage, source, opt_state, deadline)
+        run.run_stage(stage, source, opt_state, deadline, check)
         opt_state = None
     model.eval()
     if ranks.main:

@@ -1,5 +1,6 @@
-"""Stage `train`: a small four-space model trained from the run's shard dataset, then its
-bodies and garments extracted and pictured (`model.train.small.train_small`).
+"""Stage `train`: a small four-space model trained from the run's shard dataset (every stage's
+step count of the small config, times `scale`: the same model on a quiet or a busy machine), then
+its bodies and garments extracted and pictured (`model.train.small.train_small`).
 
 Files (one sample, `model`; see model.train.checkpoint and model.train.small):
   model/model.safetensors, model/model.json   the trained model (loads with `nabc model ...`)
@@ -38,8 +39,8 @@ SPACES = {
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class TrainStageConfig:
-    budget_s: float = doc_field("training seconds in all (split over the five stages by their time shares)", 180.0)
-    scale: float = doc_field("multiplies every stage's step count of the small config", 1.0)
+    scale: float = doc_field("multiplies every stage's step count of the small config (the budget is steps, so the "
+                             "model is a function of its inputs and seed; timeout_s is only a safety net)", 1.0)
     resolution: int = doc_field("marching-cubes grid of the extracted meshes", 128)
     threads: int = doc_field("torch CPU threads (the small networks run best on one)", 1)
     require: tuple[str, ...] = doc_field(
@@ -96,12 +97,13 @@ def reference_meshes(data, bodies, canons, ctx=None) -> dict:
 @register
 class Train(Stage):
     name = "train"
-    code_version = "1"
+    code_version = "2"  # 2: a step budget (1: seconds)
     Config = TrainStageConfig
     inputs = ("shards", "canon", "bodies")
     allow_missing_inputs = True  # rejected canon samples are simply not in the dataset
     dependencies = ("numpy", "torch", "safetensors")
     uses_gpu = True
+    timeout_s = 3600.0  # a safety net only (the demo trains in ~4 minutes on 2 cores); expiry is retryable
 
     def samples(self, cfg, upstream):
         return [Sample(id="model", inputs={"shards": tuple(upstream["shards"]), "canon": tuple(upstream["canon"]),
@@ -119,9 +121,9 @@ class Train(Stage):
         check_required(cfg.require, set(data.index.kinds),
                        {slot: (sum(a.ok for a in inputs[slot]), len(ctx.sample.inputs[slot])) for slot in ("canon", "bodies")})
         meshes = reference_meshes(data, [a for a in inputs["bodies"] if a.ok], [a for a in inputs["canon"] if a.ok], ctx)
-        summary = train_small(data, ctx.out_dir / "model", budget_s=cfg.budget_s, device=ctx.device,
-                              resolution=cfg.resolution, resume=False, progress=False, threads=cfg.threads,
-                              scale=cfg.scale, meshes=meshes)
+        summary = train_small(data, ctx.out_dir / "model", device=ctx.device, resolution=cfg.resolution,
+                              resume=False, progress=False, threads=cfg.threads, scale=cfg.scale, meshes=meshes,
+                              check=ctx.check_time)
         out = {"train_seconds": summary["train_seconds"], "extract_seconds": summary["extract_seconds"],
                "skipped_spaces": sorted(s for s, v in summary["stages"].items() if "skipped" in v)}
         for name, m in summary["meshes"].items():
