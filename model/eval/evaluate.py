@@ -32,7 +32,8 @@ from core.config import config_to_data
 from core.files import write_json_atomic, write_text_atomic
 from model.eval.fit import FitConfig, fit_code
 from model.eval.heldout import HeldOutSplit, read_held_out
-from model.eval.metrics import F_THRESHOLD, nearest, surface_from_distance_samples, surface_metrics
+from model.eval.metrics import (F_THRESHOLD, distance_to_surface, local_frames, surface_from_distance_samples,
+                                surface_metrics)
 from model.extract.grid import GridConfig
 from model.generate import compose
 from model.nets.model import FourSpaceModel
@@ -116,11 +117,13 @@ class _Codes:
         return code
 
 
-def _face_errors(vertices: np.ndarray, faces: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """(F,) distance (m) from each face's centroid to the nearest reference point."""
+def _face_errors(vertices: np.ndarray, faces: np.ndarray, ref: np.ndarray, ref_normals: np.ndarray,
+                 spacing: np.ndarray) -> np.ndarray:
+    """(F,) distance (m) from each face's centroid to the reference surface, measured as the
+    metrics measure it (`distance_to_surface`)."""
     if len(faces) == 0:
         return np.zeros(0)
-    return nearest(np.asarray(vertices, np.float64)[faces].mean(1), reference)[0]
+    return distance_to_surface(np.asarray(vertices, np.float64)[faces].mean(1), ref, ref_normals, spacing)[0]
 
 
 class _Evaluator:
@@ -155,7 +158,9 @@ class _Evaluator:
             from model.generate.render import render_comparison_png
 
             stem = name.replace("/", "_")
-            path = render_comparison_png(meshes, [_face_errors(*m, ref) for m in meshes], ref,
+            estimated, spacing = local_frames(ref)
+            normals = estimated if ref_normals is None else ref_normals
+            path = render_comparison_png(meshes, [_face_errors(*m, ref, normals, spacing) for m in meshes], ref,
                                          self.out / "pictures" / f"{space}_{stem}.png", self.cfg.picture_size)
             row["picture"] = str(path.relative_to(self.out))
         return row

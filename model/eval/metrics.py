@@ -109,6 +109,12 @@ def surface_metrics(vertices: np.ndarray, faces: np.ndarray, ref_points: np.ndar
             "largest_component": largest_component_share(vertices, faces), "area_m2": float(area.sum())}
 
 
+def mesh_samples(vertices: np.ndarray, faces: np.ndarray, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A reference surface from a mesh: n area samples (n, 3) and their face normals (n, 3)."""
+    face, bary = sample_surface(vertices, faces, n, np.random.default_rng(seed))
+    return surface_points(vertices, faces, face, bary), face_normals(vertices, faces)[0][face]
+
+
 def surface_from_distance_samples(points: np.ndarray, distance: np.ndarray, gradient: np.ndarray,
                                   below: float) -> tuple[np.ndarray, np.ndarray]:
     """Reference surface points (K, 3) and normals (K, 3) from exact distance samples: each query

@@ -29,7 +29,11 @@ def small_model_config() -> ModelConfig:
                          encoding=EncodingConfig(frequencies=freqs))
     return ModelConfig(
         identity=IdentityConfig(code_dim=16, hidden=128, layers=3, mapping_hidden=64),
-        clothing=ClothingConfig(code_dim=16, hidden=128, blocks=3, encoding=EncodingConfig(frequencies=8)),
+        # relu, 10 octaves: a UDF has a kink on the surface, which relu pieces represent exactly and
+        # silu rounds off (measured on the demo shards: silu with 8 octaves left a 3-5 mm floor
+        # around the garment, so MeshUDF's face filter dropped faces at random: patches)
+        clothing=ClothingConfig(code_dim=16, hidden=128, blocks=3, activation="relu",
+                                encoding=EncodingConfig(frequencies=10)),
         shape=ShapeConfig(mlp=mlp(128, 4, 4)), skinning=SkinningConfig(mlp=mlp(128, 4, 6)),
         pose=PoseConfig(mlp=mlp(64, 3, 2)),
         # codes start at 0.1 and learn at 1e-2 (below): with DeepSDF's 0.01 / 1e-3 a few hundred
@@ -49,8 +53,9 @@ def small_train_config(scale: float = 1.0) -> TrainConfig:
         # after 200), so it gets half the time
         identity=IdentityStage(steps=n(400), points=4096, lr=1e-4, code_lr=1e-2, time_share=0.25, **common),
         # grad_weight 0: the gradient term's double backward triples a CPU step; the default
-        # (GPU) config keeps it
-        clothing=ClothingStage(steps=n(600), points=4096, lr=1e-3, code_lr=1e-2, grad_weight=0.0,
+        # (GPU) config keeps it. 1200 steps of 2048 points beat 600 of 4096 at the same cost:
+        # near-surface L1 1.9 mm (from 4.3), every demo garment in one piece, F@1cm 0.85-0.91
+        clothing=ClothingStage(steps=n(1200), points=2048, lr=3e-3, code_lr=1e-2, grad_weight=0.0,
                                time_share=0.5, **common),
         shape=ShapeStage(steps=n(200), points=2048, lr=1e-2, time_share=0.08, **common),
         skinning=SkinningStage(steps=n(300), points=4096, lr=3e-3, time_share=0.1, **common),
@@ -62,6 +67,7 @@ def _evaluate(model, data, meshes: dict, out: Path, resolution: int) -> dict[str
     """Extract every training identity's body and garment; write PLYs, pictures and metrics."""
     from core.meshio import write_ply
     from model.extract.grid import GridConfig
+    from model.eval.metrics import largest_component_share, mesh_samples, surface_metrics
     from model.extract.meshops import boundary_loops, chamfer
     from model.generate import compose, render
 
@@ -77,9 +83,14 @@ def _evaluate(model, data, meshes: dict, out: Path, resolution: int) -> dict[str
                               [(f"garment_{n}", m, f"garment/{n}") for n, m in zip(data.garments, garments)]:
         if len(f):
             write_ply(out / "meshes" / f"{name}.ply", v, f)
-        entry = {"vertices": int(len(v)), "faces": int(len(f)), "boundary_loops": boundary_loops(f)}
+        entry = {"vertices": int(len(v)), "faces": int(len(f)), "boundary_loops": boundary_loops(f),
+                 "largest_component": largest_component_share(v, f)}
         if key in meshes and len(f):
             entry.update(chamfer(v, f, *meshes[key], n=10000))
+            ref, ref_normals = mesh_samples(*meshes[key], n=20000)
+            entry["f_score"] = surface_metrics(v, f, ref, ref_normals)["f_score"]
+            if name.startswith("garment_"):  # issue 16's bar: one piece, F@1cm >= 0.8
+                entry["whole"] = entry["largest_component"] >= 0.95 and entry["f_score"] >= 0.8
         metrics[name] = entry
     for g, garment in enumerate(garments):
         render.render_sample_png(bodies[0], garment, out / f"preview_{data.garments[g]}.png")

@@ -8,8 +8,9 @@ Files (one sample, `model`; see model.train.checkpoint and model.train.small):
   model/meshes/body_<identity>.ply            each identity's body, mean shape, canonical pose
   model/meshes/garment_<garment>.ply          each garment on the mean shape
   model/preview_<garment>.png                 identity 0 wearing each garment
-  model/summary.json                          times, final losses, chamfer distances of the
-                                              extracted meshes to the training meshes
+  model/summary.json                          times, final losses; per extracted mesh against its
+                                              training mesh: chamfer, F@1cm, the largest component's
+                                              area share ("whole" garments: >= 95% and F >= 0.8)
 The reference meshes for the chamfer figures come from the `bodies` (mean-shape identity) and
 `canon` (garment on the mean shape) samples the dataset was made of.
 A space the config `require`s but the shard dataset has no records for is a rejection naming the
@@ -127,7 +128,7 @@ class Train(Stage):
         out = {"train_seconds": summary["train_seconds"], "extract_seconds": summary["extract_seconds"],
                "skipped_spaces": sorted(s for s, v in summary["stages"].items() if "skipped" in v)}
         for name, m in summary["meshes"].items():
-            for k in ("chamfer", "boundary_loops"):
+            for k in ("chamfer", "boundary_loops", "largest_component", "f_score", "whole"):
                 if k in m:
                     out[f"{name}_{k}"] = m[k]
         return out
