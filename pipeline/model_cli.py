@@ -1,4 +1,4 @@
-"""`nabc model ...`: train, evaluate, generate, interpolate, edit and animate four-space models.
+"""`nabc model ...`: train, evaluate, fit, generate, interpolate, edit and animate four-space models.
 
 Samples are given as JSON: {"identity": 0 | "name" | "random" | "mean" | [codes] | "file.npy",
 "garment": (same), "shape": "mean" | {"height": 0.8, ...} | [6 values], "pose": "t_pose" |
@@ -12,7 +12,7 @@ from typing import Annotated, Optional
 import typer
 
 app = typer.Typer(no_args_is_help=True, add_completion=False,
-                  help="Four-space implicit model: train, eval, generate, interpolate, edit, animate.")
+                  help="Four-space implicit model: train, eval, fit, generate, interpolate, edit, animate.")
 
 ModelArg = Annotated[Path, typer.Argument(help="model folder (model.safetensors + model.json), e.g. a training out dir")]
 OutArg = Annotated[Path, typer.Argument(help="output folder")]
@@ -264,6 +264,66 @@ def export(
         _fail(str(exc))
     size = (folder / "model.safetensors").stat().st_size
     typer.echo(f"{folder / 'model.safetensors'}: {size / 1e6:.1f} MB")
+
+
+@app.command()
+def fit(
+    input: Annotated[Path, typer.Argument(help="a scan (.ply/.obj/.glb mesh, .ply/.npy/.xyz points) or a depth map "
+                                               "(16-bit .png in mm, or float .npy in m; needs --intrinsics)")],
+    model_dir: Annotated[Path, typer.Option("--model", help="trained model folder (model.safetensors + model.json)")],
+    out: Annotated[Optional[Path], typer.Option(help="output folder (default: <input stem>_fit beside the input)")] = None,
+    units: Annotated[Optional[str], typer.Option(help="scan units m, cm or mm (default: from its height)")] = None,
+    up: Annotated[Optional[str], typer.Option(help="the input's up axis, e.g. y or -z (default: detected)")] = None,
+    facing: Annotated[Optional[str], typer.Option(help="the direction the person faces in the input, e.g. -y or +z "
+                                                       "(default: detected from the feet)")] = None,
+    intrinsics: Annotated[Optional[tuple[float, float, float, float]],
+                          typer.Option(help="depth maps: pinhole fx fy cx cy (pixels)")] = None,
+    mask: Annotated[Optional[Path], typer.Option(help="depth maps: a PNG, nonzero where the person is")] = None,
+    depth_scale: Annotated[Optional[float], typer.Option(help="depth maps: metres per stored unit (PNG default 0.001)")] = None,
+    max_depth: Annotated[Optional[float], typer.Option(help="depth maps without a mask: keep pixels closer (m)")] = None,
+    body_only: Annotated[bool, typer.Option(help="fit the body alone (no clothing space): the baseline")] = False,
+    steps: Annotated[tuple[int, int, int], typer.Option(help="optimiser steps of the rigid, body and clothed stages")] = (100, 200, 200),
+    resolution: Resolution = 128, seed: Seed = 0,
+) -> None:
+    """Fit a trained model to a clothed scan or a depth map: placement, pose, shape, identity and
+    clothing codes, coarse to fine, the networks frozen. Writes the fitted meshes, the fit as a
+    sample spec (sample.json: `edit` / `animate` take it), fit.json (how the input was read, the
+    metrics: chamfer both ways in cm, normal consistency, F@1cm) and fit.png."""
+    import time
+
+    from model.body import BodyModel
+    from model.fit import FitInputError, load_depth, load_scan
+    from model.fit.optimise import FitConfig, fit_meshes, fit_points
+    from model.fit.outputs import fit_metrics, write_fit
+    from model.train.checkpoint import CheckpointError, load_model
+
+    is_depth = intrinsics is not None
+    try:
+        model = load_model(model_dir)
+        if is_depth:
+            data = load_depth(input, intrinsics=intrinsics, mask=mask, depth_scale=depth_scale, up=up, max_depth=max_depth)
+        else:
+            if mask is not None or depth_scale is not None or max_depth is not None:
+                raise FitInputError(f"{input}: --mask, --depth-scale and --max-depth are for depth maps; a depth map "
+                                    "needs --intrinsics fx fy cx cy")
+            data = load_scan(input, units=units, up=up, facing=facing)
+        cfg = FitConfig(clothing=not body_only, steps=dict(zip(("rigid", "body", "clothed"), steps)), seed=seed)
+        started = time.monotonic()
+        body = BodyModel()
+        result = fit_points(model, body, data.points, cfg)
+        meshes = fit_meshes(model, body, result, resolution, clothing=not body_only)
+        seconds = time.monotonic() - started
+    except (CheckpointError, FitInputError, ValueError, OSError) as exc:
+        _fail(str(exc))
+    metrics = fit_metrics(meshes, data)
+    folder = out or input.parent / f"{input.stem}_fit"
+    write_fit(folder, data, result, meshes, metrics, {"seconds": round(seconds, 2), "body_only": body_only,
+                                                       "steps": dict(cfg.steps)})
+    for key in ("units", "up", "facing"):  # how the input was read: the normalisation is explicit
+        if isinstance(data.report.get(key), dict):
+            typer.echo(f"{key}: {data.report[key].get('value')} ({data.report[key].get('decided_by', '')})")
+    typer.echo(f"chamfer {metrics['chamfer_cm']:.2f} cm (fit to input {metrics['pred_to_ref_cm']:.2f}, input to fit "
+               f"{metrics['ref_to_pred_cm']:.2f}), F@1cm {metrics['f_score']:.3f}, {seconds:.0f} s; files in {folder}")
 
 
 @app.command("eval")

@@ -186,7 +186,8 @@ class _Evaluator:
 
     def clothing_rows(self) -> list[dict]:
         rows = []
-        for design, rec in list(self.split.designs.items())[:self.cfg.max_per_space]:
+        unseen = [(d, r) for d, r in self.split.designs.items() if d not in self.model.garment_codes.names]
+        for design, rec in unseen[:self.cfg.max_per_space]:
             keep = rec.arrays["udf"] < 0.999 * self.split.clip  # clipped samples are not exact distances
             ref, normals = surface_from_distance_samples(rec.arrays["points"][keep], rec.arrays["udf"][keep],
                                                          rec.arrays["gradient"][keep], below=self.split.clip)

@@ -6,7 +6,9 @@
 The shards stage marks identities, garment designs and poses held out (index.json `held_out`);
 training never sees a record with one of those labels (model.train.shards, split "train"). Here:
 - identities: each held-out identity's SDF samples (its body on the mean shape);
-- designs: each held-out design's UDF samples on the mean shape, as made for its first body;
+- designs: the UDF samples on the mean shape of each design with a held-out record (held out
+  itself, or made for a held-out body), as made for the first such body; the evaluator reports
+  the designs the model has no code for (a design trained on other bodies is not unseen);
 - shapes: the shape correspondences of each held-out identity's bodies, one record per
   (identity, shape) (their shaped surfaces);
 - poses: every pose record with a held-out label (pose, identity or design).
@@ -77,8 +79,10 @@ def read_held_out(root: Path | str, verify_sha: bool = True) -> HeldOutSplit:
         if is_held("identity", rec.labels["identity"]):
             split.identities.setdefault(rec.labels["identity"], rec)
     for rec in _records(root, index, "clothing_udf", verify_sha):
+        # a held-out design, or a design's record held out by its identity (a design made only for
+        # held-out bodies is never trained either: its code must be fitted like a held-out one's)
         design = garment_object(rec.sample_id)
-        if is_held("garment", design):
+        if is_held("garment", design) or is_held("identity", rec.labels["identity"]):
             split.designs.setdefault(design, rec)
     for rec in _records(root, index, "shape_pairs", verify_sha):
         if is_held("identity", rec.labels["identity"]):  # one body per (identity, shape)

@@ -22,7 +22,7 @@ def model_dir(demo, tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("command", ["train", "eval", "export", "generate", "interpolate", "edit", "animate",
+@pytest.mark.parametrize("command", ["train", "eval", "export", "fit", "generate", "interpolate", "edit", "animate",
                                      "make-demo-data"])
 def test_help(command):
     res = runner.invoke(app, [command, "--help"])
@@ -82,3 +82,42 @@ def test_train_reads_a_toml_config_and_names_a_bad_one(tmp_path):
     (tmp_path / "typo.toml").write_text("[clothing]\nstepz = 3\n")
     res = runner.invoke(app, ["train", "demo", str(tmp_path / "o"), "--config", str(tmp_path / "typo.toml")])
     assert res.exit_code == 2 and "stepz" in res.output
+
+
+def test_fit_a_foreign_scan_and_reuse_the_fit(model_dir, tmp_path):
+    """A real posed body as a third party would hand it over (centimetres, Y up, noise) is read
+    into our frame, fitted (a few steps per stage), and the fit comes back as meshes, metrics,
+    a picture and a sample spec that `generate` takes."""
+    import numpy as np
+    import torch
+
+    from model.body import BodyModel
+    from model.body.poses import named_pose
+
+    body = BodyModel()
+    posed = body(beta_s=[[0.5] * 6], theta=torch.as_tensor(named_pose("walk")[None])).vertices[0].double().numpy()
+    scan = np.stack([posed[:, 0], posed[:, 2], -posed[:, 1]], 1) * 100  # ours (x, y, z) -> Y-up (x, z, -y), cm
+    scan += np.random.default_rng(0).normal(scale=0.2, size=scan.shape)
+    np.save(tmp_path / "scan.npy", scan)
+    out = tmp_path / "fit"
+    res = runner.invoke(app, ["fit", str(tmp_path / "scan.npy"), "--model", str(model_dir), "--out", str(out),
+                              "--steps", "10", "10", "10", "--resolution", "32"])
+    assert res.exit_code == 0, res.output
+    assert "units: cm" in res.output and "up: +y" in res.output
+    report = json.loads((out / "fit.json").read_text())
+    m = report["metrics"]
+    assert m["chamfer_cm"] < 50 and 0 <= m["f_score"] <= 1 and report["input"]["units"]["value"] == "cm"
+    assert {"fit_body.ply", "fit.png", "sample.json", "pose.npy"} <= {p.name for p in out.iterdir()}
+    again = runner.invoke(app, ["generate", str(model_dir), str(tmp_path / "again"), "--sample",
+                                str(out / "sample.json"), "--resolution", "32"])
+    assert again.exit_code == 0, again.output
+
+
+def test_fit_refuses_unusable_input(model_dir, tmp_path):
+    import numpy as np
+
+    np.save(tmp_path / "nan.npy", np.full((100, 3), np.nan))
+    res = runner.invoke(app, ["fit", str(tmp_path / "nan.npy"), "--model", str(model_dir)])
+    assert res.exit_code == 2 and "nan.npy" in res.output
+    res = runner.invoke(app, ["fit", str(tmp_path / "nan.npy"), "--model", str(model_dir), "--mask", "m.png"])
+    assert res.exit_code == 2 and "--intrinsics" in res.output

@@ -67,8 +67,10 @@ def test_shape_stage(demo, tmp_path):
     assert rows[-1, 1] < 0.3 * rows[0, 1] and rows[-1, 1] < 0.04  # mean point error (m)
 
 
+@pytest.mark.slow
 def test_skinning_reproduces_body_weights(demo, tmp_path):
-    """Tolerance: on the 13,718 body vertices the predicted weights differ from Anny's by a mean
+    """Slow (~1 min; the default run has the same check, same tolerance, on the pipeline's own
+    shards: tests/test_end_to_end.py). Tolerance: on the 13,718 body vertices the predicted weights differ from Anny's by a mean
     L1 (summed over the 20 joints) below 0.25, and the dominant joint agrees on > 85% of them."""
     res = run_stage(demo, tmp_path, "skinning", 300)
     rows = np.asarray(res.history["skinning"])

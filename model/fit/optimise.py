@@ -1,0 +1,280 @@
+"""Fitting a trained four-space model to input points (a scan, or a depth map's points), coarse to
+fine, with the networks frozen:
+
+    result = fit_points(model, body, fit_input.points, FitConfig())
+
+Unknowns: a global yaw, translation and scale; the pose theta (20, 3) rad; the shape beta_s
+(sigmoid-parametrised, so it stays in [0, 1]); the identity code z_i; the clothing code z_c.
+Stages (step budgets, never seconds):
+1. `rigid`: yaw, translation and scale only (body at the mean shape, rest pose), from each of
+   `yaw_candidates` (the input as read and turned round), the best kept;
+2. `body`: + pose and shape;
+3. `clothed`: + both codes (skipped with `clothing=False`: the body-only baseline).
+Each step deforms samples of the current canonical surfaces (re-extracted every
+`reextract_every` steps; between extractions the body samples follow the identity code along the
+SDF normal, x - f_i(x) n) to the posed world, then minimises
+- chamfer both ways between the scan points and the visible samples (garment samples and the body
+  samples the garment does not cover; every body sample in the body-only fit);
+- in `clothed`, the unified field at the canonicalised scan points (each scan point carried back
+  through the inverse of its nearest sample's skinning transform): min(|f_i|, f_c) -> 0, the
+  term that moves the codes;
+- priors: ||z - z_mean||^2 on the codes and ||theta||^2 on the pose.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from model.extract.grid import GridConfig
+from model.generate import compose
+from model.nets.model import FourSpaceModel
+
+STAGES = ("rigid", "body", "clothed")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FitConfig:
+    """Settings of ``fit_points``."""
+
+    steps: dict[str, int] = field(default_factory=lambda: {"rigid": 100, "body": 200, "clothed": 200})
+    """Optimiser steps per stage."""
+    lr: dict[str, float] = field(default_factory=lambda: {"rigid": 1e-2, "body": 1e-2, "clothed": 5e-3})
+    """Adam learning rate per stage (one rate for every unknown of the stage)."""
+    clothing: bool = True
+    """False: fit the body alone (the baseline of benchmarks/fit.py)."""
+    scan_points: int = 4000
+    """Scan points drawn per step."""
+    surface_points: int = 4000
+    """Canonical surface samples (body and garment together) per extraction."""
+    reextract_every: int = 50
+    """Steps between re-extractions of the canonical surfaces in the `clothed` stage."""
+    resolution: int = 64
+    """Extraction grid of the canonical surfaces while fitting."""
+    covered_distance: float = 0.02
+    """Body samples closer than this (m) to the canonical garment count as covered (invisible)."""
+    field_weight: float = 1.0
+    """Weight of the unified-field term at the canonicalised scan points."""
+    code_prior_weight: float = 1e-2
+    """Weight of ||z - z_mean||^2 (both codes)."""
+    pose_prior_weight: float = 1e-3
+    """Weight of ||theta||^2."""
+    yaw_candidates: tuple[float, ...] = (0.0, float(np.pi))
+    """Starting yaws (rad) of the rigid stage; the best one goes on (the input as read, and
+    turned round)."""
+    seed: int = 0
+    """Seed of the per-step draws."""
+
+    def __post_init__(self) -> None:
+        unknown = set(self.steps) - set(STAGES)
+        if unknown or any(v < 0 for v in self.steps.values()):
+            raise ValueError(f"FitConfig.steps: stages are {STAGES}, steps >= 0 (got {self.steps})")
+
+
+@dataclass
+class FitResult:
+    """The fitted parameters (world = scale * R_z(yaw) @ posed + translation) and the loss history."""
+
+    z_i: torch.Tensor  # (1, Di)
+    z_c: torch.Tensor  # (1, Dc)
+    beta_s: np.ndarray  # (6,)
+    theta: np.ndarray  # (20, 3) rad
+    yaw: float  # rad, about our Z
+    translation: np.ndarray  # (3,) m
+    scale: float
+    history: dict[str, list[float]]
+
+    def to_world(self, points: np.ndarray) -> np.ndarray:
+        """Posed model points (N, 3) -> the input's frame (N, 3)."""
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return self.scale * np.asarray(points, np.float64) @ rot.T + self.translation
+
+
+class _Unknowns(torch.nn.Module):
+    def __init__(self, model: FourSpaceModel, translation: np.ndarray) -> None:
+        super().__init__()
+        self.z_mean_i = model.identity_codes.codes.detach().mean(0, keepdim=True)
+        self.z_mean_c = model.garment_codes.codes.detach().mean(0, keepdim=True)
+        self.yaw = torch.nn.Parameter(torch.zeros(()))
+        self.translation = torch.nn.Parameter(torch.as_tensor(translation, dtype=torch.float32))
+        self.log_scale = torch.nn.Parameter(torch.zeros(()))
+        self.theta = torch.nn.Parameter(torch.zeros(20, 3))
+        self.shape_logit = torch.nn.Parameter(torch.zeros(6))
+        self.z_i = torch.nn.Parameter(self.z_mean_i.clone())
+        self.z_c = torch.nn.Parameter(self.z_mean_c.clone())
+
+    def groups(self, stage: str) -> list[torch.nn.Parameter]:
+        rigid = [self.yaw, self.translation, self.log_scale]
+        body = rigid + [self.theta, self.shape_logit]
+        return {"rigid": rigid, "body": body, "clothed": body + [self.z_i, self.z_c]}[stage]
+
+    @property
+    def beta_s(self) -> torch.Tensor:
+        return torch.sigmoid(self.shape_logit)[None]
+
+    def rotation(self) -> torch.Tensor:
+        c, s, zero, one = torch.cos(self.yaw), torch.sin(self.yaw), torch.zeros(()), torch.ones(())
+        return torch.stack([torch.stack([c, -s, zero]), torch.stack([s, c, zero]), torch.stack([zero, zero, one])])
+
+
+class _Surfaces:
+    """Canonical surface samples of the current codes: points (K, 3), part (K,) (0 body, 1
+    garment), the body samples' SDF normals, and which body samples the garment covers."""
+
+    def __init__(self, model: FourSpaceModel, cfg: FitConfig, rng: np.random.Generator) -> None:
+        self.model, self.cfg, self.rng = model, cfg, rng
+        self.grid = GridConfig(resolution=cfg.resolution)
+
+    def extract(self, z_i: torch.Tensor, z_c: torch.Tensor | None) -> None:
+        from core.mesh import sample_surface, surface_points
+
+        meshes = [compose.body_mesh(self.model, z_i, self.grid)]
+        if z_c is not None:
+            meshes.append(compose.garment_mesh(self.model, z_c, self.grid, z_i))
+        areas = [max(_area(*m), 1e-9) for m in meshes]
+        counts = np.maximum((self.cfg.surface_points * np.array(areas) / sum(areas)).astype(int), 1)
+        pts, part = [], []
+        for k, ((v, f), n) in enumerate(zip(meshes, counts)):
+            if len(f) == 0:
+                continue
+            pts.append(surface_points(v, f, *sample_surface(v, f, int(n), self.rng)))
+            part.append(np.full(len(pts[-1]), k))
+        self.points = torch.as_tensor(np.concatenate(pts), dtype=torch.float32)
+        self.part = torch.as_tensor(np.concatenate(part))
+        body = self.points[self.part == 0]
+        with torch.enable_grad():
+            x = body.clone().requires_grad_(True)
+            (g,) = torch.autograd.grad(self.model.body_sdf(x[None], z_i)[0].sum(), x)
+        self.body_normals = torch.nn.functional.normalize(g, dim=-1)
+        self.covered = torch.zeros(len(body), dtype=torch.bool)
+        if z_c is not None and bool((self.part == 1).any()):
+            with torch.no_grad():
+                self.covered = self.model.garment_udf(body[None], z_c, z_i)[0] < self.cfg.covered_distance
+
+
+def _area(v: np.ndarray, f: np.ndarray) -> float:
+    if len(f) == 0:
+        return 0.0
+    t = np.asarray(v, np.float64)[f]
+    return float(0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
+
+
+def _nearest(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Distance (N,) from each point of a (N, 3) to its nearest point of b (M, 3), and its index."""
+    d, i = torch.cdist(a, b).min(1)
+    return d, i
+
+
+def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig = FitConfig()) -> FitResult:
+    """Fit the model to points (N, 3) m in our frame (roughly placed: `model.fit.inputs`).
+
+    body: the body model (model.body.BodyModel) for the rest joints of a shape. Returns the
+    parameters and the per-stage loss history; `fit_meshes` turns them into meshes.
+    """
+    model.eval()
+    model.requires_grad_(False)
+    rng = np.random.default_rng(cfg.seed)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    scan = torch.as_tensor(np.asarray(points), dtype=torch.float32)
+    if len(scan) == 0 or not torch.isfinite(scan).all():
+        raise ValueError("fit_points: the input points are empty or not finite")
+    surfaces = _Surfaces(model, cfg, rng)
+    surfaces.extract(model.identity_codes.codes.detach().mean(0, keepdim=True),
+                     model.garment_codes.codes.detach().mean(0, keepdim=True) if cfg.clothing else None)
+    # 1. The rigid stage from each yaw candidate (facing and its reverse: a front/back flip of
+    #    the input is the one mistake its reading can make that a local fit cannot undo).
+    candidates = []
+    for yaw in cfg.yaw_candidates:
+        unk = _Unknowns(model, np.zeros(3))
+        with torch.no_grad():
+            unk.yaw.fill_(yaw)
+        losses = _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen)
+        candidates.append((float(np.mean(losses[-10:])) if losses else 0.0, yaw, unk, losses))
+    _, _, unk, losses = min(candidates, key=lambda c: c[0])
+    history: dict[str, list[float]] = {"rigid": losses}
+    history["rigid_candidates"] = [c[0] for c in candidates]
+    # 2. Pose and shape; 3. the codes.
+    for stage in STAGES[1:]:
+        if stage == "clothed" and not cfg.clothing:
+            continue
+        surfaces.extract(unk.z_i.detach(), unk.z_c.detach() if cfg.clothing else None)
+        history[stage] = _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen)
+    return FitResult(z_i=unk.z_i.detach(), z_c=unk.z_c.detach(), beta_s=unk.beta_s.detach()[0].numpy().astype(np.float64),
+                     theta=unk.theta.detach().numpy().astype(np.float64), yaw=float(unk.yaw.detach()),
+                     translation=unk.translation.detach().numpy().astype(np.float64),
+                     scale=float(torch.exp(unk.log_scale)), history=history)
+
+
+def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
+               cfg: FitConfig, stage: str, gen: torch.Generator) -> list[float]:
+    """One stage's Adam steps; the loss after each."""
+    clothed = stage == "clothed"
+    opt = torch.optim.Adam(unk.groups(stage), lr=cfg.lr[stage])
+    losses = []
+    for step in range(cfg.steps.get(stage, 0)):
+        if clothed and step and step % cfg.reextract_every == 0:
+            surfaces.extract(unk.z_i.detach(), unk.z_c.detach())
+        pick = torch.randint(len(scan), (min(cfg.scan_points, len(scan)),), generator=gen)
+        loss = _step_loss(model, body, unk, surfaces, scan[pick], cfg, clothed)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        losses.append(float(loss.detach()))
+    return losses
+
+
+def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
+               cfg: FitConfig, clothed: bool) -> torch.Tensor:
+    """One step's objective (see the module doc)."""
+    # 1. Canonical samples; body samples follow the identity code along their SDF normal.
+    x = surfaces.points.clone()
+    is_body = surfaces.part == 0
+    if clothed:
+        sdf = model.body_sdf(x[is_body][None], unk.z_i)[0]
+        x[is_body] = x[is_body] - sdf[:, None] * surfaces.body_normals
+    # 2. Posed, shaped, placed.
+    beta = unk.beta_s
+    joints = body.rest_joints(beta).float()
+    out = model.deform(x[None], unk.z_i, unk.z_c, beta, unk.theta[None], joints)
+    rot, scale = unk.rotation(), torch.exp(unk.log_scale)
+    world = scale * out["x_p"][0] @ rot.T + unk.translation
+    # 3. Chamfer between the scan and the visible samples.
+    visible = torch.ones(len(x), dtype=torch.bool)
+    if cfg.clothing:
+        visible[is_body] = ~surfaces.covered
+    else:
+        visible = is_body.clone()
+    seen = world[visible]
+    d_sm, _ = _nearest(seen, scan)
+    d_ms, nearest = _nearest(scan, seen)
+    loss = d_sm.mean() + d_ms.mean()
+    # 4. The unified field at the canonicalised scan points (moves the codes).
+    if clothed and cfg.field_weight > 0:
+        idx = torch.nonzero(visible)[:, 0][nearest]
+        blended = torch.einsum("nj,jab->nab", out["weights"][0][idx], out["transforms"][0])  # (M, 4, 4)
+        local = ((scan - unk.translation) @ rot) / scale  # back to the posed model frame
+        offset = local - out["x_p"][0][idx]
+        q = (x[idx] + (blended[:, :3, :3].transpose(1, 2) @ offset[:, :, None])[:, :, 0]).detach()
+        unified = torch.minimum(model.body_sdf(q[None], unk.z_i)[0].abs(), model.garment_udf(q[None], unk.z_c, unk.z_i)[0])
+        loss = loss + cfg.field_weight * unified.mean()
+    # 5. Priors.
+    loss = loss + cfg.pose_prior_weight * (unk.theta ** 2).sum()
+    if clothed:
+        loss = loss + cfg.code_prior_weight * (((unk.z_i - unk.z_mean_i) ** 2).sum() + ((unk.z_c - unk.z_mean_c) ** 2).sum())
+    return loss
+
+
+def fit_meshes(model: FourSpaceModel, body, result: FitResult, resolution: int = 128,
+               clothing: bool = True) -> compose.ClothedBody:
+    """The fitted body and garment (collision fix included) in the input's frame."""
+    beta = result.beta_s
+    joints = body.rest_joints(torch.as_tensor(beta[None], dtype=torch.float32)).detach().numpy()[0]
+    grid = GridConfig(resolution=resolution)
+    garment = compose.garment_mesh(model, result.z_c, grid, result.z_i) if clothing else (np.zeros((0, 3)), np.zeros((0, 3), np.int64))
+    sample = compose.clothed_body(model, result.z_i, result.z_c, beta, result.theta, joints, grid,
+                                  canonical=(compose.body_mesh(model, result.z_i, grid), garment))
+    sample.body = (result.to_world(sample.body[0]).astype(np.float32), sample.body[1])
+    sample.garment = (result.to_world(sample.garment[0]).astype(np.float32), sample.garment[1])
+    return sample

@@ -1,0 +1,6 @@
+"""One torch thread (the body model is evaluated once here; on a shared machine extra OpenMP
+threads mostly wait for each other)."""
+import pytest
+
+torch = pytest.importorskip("torch")
+torch.set_num_threads(1)
