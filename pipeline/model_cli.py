@@ -289,6 +289,7 @@ def fit(
     clothing codes, coarse to fine, the networks frozen. Writes the fitted meshes, the fit as a
     sample spec (sample.json: `edit` / `animate` take it), fit.json (how the input was read, the
     metrics: chamfer both ways in cm, normal consistency, F@1cm) and fit.png."""
+    import dataclasses
     import time
 
     from model.body import BodyModel
@@ -308,6 +309,8 @@ def fit(
                                     "needs --intrinsics fx fy cx cy")
             data = load_scan(input, units=units, up=up, facing=facing)
         cfg = FitConfig(clothing=not body_only, steps=dict(zip(("rigid", "body", "clothed"), steps)), seed=seed)
+        if is_depth:  # a depth camera sees the person's front: no turned-round candidate
+            cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
         started = time.monotonic()
         body = BodyModel()
         result = fit_points(model, body, data.points, cfg)
