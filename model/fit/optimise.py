@@ -204,7 +204,7 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
     return FitResult(z_i=unk.z_i.detach(), z_c=unk.z_c.detach(), beta_s=unk.beta_s.detach()[0].numpy().astype(np.float64),
                      theta=unk.theta.detach().numpy().astype(np.float64), yaw=float(unk.yaw.detach()),
                      translation=unk.translation.detach().numpy().astype(np.float64),
-                     scale=float(torch.exp(unk.log_scale)), history=history)
+                     scale=float(unk.log_scale.detach().exp()), history=history)
 
 
 def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
