@@ -32,8 +32,13 @@ from core.config import config_to_data
 from core.files import write_json_atomic, write_text_atomic
 from model.eval.fit import FitConfig, fit_code
 from model.eval.heldout import HeldOutSplit, read_held_out
-from model.eval.metrics import (F_THRESHOLD, distance_to_surface, local_frames, surface_from_distance_samples,
-                                surface_metrics)
+from model.eval.metrics import (
+    F_THRESHOLD,
+    distance_to_surface,
+    local_frames,
+    surface_from_distance_samples,
+    surface_metrics,
+)
 from model.extract.grid import GridConfig
 from model.generate import compose
 from model.nets.model import FourSpaceModel
@@ -149,9 +154,7 @@ class _Evaluator:
 
     def measure(self, space: str, name: str, meshes: list[compose.Mesh], ref: np.ndarray,
                 ref_normals: np.ndarray | None) -> dict[str, Any]:
-        v = np.concatenate([m[0] for m in meshes]) if meshes else np.zeros((0, 3))
-        offsets = np.cumsum([0] + [len(m[0]) for m in meshes])
-        f = np.concatenate([m[1] + o for m, o in zip(meshes, offsets)]) if meshes else np.zeros((0, 3), np.int64)
+        v, f = compose.union_meshes(meshes)
         row = {"space": space, "sample": name, "reference_points": int(len(ref)), "faces": int(len(f)),
                **surface_metrics(v, f, ref, ref_normals, n=self.cfg.metric_samples, seed=self.cfg.fit.seed)}
         if self.cfg.pictures:

@@ -9,6 +9,7 @@ machine's speed); every step draws `points` samples with a seeded generator.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -55,7 +56,7 @@ def fit_code(decode: Decoder, points: torch.Tensor, distance: torch.Tensor, init
     c, losses = cfg.clamp, []
     for step in range(cfg.steps):
         for g in opt.param_groups:  # cosine decay to 10% of the peak
-            g["lr"] = cfg.lr * (0.1 + 0.45 * (1 + torch.cos(torch.tensor(torch.pi * step / max(cfg.steps, 1)))))
+            g["lr"] = cfg.lr * (0.1 + 0.45 * (1 + math.cos(math.pi * step / max(cfg.steps, 1))))
         pick = torch.randint(len(points), (min(cfg.points, len(points)),), generator=gen).to(points.device)
         pred = decode(points[pick][None], z)[0].float()
         loss = (pred.clamp(-c, c) - distance[pick].clamp(-c, c)).abs().mean() + cfg.prior_weight * (z ** 2).sum()

@@ -52,14 +52,16 @@ class HeldOutSplit:
         return len(self.identities) + len(self.designs) + len(self.shapes) + len(self.poses)
 
 
-def _records(root: Path, index, kind: str, verify_sha: bool):
-    """Every record of a kind, in index order: (sample id, label names, arrays)."""
+def _records(root: Path, index, kind: str, verify_sha: bool, keep):
+    """The records of a kind that `keep(sample id, label names)` accepts, in index order (only
+    those have their arrays copied out of the shard)."""
     k = index.kinds.get(kind)
     for entry in (k.shards if k else []):
         shard = open_shard(root, entry, kind, verify_sha=verify_sha)
         for i, sample in enumerate(entry.samples):
             names = {label: index.label_name(label, code) for label, code in shard.labels(i).items()}
-            yield HeldOutRecord(sample, names, {n: np.array(a) for n, a in shard.record(i).items()})
+            if keep(sample, names):
+                yield HeldOutRecord(sample, names, {n: np.array(a) for n, a in shard.record(i).items()})
 
 
 def read_held_out(root: Path | str, verify_sha: bool = True) -> HeldOutSplit:
@@ -75,19 +77,16 @@ def read_held_out(root: Path | str, verify_sha: bool = True) -> HeldOutSplit:
     is_held = lambda label, name: name is not None and name in held.get(label, ())  # noqa: E731
     clip = float(index.kinds["clothing_udf"].params.get("clip", 0.1)) if "clothing_udf" in index.kinds else 0.1
     split = HeldOutSplit(root=root, held_out={k: list(v) for k, v in index.held_out.items()}, clip=clip)
-    for rec in _records(root, index, "identity_sdf", verify_sha):
-        if is_held("identity", rec.labels["identity"]):
-            split.identities.setdefault(rec.labels["identity"], rec)
-    for rec in _records(root, index, "clothing_udf", verify_sha):
-        # a held-out design, or a design's record held out by its identity (a design made only for
-        # held-out bodies is never trained either: its code must be fitted like a held-out one's)
-        design = garment_object(rec.sample_id)
-        if is_held("garment", design) or is_held("identity", rec.labels["identity"]):
-            split.designs.setdefault(design, rec)
-    for rec in _records(root, index, "shape_pairs", verify_sha):
-        if is_held("identity", rec.labels["identity"]):  # one body per (identity, shape)
-            split.shapes.setdefault((rec.labels["identity"], rec.labels["shape"]), rec)
-    for rec in _records(root, index, "pose", verify_sha):
-        if any(is_held(label, rec.labels.get(label)) for label in ("identity", "garment", "pose")):
-            split.poses.append(rec)
+    for rec in _records(root, index, "identity_sdf", verify_sha, lambda _, n: is_held("identity", n["identity"])):
+        split.identities.setdefault(rec.labels["identity"], rec)
+    # a held-out design, or a design's record held out by its identity (a design made only for
+    # held-out bodies is never trained either: its code must be fitted like a held-out one's)
+    for rec in _records(root, index, "clothing_udf", verify_sha,
+                        lambda sid, n: is_held("garment", garment_object(sid)) or is_held("identity", n["identity"])):
+        split.designs.setdefault(garment_object(rec.sample_id), rec)
+    for rec in _records(root, index, "shape_pairs", verify_sha, lambda _, n: is_held("identity", n["identity"])):
+        split.shapes.setdefault((rec.labels["identity"], rec.labels["shape"]), rec)  # one body per (identity, shape)
+    for rec in _records(root, index, "pose", verify_sha,
+                        lambda _, n: any(is_held(label, n.get(label)) for label in ("identity", "garment", "pose"))):
+        split.poses.append(rec)
     return split

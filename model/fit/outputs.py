@@ -23,16 +23,7 @@ from model.eval.metrics import distance_to_surface, local_frames, surface_metric
 from model.fit.inputs import FitInput
 from model.fit.optimise import FitResult
 from model.generate.compose import ClothedBody
-
-
-def union(meshes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
-    """One mesh (V, 3), (F, 3) of several."""
-    meshes = [m for m in meshes if len(m[1])]
-    if not meshes:
-        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int64)
-    offsets = np.cumsum([0] + [len(v) for v, _ in meshes])
-    return (np.concatenate([v for v, _ in meshes]),
-            np.concatenate([f + o for (_, f), o in zip(meshes, offsets)]))
+from model.generate.compose import union_meshes as union
 
 
 def fit_metrics(fit: ClothedBody, data: FitInput) -> dict[str, float]:

@@ -30,6 +30,16 @@ class ClothedBody:
     pushed_out: int = 0  # garment vertices the collision fix moved out of the body
 
 
+def union_meshes(meshes: list[Mesh]) -> Mesh:
+    """One mesh (V, 3), (F, 3) of several (empty ones skipped)."""
+    meshes = [m for m in meshes if len(m[1])]
+    if not meshes:
+        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int64)
+    offsets = np.cumsum([0] + [len(v) for v, _ in meshes])
+    return (np.concatenate([v for v, _ in meshes]),
+            np.concatenate([np.asarray(f) + o for (_, f), o in zip(meshes, offsets)]))
+
+
 def body_mesh(model: FourSpaceModel, z_i: torch.Tensor, grid: GridConfig,
               cfg: SDFExtractConfig = SDFExtractConfig()) -> Mesh:
     """Canonical body of identity code z_i (1, Di): marching cubes of f_i."""
