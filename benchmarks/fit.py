@@ -1,15 +1,21 @@
-"""Benchmark of fitting scans (`nabc model fit`'s optimiser): prints one JSON line.
+"""Benchmark of fitting scans and depth maps (`nabc model fit`'s optimiser): prints one JSON line.
 
-Scans are made from a shard dataset's pose records (posed clothed bodies; the held-out ones
-first, when the dataset has a split): each record's posed surface points, written as a third
-party would (centimetres, Y up), with 2 mm of noise and three 5 cm holes, read back through
-`model.fit.load_scan` and fitted twice with the same step budget: with the clothing space and
-with the body alone (the named baseline). Metrics against the clean posed points (the ground
-truth): chamfer GT-to-fit and fit-to-GT (cm), their mean, F-score at 1 cm; seconds per fit.
-Medians over the samples; `clothed_vs_body` is the ratio of the mean chamfers (issue 17's target:
-<= 0.5).
+Inputs are made from a shard dataset's pose records (posed clothed bodies; the held-out ones
+first, when the dataset has a split), from each record's 10,000 posed surface points:
+- scan: written as a third party would (centimetres, Y up), with 2 mm of noise and three 5 cm
+  holes, read back through `model.fit.load_scan`;
+- depth: splatted into a 320 x 240 pinhole depth map from 3 m in front (`as_depth_map`), 3 mm
+  of noise along the view, whole millimetres in a 16-bit PNG with a wall behind, read back
+  through `model.fit.load_depth` with the mask.
+Each is fitted twice with the same step budget: with the clothing space and with the body alone
+(the named baseline); with --refine, the clothed fit is refined too. Metrics against the clean
+posed points (for depth: the points the camera sees, and the faces of the fit it sees): chamfer
+GT-to-fit and fit-to-GT (cm), their mean, F-score at 1 cm; for depth also the silhouette IoU and
+the depth error inside the mask (against the noisy observed depth); seconds per fit. Medians
+over the samples; `clothed_vs_body` is the ratio of the mean chamfers (issue 17's target: <= 0.5).
 
-    python benchmarks/fit.py MODEL DATASET [--count 4] [--steps 40 60 60] [--resolution 64] [--device cpu]
+    python benchmarks/fit.py MODEL DATASET [--count 4] [--inputs scan depth] [--steps 40 60 60]
+        [--refine 0] [--resolution 64] [--threads 1]
 """
 from __future__ import annotations
 
@@ -52,55 +58,133 @@ def as_foreign_scan(points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.stack([p[:, 0], p[:, 2], -p[:, 1]], 1) * 100.0
 
 
+#: The benchmark's depth camera: a 320 x 240 pinhole (about 59 x 46 degrees), 3 m in front of
+#: the middle of the person, looking at it along our +Y (OpenCV axes: x right, y down, z forward).
+DEPTH_SIZE, DEPTH_K = (320, 240), (280.0, 280.0, 159.5, 119.5)
+DEPTH_DISTANCE = 3.0
+DEPTH_NOISE = 0.003  # m, Gaussian along the view (a consumer ToF sensor at 3 m), then whole mm
+
+
+def as_depth_map(points: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(16-bit depth in mm (H, W) with a wall at 4 m, person mask (H, W), the points the camera
+    sees (M, 3) in camera coordinates) of surface samples (N, 3) ours: each point splatted as a square about one
+    sample spacing wide into a z-buffer (the samples are dense enough that the front surface
+    covers its own gaps), then noise and millimetre rounding."""
+    (w, h), (fx, fy, cx, cy) = DEPTH_SIZE, DEPTH_K
+    mid = 0.5 * (points.min(0) + points.max(0))
+    centre = mid - [0.0, DEPTH_DISTANCE, 0.0]
+    pc = np.stack([points[:, 0] - centre[0], -(points[:, 2] - centre[2]), points[:, 1] - centre[1]], 1)
+    u, v = fx * pc[:, 0] / pc[:, 2] + cx, fy * pc[:, 1] / pc[:, 2] + cy
+    spacing = np.sqrt(2.2 / len(points))  # m: ~2.2 m^2 of clothed body surface
+    half = max(1, int(np.ceil(0.75 * spacing * fx / np.median(pc[:, 2]))))
+    best = np.full(h * w, np.inf)
+    owner = np.full(h * w, -1)
+    for du in range(-half, half + 1):
+        for dv in range(-half, half + 1):
+            cu, cv = np.round(u).astype(int) + du, np.round(v).astype(int) + dv
+            ok = (cu >= 0) & (cu < w) & (cv >= 0) & (cv < h)
+            key = cv[ok] * w + cu[ok]
+            order = np.argsort(-pc[ok, 2])  # far first: the nearest write wins
+            closer = pc[ok, 2][order] < best[key[order]]
+            best[key[order][closer]] = pc[ok, 2][order][closer]
+            owner[key[order][closer]] = np.nonzero(ok)[0][order][closer]
+    mask = np.isfinite(best).reshape(h, w)
+    depth = np.where(mask, best.reshape(h, w) + rng.normal(scale=DEPTH_NOISE, size=(h, w)), 4.0)
+    seen = pc[np.unique(owner[owner >= 0])]
+    return np.round(depth * 1000).astype(np.uint16), mask, seen
+
+
+def _summary(rows: list[dict]) -> dict:
+    """Medians over the samples of one input kind and mode."""
+    med = lambda k: round(float(np.nanmedian([r.get(k, np.nan) for r in rows])), 3)  # noqa: E731
+    out = {"gt_to_fit_cm": med("ref_to_pred_cm"), "fit_to_gt_cm": med("pred_to_ref_cm"), "chamfer_cm": med("chamfer_cm"),
+           "f_score": med("f_score"), "seconds_per_fit": round(med("seconds"), 1)}
+    if "silhouette_iou" in rows[0]:
+        out |= {"silhouette_iou": med("silhouette_iou"), "depth_error_cm": med("depth_error_cm")}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("model")
     ap.add_argument("dataset")
     ap.add_argument("--count", type=int, default=4)
+    ap.add_argument("--inputs", nargs="+", choices=("scan", "depth"), default=("scan", "depth"))
     ap.add_argument("--steps", type=int, nargs=3, default=(40, 60, 60), metavar=("RIGID", "BODY", "CLOTHED"))
+    ap.add_argument("--refine", type=int, default=0, help="refinement steps after the clothed fit (0: none)")
     ap.add_argument("--resolution", type=int, default=64, help="extraction grid of the fitted meshes")
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
 
+    import dataclasses
+
     import torch
+    from PIL import Image
 
     from model.body import BodyModel
     from model.eval.metrics import surface_metrics
-    from model.fit import load_scan
+    from model.fit import load_depth, load_scan
+    from model.fit.camera import depth_metrics, render_depth, render_faces
+    from model.fit.depth_terms import DepthTerms
     from model.fit.optimise import FitConfig, fit_meshes, fit_points
     from model.fit.outputs import union
+    from model.fit.refine import RefineConfig, refine_meshes
     from model.train.checkpoint import load_model
 
     torch.set_num_threads(args.threads)
     model, body = load_model(args.model), BodyModel()
     rng = np.random.default_rng(0)
-    rows = {"clothed": [], "body_only": []}
+    modes = ["clothed", "body_only"] + (["clothed_refined"] if args.refine else [])
+    rows = {kind: {mode: [] for mode in modes} for kind in args.inputs}
+
+    def measure(b, g, data, gt_here):
+        v, f = union([b, g])
+        if data.source != "depth":
+            return surface_metrics(v, f, gt_here, None)
+        seen = np.unique(render_faces(v, f, data.camera))  # a depth fit is judged where the camera looks
+        return {**surface_metrics(v, f[seen[seen >= 0]], gt_here, None),
+                **depth_metrics(render_depth(v, f, data.camera), data.depth, data.mask)}
+
     with tempfile.TemporaryDirectory() as tmp:
         for sid, gt in scan_records(Path(args.dataset), args.count):
-            path = Path(tmp) / "scan.npy"
-            np.save(path, as_foreign_scan(gt, rng))
-            data = load_scan(path, facing="+z")  # the record's facing (-Y ours) in the Y-up file
-            # the loader re-centres the scan (a first placement guess): the same map takes the
-            # clean ground truth (in the file's units and axes) into the fit's frame
-            gt_file = np.stack([gt[:, 0], gt[:, 2], -gt[:, 1]], 1) * 100.0
-            gt_here = gt_file @ data.to_ours[:3, :3].T + data.to_ours[:3, 3]
-            for mode in rows:
-                started = time.monotonic()
-                cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), args.steps)))
-                res = fit_points(model, body, data.points, cfg)
-                fit = fit_meshes(model, body, res, args.resolution, clothing=mode == "clothed")
-                m = surface_metrics(*union([fit.body, fit.garment]), gt_here, None)
-                rows[mode].append({"sample": sid, "seconds": time.monotonic() - started, **m})
-    med = lambda mode, k: float(np.median([r[k] for r in rows[mode]]))  # noqa: E731
-    out = {"benchmark": "fit", "device": "cpu", "samples": len(rows["clothed"]), "steps": list(args.steps),
-           "resolution": args.resolution}
-    for mode in rows:
-        out[mode] = {"gt_to_fit_cm": round(med(mode, "ref_to_pred_cm"), 3), "fit_to_gt_cm": round(med(mode, "pred_to_ref_cm"), 3),
-                     "chamfer_cm": round(med(mode, "chamfer_cm"), 3), "f_score": round(med(mode, "f_score"), 3),
-                     "seconds_per_fit": round(med(mode, "seconds"), 1)}
-    out["clothed_vs_body"] = round(out["clothed"]["chamfer_cm"] / max(out["body_only"]["chamfer_cm"], 1e-9), 3)
-    out["per_sample"] = {mode: [{"sample": r["sample"], "chamfer_cm": round(r["chamfer_cm"], 3)} for r in rs]
-                         for mode, rs in rows.items()}
+            for kind in args.inputs:
+                if kind == "scan":
+                    path = Path(tmp) / "scan.npy"
+                    np.save(path, as_foreign_scan(gt, rng))
+                    data = load_scan(path, facing="+z")  # the record's facing (-Y ours) in the Y-up file
+                    # the loader re-centres the scan (a first placement guess): the same map takes
+                    # the clean ground truth (in the file's units and axes) into the fit's frame
+                    gt_file = np.stack([gt[:, 0], gt[:, 2], -gt[:, 1]], 1) * 100.0
+                    terms = None
+                else:
+                    depth_mm, mask, gt_file = as_depth_map(gt, rng)
+                    Image.fromarray(depth_mm).save(Path(tmp) / "depth.png")
+                    data = load_depth(Path(tmp) / "depth.png", intrinsics=DEPTH_K, mask=mask)
+                    terms = DepthTerms.from_input(data)
+                gt_here = gt_file @ data.to_ours[:3, :3].T + data.to_ours[:3, 3]
+                for mode in ("clothed", "body_only"):
+                    started = time.monotonic()
+                    cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), args.steps)))
+                    if terms is not None:
+                        cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
+                    res = fit_points(model, body, data.points, cfg, depth=terms)
+                    fit = fit_meshes(model, body, res, args.resolution, clothing=mode == "clothed")
+                    seconds = time.monotonic() - started
+                    rows[kind][mode].append({"sample": sid, "seconds": seconds, **measure(fit.body, fit.garment, data, gt_here)})
+                    if mode == "clothed" and args.refine:
+                        b, g, _ = refine_meshes(fit.body, fit.garment, data.points, RefineConfig(steps=args.refine),
+                                                depth=terms, camera=data.camera)
+                        rows[kind]["clothed_refined"].append({"sample": sid, "seconds": time.monotonic() - started,
+                                                              **measure(b, g, data, gt_here)})
+    out = {"benchmark": "fit", "device": "cpu", "threads": args.threads, "samples": args.count,
+           "steps": list(args.steps), "refine": args.refine, "resolution": args.resolution}
+    for kind, by_mode in rows.items():
+        out[kind] = {mode: _summary(r) for mode, r in by_mode.items() if r}
+        if by_mode["clothed"]:
+            out[kind]["clothed_vs_body"] = round(out[kind]["clothed"]["chamfer_cm"]
+                                                 / max(out[kind]["body_only"]["chamfer_cm"], 1e-9), 3)
+            out[kind]["per_sample"] = {mode: [{"sample": x["sample"], "chamfer_cm": round(x["chamfer_cm"], 3)} for x in r]
+                                       for mode, r in by_mode.items()}
     print(json.dumps(out))
 
 

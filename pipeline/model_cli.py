@@ -283,19 +283,25 @@ def fit(
     max_depth: Annotated[Optional[float], typer.Option(help="depth maps without a mask: keep pixels closer (m)")] = None,
     body_only: Annotated[bool, typer.Option(help="fit the body alone (no clothing space): the baseline")] = False,
     steps: Annotated[tuple[int, int, int], typer.Option(help="optimiser steps of the rigid, body and clothed stages")] = (100, 200, 200),
+    refine: Annotated[int, typer.Option(min=0, help="steps of the non-rigid refinement of the fitted meshes toward the "
+                                                    "input (0: none); writes fit_refined_*")] = 0,
     resolution: Resolution = 128, seed: Seed = 0,
 ) -> None:
     """Fit a trained model to a clothed scan or a depth map: placement, pose, shape, identity and
-    clothing codes, coarse to fine, the networks frozen. Writes the fitted meshes, the fit as a
-    sample spec (sample.json: `edit` / `animate` take it), fit.json (how the input was read, the
-    metrics: chamfer both ways in cm, normal consistency, F@1cm) and fit.png."""
+    clothing codes, coarse to fine, the networks frozen; optionally refine the meshes vertex by
+    vertex. Writes the fitted meshes, the fit as a sample spec (sample.json: `edit` / `animate`
+    take it), fit.json (how the input was read; the metrics: chamfer both ways in cm, normal
+    consistency, F@1cm, and for depth maps the silhouette IoU and the depth error in the mask),
+    fit.png, and for depth maps residual.png. The folder appears only when the fit is complete."""
     import dataclasses
     import time
 
     from model.body import BodyModel
     from model.fit import FitInputError, load_depth, load_scan
+    from model.fit.depth_terms import DepthTerms
     from model.fit.optimise import FitConfig, fit_meshes, fit_points
     from model.fit.outputs import fit_metrics, write_fit
+    from model.fit.refine import RefineConfig, refine_meshes
     from model.train.checkpoint import CheckpointError, load_model
 
     is_depth = intrinsics is not None
@@ -309,24 +315,43 @@ def fit(
                                     "needs --intrinsics fx fy cx cy")
             data = load_scan(input, units=units, up=up, facing=facing)
         cfg = FitConfig(clothing=not body_only, steps=dict(zip(("rigid", "body", "clothed"), steps)), seed=seed)
+        terms = DepthTerms.from_input(data) if is_depth else None
         if is_depth:  # a depth camera sees the person's front: no turned-round candidate
             cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
         started = time.monotonic()
         body = BodyModel()
-        result = fit_points(model, body, data.points, cfg)
+        result = fit_points(model, body, data.points, cfg, depth=terms)
         meshes = fit_meshes(model, body, result, resolution, clothing=not body_only)
         seconds = time.monotonic() - started
+        metrics = fit_metrics(meshes.body, meshes.garment, data)
+        refined = None
+        if refine:
+            started = time.monotonic()
+            rb, rg, rep = refine_meshes(meshes.body, meshes.garment, data.points, RefineConfig(steps=refine, seed=seed),
+                                        depth=terms, camera=data.camera)
+            refined = (rb, rg, {**rep, "seconds": round(time.monotonic() - started, 2), "after": fit_metrics(rb, rg, data)})
     except (CheckpointError, FitInputError, ValueError, OSError) as exc:
         _fail(str(exc))
-    metrics = fit_metrics(meshes, data)
     folder = out or input.parent / f"{input.stem}_fit"
-    write_fit(folder, data, result, meshes, metrics, {"seconds": round(seconds, 2), "body_only": body_only,
-                                                       "steps": dict(cfg.steps)})
+    write_fit(folder, data, result, meshes.body, meshes.garment, metrics,
+              {"seconds": round(seconds, 2), "body_only": body_only, "steps": dict(cfg.steps)},
+              refined=refined, pushed_out=meshes.pushed_out)
     for key in ("units", "up", "facing"):  # how the input was read: the normalisation is explicit
         if isinstance(data.report.get(key), dict):
             typer.echo(f"{key}: {data.report[key].get('value')} ({data.report[key].get('decided_by', '')})")
-    typer.echo(f"chamfer {metrics['chamfer_cm']:.2f} cm (fit to input {metrics['pred_to_ref_cm']:.2f}, input to fit "
-               f"{metrics['ref_to_pred_cm']:.2f}), F@1cm {metrics['f_score']:.3f}, {seconds:.0f} s; files in {folder}")
+    typer.echo(f"fit: {_fit_line(metrics)}, {seconds:.0f} s")
+    if refined is not None:
+        typer.echo(f"refined ({refine} steps): {_fit_line(refined[2]['after'])}, {refined[2]['seconds']:.0f} s")
+    typer.echo(f"files in {folder}")
+
+
+def _fit_line(m: dict) -> str:
+    """One line of a fit's metrics (chamfer both ways, F; for depth maps IoU and depth error)."""
+    line = (f"chamfer {m.get('chamfer_cm', float('nan')):.2f} cm (fit to input {m.get('pred_to_ref_cm', float('nan')):.2f}, "
+            f"input to fit {m.get('ref_to_pred_cm', float('nan')):.2f}), F@1cm {m.get('f_score', float('nan')):.3f}")
+    if "silhouette_iou" in m:
+        line += f", silhouette IoU {m['silhouette_iou']:.3f}, depth error {m['depth_error_cm']:.2f} cm in the mask"
+    return line
 
 
 @app.command("eval")

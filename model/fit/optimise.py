@@ -18,7 +18,10 @@ SDF normal, x - f_i(x) n) to the posed world, then minimises
 - in `clothed`, the unified field at the canonicalised scan points (each scan point carried back
   through the inverse of its nearest sample's skinning transform): min(|f_i|, f_c) -> 0, the
   term that moves the codes;
-- priors: ||z - z_mean||^2 on the codes and ||theta||^2 on the pose.
+- priors: ||z - z_mean||^2 on the codes and ||theta||^2 on the pose;
+- for a depth map (`depth=DepthTerms`): the visible samples are further only those the camera
+  sees (facing it, not occluded), and every sample pays the free-space term (outside the
+  silhouette, or in front of the observed depth).
 """
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ import numpy as np
 import torch
 
 from model.extract.grid import GridConfig
+from model.fit.depth_terms import DepthTerms
 from model.generate import compose
 from model.nets.model import FourSpaceModel
 
@@ -60,6 +64,8 @@ class FitConfig:
     """Weight of ||z - z_mean||^2 (both codes)."""
     pose_prior_weight: float = 1e-3
     """Weight of ||theta||^2."""
+    free_space_weight: float = 1.0
+    """Depth inputs: weight of the free-space term (`model.fit.depth_terms`)."""
     yaw_candidates: tuple[float, ...] = (0.0, float(np.pi))
     """Starting yaws (rad) of the rigid stage; the best one goes on (the input as read, and
     turned round)."""
@@ -121,33 +127,43 @@ class _Unknowns(torch.nn.Module):
 
 class _Surfaces:
     """Canonical surface samples of the current codes: points (K, 3), part (K,) (0 body, 1
-    garment), the body samples' SDF normals, and which body samples the garment covers."""
+    garment), the body samples' SDF normals, outward normals (K, 3) of every sample (the body's
+    SDF gradient; the garment's face normal turned to agree with it), their typical spacing (m),
+    and which body samples the garment covers."""
 
     def __init__(self, model: FourSpaceModel, cfg: FitConfig, rng: np.random.Generator) -> None:
         self.model, self.cfg, self.rng = model, cfg, rng
         self.grid = GridConfig(resolution=cfg.resolution)
 
     def extract(self, z_i: torch.Tensor, z_c: torch.Tensor | None) -> None:
-        from core.mesh import sample_surface, surface_points
+        from core.mesh import face_normals, sample_surface, surface_points
 
         meshes = [compose.body_mesh(self.model, z_i, self.grid)]
         if z_c is not None:
             meshes.append(compose.garment_mesh(self.model, z_c, self.grid, z_i))
         areas = [max(_area(*m), 1e-9) for m in meshes]
         counts = np.maximum((self.cfg.surface_points * np.array(areas) / sum(areas)).astype(int), 1)
-        pts, part = [], []
+        pts, part, face_n = [], [], []
         for k, ((v, f), n) in enumerate(zip(meshes, counts)):
             if len(f) == 0:
                 continue
-            pts.append(surface_points(v, f, *sample_surface(v, f, int(n), self.rng)))
+            face, bary = sample_surface(v, f, int(n), self.rng)
+            pts.append(surface_points(v, f, face, bary))
+            face_n.append(face_normals(v, f)[0][face])
             part.append(np.full(len(pts[-1]), k))
         self.points = torch.as_tensor(np.concatenate(pts), dtype=torch.float32)
         self.part = torch.as_tensor(np.concatenate(part))
-        body = self.points[self.part == 0]
+        self.spacing = float(np.sqrt(sum(areas) / max(len(self.points), 1)))
         with torch.enable_grad():
-            x = body.clone().requires_grad_(True)
+            x = self.points.clone().requires_grad_(True)
             (g,) = torch.autograd.grad(self.model.body_sdf(x[None], z_i)[0].sum(), x)
-        self.body_normals = torch.nn.functional.normalize(g, dim=-1)
+        outward = torch.nn.functional.normalize(g, dim=-1)
+        body = self.points[self.part == 0]
+        self.body_normals = outward[self.part == 0]
+        # a UDF mesh has no inside: its face normals point either way; outward = away from the body
+        fn = torch.as_tensor(np.concatenate(face_n), dtype=torch.float32)
+        flip = torch.where((fn * outward).sum(1) < 0, -1.0, 1.0)[:, None]
+        self.normals = torch.where((self.part == 0)[:, None], outward, fn * flip)
         self.covered = torch.zeros(len(body), dtype=torch.bool)
         if z_c is not None and bool((self.part == 1).any()):
             with torch.no_grad():
@@ -167,10 +183,13 @@ def _nearest(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tens
     return d, i
 
 
-def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig = FitConfig()) -> FitResult:
+def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig = FitConfig(),
+               depth: DepthTerms | None = None) -> FitResult:
     """Fit the model to points (N, 3) m in our frame (roughly placed: `model.fit.inputs`).
 
-    body: the body model (model.body.BodyModel) for the rest joints of a shape. Returns the
+    body: the body model (model.body.BodyModel) for the rest joints of a shape. depth: for a
+    depth map's points, its camera terms (`DepthTerms.from_input`): only the samples the camera
+    sees are matched to the points, and every sample pays the free-space term. Returns the
     parameters and the per-stage loss history; `fit_meshes` turns them into meshes.
     """
     model.eval()
@@ -190,7 +209,7 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
         unk = _Unknowns(model, np.zeros(3))
         with torch.no_grad():
             unk.yaw.fill_(yaw)
-        losses = _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen)
+        losses = _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth)
         candidates.append((float(np.mean(losses[-10:])) if losses else 0.0, yaw, unk, losses))
     _, _, unk, losses = min(candidates, key=lambda c: c[0])
     history: dict[str, list[float]] = {"rigid": losses}
@@ -200,7 +219,7 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
         if stage == "clothed" and not cfg.clothing:
             continue
         surfaces.extract(unk.z_i.detach(), unk.z_c.detach() if cfg.clothing else None)
-        history[stage] = _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen)
+        history[stage] = _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth)
     return FitResult(z_i=unk.z_i.detach(), z_c=unk.z_c.detach(), beta_s=unk.beta_s.detach()[0].numpy().astype(np.float64),
                      theta=unk.theta.detach().numpy().astype(np.float64), yaw=float(unk.yaw.detach()),
                      translation=unk.translation.detach().numpy().astype(np.float64),
@@ -208,7 +227,7 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
 
 
 def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
-               cfg: FitConfig, stage: str, gen: torch.Generator) -> list[float]:
+               cfg: FitConfig, stage: str, gen: torch.Generator, depth: DepthTerms | None) -> list[float]:
     """One stage's Adam steps; the loss after each."""
     clothed = stage == "clothed"
     opt = torch.optim.Adam(unk.groups(stage), lr=cfg.lr[stage])
@@ -217,7 +236,7 @@ def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
         if clothed and step and step % cfg.reextract_every == 0:
             surfaces.extract(unk.z_i.detach(), unk.z_c.detach())
         pick = torch.randint(len(scan), (min(cfg.scan_points, len(scan)),), generator=gen)
-        loss = _step_loss(model, body, unk, surfaces, scan[pick], cfg, clothed)
+        loss = _step_loss(model, body, unk, surfaces, scan[pick], cfg, clothed, depth)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -226,7 +245,7 @@ def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
 
 
 def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
-               cfg: FitConfig, clothed: bool) -> torch.Tensor:
+               cfg: FitConfig, clothed: bool, depth: DepthTerms | None) -> torch.Tensor:
     """One step's objective (see the module doc)."""
     # 1. Canonical samples; body samples follow the identity code along their SDF normal.
     x = surfaces.points.clone()
@@ -246,10 +265,19 @@ def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
         visible[is_body] = ~surfaces.covered
     else:
         visible = is_body.clone()
+    if depth is not None:  # the camera sees the front only; all of the fit pays for free space
+        with torch.no_grad():
+            skin = torch.einsum("nj,jab->nab", out["weights"][0], out["transforms"][0])[:, :3, :3]
+            normals = (skin @ surfaces.normals[:, :, None])[:, :, 0] @ rot.T
+        loss_free = cfg.free_space_weight * depth.free_space(world)
+        seen_now = visible & depth.visible(world.detach(), torch.nn.functional.normalize(normals, dim=-1), surfaces.spacing)
+        visible = seen_now if int(seen_now.sum()) >= 16 else visible  # a placement off the image: match all
     seen = world[visible]
     d_sm, _ = _nearest(seen, scan)
     d_ms, nearest = _nearest(scan, seen)
     loss = d_sm.mean() + d_ms.mean()
+    if depth is not None:
+        loss = loss + loss_free
     # 4. The unified field at the canonicalised scan points (moves the codes).
     if clothed and cfg.field_weight > 0:
         idx = torch.nonzero(visible)[:, 0][nearest]

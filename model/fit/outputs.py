@@ -1,18 +1,25 @@
 """`nabc model fit`'s files: a fit of one input, written so that it can be looked at, measured and
-used again.
+used again. The folder appears whole or not at all (written beside it, then renamed), so a
+failed or killed fit leaves no output that looks complete.
 
-    files = write_fit(out_dir, fit_input, result, meshes, metrics)
+    files = write_fit(out_dir, fit_input, result, meshes, metrics, refined=(body, garment, report))
 
 out_dir/fit_clothed.ply, fit_body.ply, fit_garment.ply   the fitted meshes, in our frame
 out_dir/sample.json + pose.npy   the fit as a sample spec for `nabc model edit / animate / generate`
                                  (identity and garment codes, shape, pose; placement in fit.json)
 out_dir/fit.json                 the input report (units, axes, facing and how each was decided),
                                  the fitted placement, per-stage losses, and the metrics: chamfer
-                                 both ways (cm), normal consistency, F-score at 1 cm
+                                 both ways (cm), normal consistency, F-score at 1 cm; for a depth
+                                 map on the surface the camera sees, plus the silhouette IoU and
+                                 the depth error inside the mask
 out_dir/fit.png                  the fit coloured by its distance to the input | the input points
+out_dir/residual.png             depth maps: observed | fitted | fitted - observed inside the mask
+out_dir/fit_refined_*.ply, fit_refined.png   with the non-rigid refinement (`model.fit.refine`);
+                                 fit.json's "refinement" has its metrics before and after
 """
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -22,42 +29,120 @@ from core.files import write_json_atomic
 from model.eval.metrics import distance_to_surface, local_frames, surface_metrics
 from model.fit.inputs import FitInput
 from model.fit.optimise import FitResult
-from model.generate.compose import ClothedBody
 from model.generate.compose import union_meshes as union
 
-
-def fit_metrics(fit: ClothedBody, data: FitInput) -> dict[str, float]:
-    """Metrics of the clothed fit against the input points (and normals where the input has them)."""
-    return surface_metrics(*union([fit.body, fit.garment]), data.points, data.normals)
+Mesh = tuple[np.ndarray, np.ndarray]
+RESIDUAL_RANGE_CM = 5.0  # the residual picture's colour ramp: -5 cm (blue) .. +5 cm (red)
 
 
-def write_fit(out: Path | str, data: FitInput, result: FitResult, fit: ClothedBody,
-              metrics: dict[str, float], extra: dict[str, Any] | None = None) -> list[Path]:
-    """Write the files listed in the module doc; returns their paths."""
+def fit_metrics(body: Mesh, garment: Mesh, data: FitInput) -> dict[str, float]:
+    """Metrics of a clothed fit against the input: surface metrics against its points (and
+    normals where the input has them); for a depth map, on the faces the camera sees, plus the
+    image metrics (`model.fit.camera.depth_metrics`)."""
+    v, f = union([body, garment])
+    if data.source != "depth":
+        return surface_metrics(v, f, data.points, data.normals)
+    from model.fit.camera import depth_metrics, render_depth, render_faces
+
+    seen = np.unique(render_faces(v, f, data.camera))
+    seen = seen[seen >= 0]
+    m = surface_metrics(v, f[seen], data.points, data.normals) if len(seen) else {}
+    return {**m, **depth_metrics(render_depth(v, f, data.camera), data.depth, data.mask), "faces_seen": int(len(seen))}
+
+
+def _depth_tone(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """(H, W, 3) uint8: near light, far dark, white background."""
+    t = np.clip((depth - lo) / max(hi - lo, 1e-9), 0, 1)
+    img = np.where((depth > 0)[..., None], (230 - 170 * t)[..., None] * np.ones(3), 255.0)
+    return img.astype(np.uint8)
+
+
+def depth_residual_png(observed: np.ndarray, fitted: np.ndarray, mask: np.ndarray, path: Path | str) -> Path:
+    """Observed depth (of the person) | fitted depth | their difference: fitted - observed on the
+    mask's pixels the fit covers (blue: the fit is nearer the camera, red: farther, saturating at
+    RESIDUAL_RANGE_CM), the mask the fit misses in black, the fit outside the mask in green."""
+    from PIL import Image
+
+    obs = np.where(mask, observed, 0.0)
+    valid = np.concatenate([obs[obs > 0], fitted[fitted > 0]])
+    lo, hi = (np.quantile(valid, [0.01, 0.99]) if len(valid) else (0.0, 1.0))
+    both = mask & (fitted > 0) & (obs > 0)
+    t = np.clip((fitted - obs) * 100.0 / RESIDUAL_RANGE_CM, -1, 1)
+    white = np.full(t.shape + (3,), 255.0)
+    red, blue = np.array([215.0, 48.0, 39.0]), np.array([49.0, 54.0, 149.0])
+    ramp = np.where((t > 0)[..., None], white + t[..., None] * (red - white), white - t[..., None] * (blue - white))
+    res = np.where(both[..., None], ramp, 255.0)
+    res[mask & ~(fitted > 0)] = 0.0
+    res[~mask & (fitted > 0)] = [60.0, 170.0, 75.0]
+    gap = np.full((observed.shape[0], 6, 3), 255, np.uint8)
+    panels = [_depth_tone(obs, lo, hi), gap, _depth_tone(fitted, lo, hi), gap, res.astype(np.uint8)]
+    path = Path(path)
+    Image.fromarray(np.concatenate(panels, axis=1)).save(path)
+    return path
+
+
+def _write_meshes(out: Path, prefix: str, body: Mesh, garment: Mesh) -> list[Path]:
     from core.meshio import write_ply
+
+    paths = []
+    for name, (v, f) in (("clothed", union([body, garment])), ("body", body), ("garment", garment)):
+        if len(f):
+            paths.append(out / f"{prefix}_{name}.ply")
+            write_ply(paths[-1], v, f)
+    return paths
+
+
+def _comparison(out: Path, name: str, body: Mesh, garment: Mesh, data: FitInput) -> Path:
     from model.generate.render import render_comparison_png
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, (v, f) in (("clothed", union([fit.body, fit.garment])), ("body", fit.body), ("garment", fit.garment)):
-        if len(f):
-            paths.append(out / f"fit_{name}.ply")
-            write_ply(paths[-1], v, f)
-    np.save(out / "pose.npy", result.theta.astype(np.float32))
-    sample = {"identity": result.z_i[0].tolist(), "garment": result.z_c[0].tolist(),
-              "shape": result.beta_s.tolist(), "pose": str((out / "pose.npy").resolve())}
-    paths += [write_json_atomic(out / "sample.json", sample), out / "pose.npy"]
-    report = {"input": data.report, "source": data.source, "metrics": metrics,
-              "placement": {"yaw_rad": result.yaw, "translation_m": result.translation.tolist(), "scale": result.scale,
-                            "note": "world = scale * R_z(yaw) @ model + translation, in our frame (see input)"},
-              "losses": {s: {"first": h[0], "last": h[-1], "steps": len(h)} for s, h in result.history.items() if h},
-              "pushed_out": int(fit.pushed_out), **(extra or {})}
-    paths.append(write_json_atomic(out / "fit.json", report, allow_nan=True))
     normals, spacing = local_frames(data.points)
     if data.normals is not None:
         normals = data.normals
     errors = [distance_to_surface(np.asarray(v, np.float64)[f].mean(1), data.points, normals, spacing)[0]
-              if len(f) else np.zeros(0) for v, f in (fit.body, fit.garment)]
-    paths.append(render_comparison_png([fit.body, fit.garment], errors, data.points, out / "fit.png"))
-    return paths
+              if len(f) else np.zeros(0) for v, f in (body, garment)]
+    return render_comparison_png([body, garment], errors, data.points, out / name)
+
+
+def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, garment: Mesh,
+              metrics: dict[str, float], extra: dict[str, Any] | None = None,
+              refined: tuple[Mesh, Mesh, dict] | None = None, pushed_out: int = 0) -> list[Path]:
+    """Write the files listed in the module doc into out (replacing a previous fit there);
+    refined: the refinement's (body, garment, report with its "after" metrics). Returns the
+    final paths."""
+    out = Path(out).resolve()
+    tmp = out.parent / f".{out.name}.partial"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    names = [p.name for p in _write_meshes(tmp, "fit", body, garment)]
+    np.save(tmp / "pose.npy", result.theta.astype(np.float32))
+    sample = {"identity": result.z_i[0].tolist(), "garment": result.z_c[0].tolist(),
+              "shape": result.beta_s.tolist(), "pose": str(out / "pose.npy")}
+    names += [write_json_atomic(tmp / "sample.json", sample).name, "pose.npy"]
+    report = {"input": data.report, "source": data.source, "metrics": metrics,
+              "placement": {"yaw_rad": result.yaw, "translation_m": result.translation.tolist(), "scale": result.scale,
+                            "note": "world = scale * R_z(yaw) @ model + translation, in our frame (see input)"},
+              "losses": {s: {"first": h[0], "last": h[-1], "steps": len(h)} for s, h in result.history.items() if h},
+              "pushed_out": int(pushed_out), **(extra or {})}
+    names.append(_comparison(tmp, "fit.png", body, garment, data).name)
+    if data.source == "depth":
+        from model.fit.camera import render_depth
+
+        fitted = render_depth(*union([body, garment]), data.camera)
+        names.append(depth_residual_png(data.depth, fitted, data.mask, tmp / "residual.png").name)
+    if refined is not None:
+        rb, rg, rep = refined
+        names += [p.name for p in _write_meshes(tmp, "fit_refined", rb, rg)]
+        names.append(_comparison(tmp, "fit_refined.png", rb, rg, data).name)
+        report["refinement"] = {"before": metrics, **rep,
+                                "note": "fit_refined_*.ply move vertex by vertex beyond the codes; sample.json "
+                                        "holds the unrefined fit"}
+    names.append(write_json_atomic(tmp / "fit.json", report, allow_nan=True).name)
+    if out.exists():  # a previous fit: replaced whole, never mixed with this one
+        old = out.parent / f".{out.name}.old"
+        shutil.rmtree(old, ignore_errors=True)
+        out.rename(old)
+        tmp.rename(out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        tmp.rename(out)
+    return [out / n for n in names]

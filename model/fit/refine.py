@@ -1,0 +1,143 @@
+"""The optional non-rigid refinement after a fit (the paper's "further refinement"): the fitted
+body and garment meshes move vertex by vertex toward the input, beyond what the latent spaces
+can express (wrinkles, a pocket, hair), while keeping their own shape locally.
+
+    vertices, report = refine_meshes([body, garment], input_points, RefineConfig(), depth=terms)
+
+Unknowns: an offset (V, 3) m per vertex of the meshes together. Objective (Adam, a step budget):
+- chamfer both ways between the input points and the meshes' exposed vertices (the garment's,
+  and the body's that the garment does not cover: closer than `covered_distance` to it), each
+  direction truncated at `max_distance` so that holes in the input and stray points do not drag
+  the surface; for a depth map only the vertices the camera sees count, and every vertex pays the
+  free-space term (`model.fit.depth_terms`);
+- smoothness: ||L d||^2 with L the uniform graph Laplacian of each mesh (offsets vary slowly over
+  the surface, so the details are the input's, not noise), and a small ||d||^2.
+Covered body vertices are carried by the smoothness only; at the end the fit's collision fix runs
+again (garment vertices inside the refined body pushed out).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from model.fit.depth_terms import DepthTerms
+
+Mesh = tuple[np.ndarray, np.ndarray]
+
+
+@dataclass(frozen=True, kw_only=True)
+class RefineConfig:
+    steps: int = 100
+    """Adam steps (0: no refinement)."""
+    lr: float = 1e-3
+    """Adam learning rate (metres per step, roughly), falling linearly to a tenth."""
+    points: int = 8000
+    """Input points drawn per step (every exposed vertex is matched each step)."""
+    max_distance: float = 0.03
+    """m: pairs farther apart than this do not pull (holes, stray points, unexplained parts)."""
+    smooth_weight: float = 50.0
+    """Weight of ||L d||^2 (summed over the vertices, per vertex of the mean)."""
+    offset_weight: float = 1.0
+    """Weight of ||d||^2 (mean over the vertices)."""
+    covered_distance: float = 0.02
+    """m: body vertices this close to the garment are covered (invisible) and follow by smoothness."""
+    free_space_weight: float = 1.0
+    """Depth inputs: weight of the free-space term."""
+    seed: int = 0
+
+
+def _laplacian(faces: np.ndarray, n: int) -> torch.Tensor:
+    """(n, n) sparse uniform Laplacian: (L x)_i = x_i - mean of i's neighbours."""
+    f = np.asarray(faces, np.int64)
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    e = np.unique(np.sort(e, 1), axis=0)
+    i = np.concatenate([e[:, 0], e[:, 1]])
+    j = np.concatenate([e[:, 1], e[:, 0]])
+    deg = np.bincount(i, minlength=n).astype(np.float64)
+    w = -1.0 / np.maximum(deg[i], 1)
+    rows = np.concatenate([i, np.arange(n)])
+    cols = np.concatenate([j, np.arange(n)])
+    vals = np.concatenate([w, (deg > 0).astype(np.float64)])
+    return torch.sparse_coo_tensor(np.stack([rows, cols]), vals, (n, n), dtype=torch.float32).coalesce()
+
+
+def exposed_vertices(body: Mesh, garment: Mesh, covered_distance: float) -> np.ndarray:
+    """(Vb + Vg,) bool: the garment's vertices and the body's farther than covered_distance from
+    every garment vertex."""
+    from model.eval.metrics import nearest
+
+    vb, vg = np.asarray(body[0], np.float64), np.asarray(garment[0], np.float64)
+    body_free = nearest(vb, vg)[0] > covered_distance if len(garment[1]) else np.ones(len(vb), bool)
+    return np.concatenate([body_free, np.ones(len(vg), bool)])
+
+
+def refine_meshes(body: Mesh, garment: Mesh, points: np.ndarray, cfg: RefineConfig = RefineConfig(),
+                  depth: DepthTerms | None = None, camera=None) -> tuple[Mesh, Mesh, dict]:
+    """Refined (body, garment) meshes (same faces) and a report (steps, losses, offsets in cm).
+
+    body, garment: (V, 3) m ours, (F, 3) meshes of the fit (the garment may be empty); points
+    (N, 3) m: the input in the same frame. depth + camera: a depth map's terms and its camera
+    (`model.fit.Camera`; the seen vertices are the corners of the faces it renders)."""
+    from scipy.spatial import cKDTree
+
+    from model.fit.camera import render_faces
+
+    vb, vg = np.asarray(body[0], np.float64), np.asarray(garment[0], np.float64)
+    fb, fg = np.asarray(body[1], np.int64), np.asarray(garment[1], np.int64)
+    v0 = torch.as_tensor(np.concatenate([vb, vg]), dtype=torch.float32)
+    faces = np.concatenate([fb, fg + len(vb)]) if len(fg) else fb
+    n = len(v0)
+    if cfg.steps == 0 or n == 0:
+        return body, garment, {"steps": 0}
+    exposed = exposed_vertices(body, garment, cfg.covered_distance)
+    if depth is not None:
+        seen_faces = render_faces(v0.numpy(), faces, camera)
+        seen = np.zeros(n, bool)
+        seen[faces[np.unique(seen_faces[seen_faces >= 0])].reshape(-1)] = True
+        exposed &= seen
+    idx = torch.as_tensor(np.nonzero(exposed)[0])
+    lap = _laplacian(faces, n)
+    scan_np = np.asarray(points, np.float64)
+    scan = torch.as_tensor(scan_np, dtype=torch.float32)
+    scan_tree = cKDTree(scan_np)
+    rng = np.random.default_rng(cfg.seed)
+    offset = torch.zeros_like(v0, requires_grad=True)
+    opt = torch.optim.Adam([offset], lr=cfg.lr)
+    schedule = torch.optim.lr_scheduler.LambdaLR(opt, lambda t: 1.0 - 0.9 * t / cfg.steps)  # settle, not jitter
+    losses = []
+    for _ in range(cfg.steps):
+        pick = rng.choice(len(scan), min(cfg.points, len(scan)), replace=False)
+        x = v0 + offset
+        seen_v = x[idx]
+        # nearest pairs found on the current positions (a k-d tree, no gradient), distances
+        # differentiated: exact nearest neighbours at the cost of two tree queries per step
+        here = seen_v.detach().numpy()
+        to_mesh = torch.as_tensor(cKDTree(here).query(scan_np[pick])[1])
+        to_scan = torch.as_tensor(scan_tree.query(here)[1])
+        d_in = (scan[pick] - seen_v[to_mesh]).norm(dim=1)
+        d_out = (seen_v - scan[to_scan]).norm(dim=1)
+        loss = (d_in * (d_in < cfg.max_distance)).mean() + (d_out * (d_out < cfg.max_distance)).mean()
+        loss = loss + cfg.smooth_weight * torch.sparse.mm(lap, offset).pow(2).sum(1).mean()
+        loss = loss + cfg.offset_weight * offset.pow(2).sum(1).mean()
+        if depth is not None:
+            loss = loss + cfg.free_space_weight * depth.free_space(x)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        schedule.step()
+        losses.append(float(loss.detach()))
+    out = (v0 + offset).detach().numpy().astype(np.float64)
+    new_body, new_garment = out[:len(vb)], out[len(vb):]
+    pushed = 0
+    if len(fg):  # the fit's own collision fix: no garment vertex inside the refined body
+        from model.extract.collision import push_out
+
+        new_garment, pushed = push_out(new_garment, new_body, fb)
+    moved = np.linalg.norm(out - v0.numpy(), axis=1) * 100
+    report = {"steps": cfg.steps, "loss_first": losses[0], "loss_last": losses[-1],
+              "offset_cm": {"median": float(np.median(moved)), "p95": float(np.quantile(moved, 0.95)),
+                            "max": float(moved.max())},
+              "exposed_vertices": int(exposed.sum()), "vertices": n, "garment_pushed_out": int(pushed)}
+    return (new_body.astype(np.float32), fb), (new_garment.astype(np.float32), fg), report
