@@ -216,6 +216,9 @@ def read_scan_file(path: Path | str) -> tuple[np.ndarray, np.ndarray | None, np.
         if isinstance(e, FitInputError):
             raise
         raise FitInputError(f"{path}: cannot read: {e}") from None
+    if ext in (".png", ".tif", ".tiff", ".exr", ".pgm"):
+        raise FitInputError(f"{path}: an image is read as a depth map, which needs --intrinsics fx fy cx cy (and "
+                            "--mask or --max-depth); a scan is a .ply, .obj, .glb, .gltf, .npy or .xyz file")
     raise FitInputError(f"{path}: unknown scan format {ext!r}; pass a .ply, .obj, .glb, .gltf, .npy or .xyz file")
 
 

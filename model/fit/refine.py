@@ -10,8 +10,9 @@ Unknowns: an offset (V, 3) m per vertex of the meshes together. Objective (Adam,
   direction truncated at `max_distance` so that holes in the input and stray points do not drag
   the surface; for a depth map only the vertices the camera sees count, and every vertex pays the
   free-space term (`model.fit.depth_terms`);
-- smoothness: ||L d||^2 with L the uniform graph Laplacian of each mesh (offsets vary slowly over
-  the surface, so the details are the input's, not noise), and a small ||d||^2.
+- smoothness by parametrisation: d = (I + lambda L)^-1 w with L the meshes' graph Laplacian and w
+  the optimised variable, so that every step moves a smooth patch rather than single vertices
+  (the details that come out are the input's, not the optimiser's noise); and a small ||d||^2.
 Covered body vertices are carried by the smoothness only; at the end the fit's collision fix runs
 again (garment vertices inside the refined body pushed out).
 """
@@ -37,8 +38,8 @@ class RefineConfig:
     """Input points drawn per step (every exposed vertex is matched each step)."""
     max_distance: float = 0.03
     """m: pairs farther apart than this do not pull (holes, stray points, unexplained parts)."""
-    smooth_weight: float = 50.0
-    """Weight of ||L d||^2 (summed over the vertices, per vertex of the mean)."""
+    smoothness: float = 20.0
+    """lambda of the offsets' parametrisation d = (I + lambda L)^-1 w: larger, smoother steps."""
     offset_weight: float = 1.0
     """Weight of ||d||^2 (mean over the vertices)."""
     covered_distance: float = 0.02
@@ -48,19 +49,31 @@ class RefineConfig:
     seed: int = 0
 
 
-def _laplacian(faces: np.ndarray, n: int) -> torch.Tensor:
-    """(n, n) sparse uniform Laplacian: (L x)_i = x_i - mean of i's neighbours."""
+def _smoothing(faces: np.ndarray, n: int, strength: float):
+    """The factorised (I + strength L) (n, n), L = D - A the mesh graph's combinatorial Laplacian
+    (SPD, so one sparse LU serves every step)."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+
     f = np.asarray(faces, np.int64)
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    e = np.unique(np.sort(e, 1), axis=0)
-    i = np.concatenate([e[:, 0], e[:, 1]])
-    j = np.concatenate([e[:, 1], e[:, 0]])
-    deg = np.bincount(i, minlength=n).astype(np.float64)
-    w = -1.0 / np.maximum(deg[i], 1)
-    rows = np.concatenate([i, np.arange(n)])
-    cols = np.concatenate([j, np.arange(n)])
-    vals = np.concatenate([w, (deg > 0).astype(np.float64)])
-    return torch.sparse_coo_tensor(np.stack([rows, cols]), vals, (n, n), dtype=torch.float32).coalesce()
+    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), 1), axis=0)
+    a = sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n)).tocsr()
+    lap = sp.diags(np.asarray(a.sum(1)).ravel()) - a
+    return splu((sp.identity(n) + strength * lap).tocsc())
+
+
+class _Smooth(torch.autograd.Function):
+    """x = M^-1 w and, M being symmetric, dL/dw = M^-1 dL/dx: a gradient step on w moves x
+    smoothly (Nicolet et al. 2021, "Large steps in inverse rendering")."""
+
+    @staticmethod
+    def forward(ctx, w: torch.Tensor, lu) -> torch.Tensor:
+        ctx.lu = lu
+        return torch.as_tensor(lu.solve(w.detach().double().numpy()), dtype=w.dtype)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        return torch.as_tensor(ctx.lu.solve(grad.double().numpy()), dtype=grad.dtype), None
 
 
 def exposed_vertices(body: Mesh, garment: Mesh, covered_distance: float) -> np.ndarray:
@@ -98,17 +111,18 @@ def refine_meshes(body: Mesh, garment: Mesh, points: np.ndarray, cfg: RefineConf
         seen[faces[np.unique(seen_faces[seen_faces >= 0])].reshape(-1)] = True
         exposed &= seen
     idx = torch.as_tensor(np.nonzero(exposed)[0])
-    lap = _laplacian(faces, n)
+    lu = _smoothing(faces, n, cfg.smoothness)
     scan_np = np.asarray(points, np.float64)
     scan = torch.as_tensor(scan_np, dtype=torch.float32)
     scan_tree = cKDTree(scan_np)
     rng = np.random.default_rng(cfg.seed)
-    offset = torch.zeros_like(v0, requires_grad=True)
-    opt = torch.optim.Adam([offset], lr=cfg.lr)
+    w = torch.zeros_like(v0, requires_grad=True)
+    opt = torch.optim.Adam([w], lr=cfg.lr)
     schedule = torch.optim.lr_scheduler.LambdaLR(opt, lambda t: 1.0 - 0.9 * t / cfg.steps)  # settle, not jitter
     losses = []
     for _ in range(cfg.steps):
         pick = rng.choice(len(scan), min(cfg.points, len(scan)), replace=False)
+        offset = _Smooth.apply(w, lu)
         x = v0 + offset
         seen_v = x[idx]
         # nearest pairs found on the current positions (a k-d tree, no gradient), distances
@@ -119,7 +133,6 @@ def refine_meshes(body: Mesh, garment: Mesh, points: np.ndarray, cfg: RefineConf
         d_in = (scan[pick] - seen_v[to_mesh]).norm(dim=1)
         d_out = (seen_v - scan[to_scan]).norm(dim=1)
         loss = (d_in * (d_in < cfg.max_distance)).mean() + (d_out * (d_out < cfg.max_distance)).mean()
-        loss = loss + cfg.smooth_weight * torch.sparse.mm(lap, offset).pow(2).sum(1).mean()
         loss = loss + cfg.offset_weight * offset.pow(2).sum(1).mean()
         if depth is not None:
             loss = loss + cfg.free_space_weight * depth.free_space(x)
@@ -128,7 +141,7 @@ def refine_meshes(body: Mesh, garment: Mesh, points: np.ndarray, cfg: RefineConf
         opt.step()
         schedule.step()
         losses.append(float(loss.detach()))
-    out = (v0 + offset).detach().numpy().astype(np.float64)
+    out = (v0 + _Smooth.apply(w.detach(), lu)).numpy().astype(np.float64)
     new_body, new_garment = out[:len(vb)], out[len(vb):]
     pushed = 0
     if len(fg):  # the fit's own collision fix: no garment vertex inside the refined body

@@ -285,11 +285,32 @@ def _bad_cases(tmp_path, body, depth_files):
         "mask size": (lambda: load_depth(root / "depth.png", intrinsics=K, mask=tmp_path / "small_mask.png"),
                       "small_mask.png", "mask of the depth map's size"),
         "unknown format": (lambda: load_scan(tmp_path / "nan.stl"), "nan.stl", ".ply, .obj"),
+        "no points": (lambda: load_scan(_saved(tmp_path / "none.npy", np.zeros((0, 3)))), "none.npy", "0 points"),
+        "all-nan depth": (lambda: load_depth(_saved(tmp_path / "nan_depth.npy", np.full((SIZE[1], SIZE[0]), np.nan)),
+                                             intrinsics=K), "nan_depth.npy", "0 person pixels"),
+        # a focal length 10x too long shrinks the back-projected person to 16 cm
+        "focal 10x": (lambda: load_depth(root / "depth.png", intrinsics=(2800, 2800, 160, 120), mask=root / "mask.png"),
+                      "depth.png", "--intrinsics (fx=2800"),
+        "rgb depth": (lambda: load_depth(_saved_png(tmp_path / "rgb.png", np.zeros((SIZE[1], SIZE[0], 3), np.uint8)),
+                                         intrinsics=K), "rgb.png", "8-bit RGB PNG"),
+        "depth as scan": (lambda: load_scan(root / "depth.png"), "depth.png", "--intrinsics"),
     }
 
 
+def _saved(path, array):
+    np.save(path, array)
+    return path
+
+
+def _saved_png(path, array):
+    from PIL import Image
+
+    Image.fromarray(array).save(path)
+    return path
+
+
 CASES = ["empty ply", "empty xyz", "all nan", "8-bit depth", "cx outside", "km units", "depth scale", "mask size",
-         "unknown format"]
+         "unknown format", "no points", "all-nan depth", "focal 10x", "rgb depth", "depth as scan"]
 
 
 @pytest.mark.parametrize("case", CASES)

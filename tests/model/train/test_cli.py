@@ -113,11 +113,56 @@ def test_fit_a_foreign_scan_and_reuse_the_fit(model_dir, tmp_path):
     assert again.exit_code == 0, again.output
 
 
+def test_fit_a_depth_map_and_refine_it(model_dir, tmp_path):
+    """A real posed body rendered by a pinhole camera into a 16-bit PNG (millimetres, a wall
+    behind) with its mask is fitted as a depth map (the camera's view only, the free-space term)
+    and refined; the image metrics, the residual picture and the refined meshes come out."""
+    import numpy as np
+    import torch
+    from PIL import Image
+
+    from model.body import BodyModel
+    from model.body.poses import named_pose
+    from model.fit.camera import render_depth
+    from model.fit.inputs import Camera
+
+    body = BodyModel()
+    posed = body(beta_s=[[0.5] * 6], theta=torch.as_tensor(named_pose("walk")[None])).vertices[0].double().numpy()
+    used, faces = np.unique(np.asarray(body.shell_faces, np.int64), return_inverse=True)
+    pose = np.eye(4)
+    pose[:3, :3] = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # camera x, y (down), z (forward) in ours
+    pose[:3, 3] = [0.0, -3.0, 0.0]
+    intr = (200.0, 200.0, 79.5, 99.5)
+    depth = render_depth(posed[used], faces.reshape(-1, 3), Camera(pose=pose, intrinsics=intr, size=(160, 200)))
+    Image.fromarray(np.where(depth > 0, np.round(depth * 1000), 5000).astype(np.uint16)).save(tmp_path / "d.png")
+    Image.fromarray(((depth > 0) * 255).astype(np.uint8)).save(tmp_path / "m.png")
+    out = tmp_path / "dfit"
+    res = runner.invoke(app, ["fit", str(tmp_path / "d.png"), "--model", str(model_dir), "--out", str(out),
+                              "--intrinsics", *map(str, intr), "--mask", str(tmp_path / "m.png"),
+                              "--steps", "10", "10", "10", "--resolution", "32", "--refine", "20"])
+    assert res.exit_code == 0, res.output
+    assert "silhouette IoU" in res.output and "refined (20 steps)" in res.output
+    report = json.loads((out / "fit.json").read_text())
+    m, ref = report["metrics"], report["refinement"]
+    assert 0.3 < m["silhouette_iou"] <= 1 and m["depth_error_cm"] < 30 and report["source"] == "depth"
+    assert ref["after"]["silhouette_iou"] > 0.3 and ref["before"] == m and ref["steps"] == 20
+    assert {"residual.png", "fit_refined_body.ply", "fit_refined.png", "fit.png", "sample.json"} <= {
+        p.name for p in out.iterdir()}
+    assert not (tmp_path / ".dfit.partial").exists()
+
+
 def test_fit_refuses_unusable_input(model_dir, tmp_path):
     import numpy as np
+    from PIL import Image
 
     np.save(tmp_path / "nan.npy", np.full((100, 3), np.nan))
     res = runner.invoke(app, ["fit", str(tmp_path / "nan.npy"), "--model", str(model_dir)])
     assert res.exit_code == 2 and "nan.npy" in res.output
     res = runner.invoke(app, ["fit", str(tmp_path / "nan.npy"), "--model", str(model_dir), "--mask", "m.png"])
     assert res.exit_code == 2 and "--intrinsics" in res.output
+    # a refused input leaves no output folder behind, not even a partial one
+    Image.fromarray(np.full((40, 30), 120, np.uint8)).save(tmp_path / "eight_bit.png")
+    res = runner.invoke(app, ["fit", str(tmp_path / "eight_bit.png"), "--model", str(model_dir), "--out",
+                              str(tmp_path / "never"), "--intrinsics", "30", "30", "15", "20"])
+    assert res.exit_code == 2 and "eight_bit.png: 8-bit greyscale PNG" in res.output
+    assert not any(p.name.endswith("never") or "never" in p.name for p in tmp_path.iterdir())
