@@ -15,7 +15,7 @@ the depth error inside the mask (against the noisy observed depth); seconds per 
 over the samples; `clothed_vs_body` is the ratio of the mean chamfers (issue 17's target: <= 0.5).
 
     python benchmarks/fit.py MODEL DATASET [--count 4] [--inputs scan depth] [--steps 40 60 60]
-        [--refine 0] [--resolution 64] [--threads 1]
+        [--refine 0] [--resolution 64] [--threads 1] [--device cpu]
 """
 from __future__ import annotations
 
@@ -114,6 +114,7 @@ def main() -> None:
     ap.add_argument("--refine", type=int, default=0, help="refinement steps after the clothed fit (0: none)")
     ap.add_argument("--resolution", type=int, default=64, help="extraction grid of the fitted meshes")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--device", default="cpu", help="torch device of the model and the optimisation (cuda on the GPU)")
     args = ap.parse_args()
 
     import dataclasses
@@ -132,7 +133,7 @@ def main() -> None:
     from model.train.checkpoint import load_model
 
     torch.set_num_threads(args.threads)
-    model, body = load_model(args.model), BodyModel()
+    model, body = load_model(args.model, args.device), BodyModel()
     rng = np.random.default_rng(0)
     modes = ["clothed", "body_only"] + (["clothed_refined"] if args.refine else [])
     rows = {kind: {mode: [] for mode in modes} for kind in args.inputs}
@@ -176,7 +177,8 @@ def main() -> None:
                                                 depth=terms, camera=data.camera)
                         rows[kind]["clothed_refined"].append({"sample": sid, "seconds": time.monotonic() - started,
                                                               **measure(b, g, data, gt_here)})
-    out = {"benchmark": "fit", "device": "cpu", "threads": args.threads, "samples": args.count,
+    device = torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu"
+    out = {"benchmark": "fit", "device": device, "threads": args.threads, "samples": args.count,
            "steps": list(args.steps), "refine": args.refine, "resolution": args.resolution}
     for kind, by_mode in rows.items():
         out[kind] = {mode: _summary(r) for mode, r in by_mode.items() if r}

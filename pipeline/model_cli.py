@@ -285,7 +285,7 @@ def fit(
     steps: Annotated[tuple[int, int, int], typer.Option(help="optimiser steps of the rigid, body and clothed stages")] = (100, 200, 200),
     refine: Annotated[int, typer.Option(min=0, help="steps of the non-rigid refinement of the fitted meshes toward the "
                                                     "input (0: none); writes fit_refined_*")] = 0,
-    resolution: Resolution = 128, seed: Seed = 0,
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
 ) -> None:
     """Fit a trained model to a clothed scan or a depth map: placement, pose, shape, identity and
     clothing codes, coarse to fine, the networks frozen; optionally refine the meshes vertex by
@@ -306,7 +306,7 @@ def fit(
 
     is_depth = intrinsics is not None
     try:
-        model = load_model(model_dir)
+        model = load_model(model_dir, device)
         if is_depth:
             data = load_depth(input, intrinsics=intrinsics, mask=mask, depth_scale=depth_scale, up=up, max_depth=max_depth)
         else:

@@ -18,6 +18,7 @@
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,11 @@ class DepthTerms:
                    outside=torch.as_tensor(outside)[None, None],
                    observed=torch.as_tensor(np.where(np.isfinite(observed), observed, 0.0), dtype=torch.float32), **kw)
 
+    def to(self, device: torch.device | str) -> DepthTerms:
+        """These terms with their tensors on device."""
+        return dataclasses.replace(self, rotation=self.rotation.to(device), centre=self.centre.to(device),
+                                   outside=self.outside.to(device), observed=self.observed.to(device))
+
     def project(self, world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Column u (N,), row v (N,) pixels and depth z (N,) metres of our points (N, 3)."""
         pc = (world - self.centre) @ self.rotation
@@ -80,7 +86,7 @@ class DepthTerms:
         bu = ((u + 0.5) / cell).floor().long().clamp(0, cols - 1)
         bv = ((v + 0.5) / cell).floor().long().clamp(0, rows - 1)
         key = bv * cols + bu
-        nearest = torch.full((rows * cols,), 1e6)
+        nearest = torch.full((rows * cols,), 1e6, device=world.device)
         nearest.scatter_reduce_(0, key[inside], z[inside], reduce="amin")
         # the nearest of each bin's 3 x 3 neighbourhood: an empty bin (samples are random) must
         # not let the surface behind it through

@@ -101,13 +101,14 @@ class FitResult:
 class _Unknowns(torch.nn.Module):
     def __init__(self, model: FourSpaceModel, translation: np.ndarray) -> None:
         super().__init__()
+        dev = model.device
         self.z_mean_i = model.identity_codes.codes.detach().mean(0, keepdim=True)
         self.z_mean_c = model.garment_codes.codes.detach().mean(0, keepdim=True)
-        self.yaw = torch.nn.Parameter(torch.zeros(()))
-        self.translation = torch.nn.Parameter(torch.as_tensor(translation, dtype=torch.float32))
-        self.log_scale = torch.nn.Parameter(torch.zeros(()))
-        self.theta = torch.nn.Parameter(torch.zeros(20, 3))
-        self.shape_logit = torch.nn.Parameter(torch.zeros(6))
+        self.yaw = torch.nn.Parameter(torch.zeros((), device=dev))
+        self.translation = torch.nn.Parameter(torch.as_tensor(translation, dtype=torch.float32, device=dev))
+        self.log_scale = torch.nn.Parameter(torch.zeros((), device=dev))
+        self.theta = torch.nn.Parameter(torch.zeros(20, 3, device=dev))
+        self.shape_logit = torch.nn.Parameter(torch.zeros(6, device=dev))
         self.z_i = torch.nn.Parameter(self.z_mean_i.clone())
         self.z_c = torch.nn.Parameter(self.z_mean_c.clone())
 
@@ -121,7 +122,8 @@ class _Unknowns(torch.nn.Module):
         return torch.sigmoid(self.shape_logit)[None]
 
     def rotation(self) -> torch.Tensor:
-        c, s, zero, one = torch.cos(self.yaw), torch.sin(self.yaw), torch.zeros(()), torch.ones(())
+        c, s = torch.cos(self.yaw), torch.sin(self.yaw)
+        zero, one = torch.zeros_like(c), torch.ones_like(c)
         return torch.stack([torch.stack([c, -s, zero]), torch.stack([s, c, zero]), torch.stack([zero, zero, one])])
 
 
@@ -151,8 +153,9 @@ class _Surfaces:
             pts.append(surface_points(v, f, face, bary))
             face_n.append(face_normals(v, f)[0][face])
             part.append(np.full(len(pts[-1]), k))
-        self.points = torch.as_tensor(np.concatenate(pts), dtype=torch.float32)
-        self.part = torch.as_tensor(np.concatenate(part))
+        dev = self.model.device
+        self.points = torch.as_tensor(np.concatenate(pts), dtype=torch.float32, device=dev)
+        self.part = torch.as_tensor(np.concatenate(part), device=dev)
         self.spacing = float(np.sqrt(sum(areas) / max(len(self.points), 1)))
         with torch.enable_grad():
             x = self.points.clone().requires_grad_(True)
@@ -161,10 +164,10 @@ class _Surfaces:
         body = self.points[self.part == 0]
         self.body_normals = outward[self.part == 0]
         # a UDF mesh has no inside: its face normals point either way; outward = away from the body
-        fn = torch.as_tensor(np.concatenate(face_n), dtype=torch.float32)
+        fn = torch.as_tensor(np.concatenate(face_n), dtype=torch.float32, device=dev)
         flip = torch.where((fn * outward).sum(1) < 0, -1.0, 1.0)[:, None]
         self.normals = torch.where((self.part == 0)[:, None], outward, fn * flip)
-        self.covered = torch.zeros(len(body), dtype=torch.bool)
+        self.covered = torch.zeros(len(body), dtype=torch.bool, device=dev)
         if z_c is not None and bool((self.part == 1).any()):
             with torch.no_grad():
                 self.covered = self.model.garment_udf(body[None], z_c, z_i)[0] < self.cfg.covered_distance
@@ -196,7 +199,9 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
     model.requires_grad_(False)
     rng = np.random.default_rng(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
-    scan = torch.as_tensor(np.asarray(points), dtype=torch.float32)
+    scan = torch.as_tensor(np.asarray(points), dtype=torch.float32, device=model.device)
+    if depth is not None:
+        depth = depth.to(model.device)
     if len(scan) == 0 or not torch.isfinite(scan).all():
         raise ValueError("fit_points: the input points are empty or not finite")
     surfaces = _Surfaces(model, cfg, rng)
@@ -220,9 +225,10 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
             continue
         surfaces.extract(unk.z_i.detach(), unk.z_c.detach() if cfg.clothing else None)
         history[stage] = _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth)
-    return FitResult(z_i=unk.z_i.detach(), z_c=unk.z_c.detach(), beta_s=unk.beta_s.detach()[0].numpy().astype(np.float64),
-                     theta=unk.theta.detach().numpy().astype(np.float64), yaw=float(unk.yaw.detach()),
-                     translation=unk.translation.detach().numpy().astype(np.float64),
+    return FitResult(z_i=unk.z_i.detach().cpu(), z_c=unk.z_c.detach().cpu(),
+                     beta_s=unk.beta_s.detach()[0].cpu().numpy().astype(np.float64),
+                     theta=unk.theta.detach().cpu().numpy().astype(np.float64), yaw=float(unk.yaw.detach()),
+                     translation=unk.translation.detach().cpu().numpy().astype(np.float64),
                      scale=float(unk.log_scale.detach().exp()), history=history)
 
 
@@ -235,7 +241,7 @@ def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
     for step in range(cfg.steps.get(stage, 0)):
         if clothed and step and step % cfg.reextract_every == 0:
             surfaces.extract(unk.z_i.detach(), unk.z_c.detach())
-        pick = torch.randint(len(scan), (min(cfg.scan_points, len(scan)),), generator=gen)
+        pick = torch.randint(len(scan), (min(cfg.scan_points, len(scan)),), generator=gen).to(scan.device)
         loss = _step_loss(model, body, unk, surfaces, scan[pick], cfg, clothed, depth)
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -255,12 +261,12 @@ def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
         x[is_body] = x[is_body] - sdf[:, None] * surfaces.body_normals
     # 2. Posed, shaped, placed.
     beta = unk.beta_s
-    joints = body.rest_joints(beta).float()
+    joints = body.rest_joints(beta.cpu()).float().to(beta.device)  # the body model lives on the CPU
     out = model.deform(x[None], unk.z_i, unk.z_c, beta, unk.theta[None], joints)
     rot, scale = unk.rotation(), torch.exp(unk.log_scale)
     world = scale * out["x_p"][0] @ rot.T + unk.translation
     # 3. Chamfer between the scan and the visible samples.
-    visible = torch.ones(len(x), dtype=torch.bool)
+    visible = torch.ones(len(x), dtype=torch.bool, device=x.device)
     if cfg.clothing:
         visible[is_body] = ~surfaces.covered
     else:

@@ -74,10 +74,19 @@ def depth_residual_png(observed: np.ndarray, fitted: np.ndarray, mask: np.ndarra
     res = np.where(both[..., None], ramp, 255.0)
     res[mask & ~(fitted > 0)] = 0.0
     res[~mask & (fitted > 0)] = [60.0, 170.0, 75.0]
-    gap = np.full((observed.shape[0], 6, 3), 255, np.uint8)
-    panels = [_depth_tone(obs, lo, hi), gap, _depth_tone(fitted, lo, hi), gap, res.astype(np.uint8)]
+    # framed on the person (mask or fit, 8 pixels around), enlarged to at least 360 pixels high
+    rows, cols = np.nonzero(mask | (fitted > 0))
+    if len(rows):
+        r0, r1 = max(rows.min() - 8, 0), min(rows.max() + 9, mask.shape[0])
+        c0, c1 = max(cols.min() - 8, 0), min(cols.max() + 9, mask.shape[1])
+    else:
+        r0, r1, c0, c1 = 0, mask.shape[0], 0, mask.shape[1]
+    zoom = max(1, int(np.ceil(360 / (r1 - r0))))
+    panels = [_depth_tone(obs, lo, hi), _depth_tone(fitted, lo, hi), res.astype(np.uint8)]
+    panels = [p[r0:r1, c0:c1].repeat(zoom, 0).repeat(zoom, 1) for p in panels]
+    gap = np.full((panels[0].shape[0], 8, 3), 255, np.uint8)
     path = Path(path)
-    Image.fromarray(np.concatenate(panels, axis=1)).save(path)
+    Image.fromarray(np.concatenate([panels[0], gap, panels[1], gap, panels[2]], axis=1)).save(path)
     return path
 
 
