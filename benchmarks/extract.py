@@ -4,7 +4,9 @@ and a smaller one), with the field evaluated through a default-size network in c
 Fields: a sphere SDF and an open-cylinder UDF, each computed as ``analytic(x) + 0 * net(x)`` so
 that the timing includes evaluating the default 5x512 identity SIREN / clothing network (and,
 for the UDF, its gradients in the narrow band) while the surface stays a known, realistic-size
-one (an untrained network has no meaningful zero set). Baselines in the same run: a naive
+one (an untrained network has no meaningful zero set). Extraction is narrow-band by default
+(`model.extract.band`); the dense evaluation is the named baseline, with a check that both give
+the same mesh. Further baselines in the same run: a naive
 per-cube Python marching cubes (same table) at 24^3, against ours at 24^3; skimage's marching
 cubes on the same grid values when scikit-image is installed. torch + numpy only.
 
@@ -26,9 +28,9 @@ import torch  # noqa: E402
 
 from model.extract.grid import GridConfig, evaluate  # noqa: E402
 from model.extract.marching import marching_cubes  # noqa: E402
-from model.extract.sdf import extract_sdf  # noqa: E402
+from model.extract.sdf import SDFExtractConfig, extract_sdf  # noqa: E402
 from model.extract.tables import CORNERS, EDGE_AXIS, EDGE_ORIGIN, triangle_table  # noqa: E402
-from model.extract.udf import extract_udf  # noqa: E402
+from model.extract.udf import UDFExtractConfig, extract_udf  # noqa: E402
 from model.nets.clothing import ClothingConfig, ClothingUDF  # noqa: E402
 from model.nets.siren import IdentityConfig, IdentitySDF  # noqa: E402
 
@@ -100,6 +102,11 @@ def baselines(repeats: int) -> dict:
     return row
 
 
+def _same(v, f, v2, f2) -> bool:
+    """The banded mesh is the dense one: same faces, vertices within a micrometre."""
+    return bool(f.shape == f2.shape and np.array_equal(f, f2) and np.abs(v - v2).max(initial=0) < 1e-6)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--device", default="cpu")
@@ -119,9 +126,16 @@ def main() -> None:
         t_mc, _ = timed(lambda: marching_cubes(values, grid.lo, grid.spacing), args.repeats, device)
         t_sdf, (v, f) = timed(lambda: extract_sdf(sdf, grid, device=device), args.repeats, device)
         t_udf, (vu, fu) = timed(lambda: extract_udf(udf, grid, device=device), args.repeats, device)
-        row[f"r{res}"] = {"points": int(np.prod(grid.shape)), "sdf_s": round(t_sdf, 3),
-                          "sdf_field_eval_s": round(t_eval, 3), "marching_cubes_s": round(t_mc, 4),
-                          "udf_s": round(t_udf, 3), "sdf_faces": int(len(f)), "udf_faces": int(len(fu))}
+        # the named baseline: the dense evaluation (every grid point through the network)
+        t_sdf_d, (vd, fd) = timed(lambda: extract_sdf(sdf, grid, SDFExtractConfig(band_coarse=1), device), args.repeats, device)
+        t_udf_d, (vud, fud) = timed(lambda: extract_udf(udf, grid, UDFExtractConfig(band_coarse=1), device),
+                                    args.repeats, device)
+        row[f"r{res}"] = {"points": int(np.prod(grid.shape)), "sdf_s": round(t_sdf, 3), "sdf_dense_s": round(t_sdf_d, 3),
+                          "sdf_speedup": round(t_sdf_d / t_sdf, 2), "udf_s": round(t_udf, 3),
+                          "udf_dense_s": round(t_udf_d, 3), "udf_speedup": round(t_udf_d / t_udf, 2),
+                          "sdf_field_eval_dense_s": round(t_eval, 3), "marching_cubes_s": round(t_mc, 4),
+                          "sdf_faces": int(len(f)), "udf_faces": int(len(fu)),
+                          "sdf_same_mesh_as_dense": _same(v, f, vd, fd), "udf_same_mesh_as_dense": _same(vu, fu, vud, fud)}
     row["baseline_r24"] = baselines(args.repeats)
     print(json.dumps(row), flush=True)
 

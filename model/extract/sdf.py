@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from model.extract.band import evaluate_banded
 from model.extract.grid import Field, GridConfig, evaluate
 from model.extract.marching import marching_cubes
 from model.extract.meshops import compact, drop_degenerate, drop_small_components
@@ -19,6 +20,9 @@ class SDFExtractConfig:
     """Iso-value (m); the surface is {f = level}."""
     min_component_fraction: float = 0.01
     """Drop components with fewer faces than this fraction of the largest (0 keeps all)."""
+    band_coarse: int = 4
+    """Narrow-band evaluation (`model.extract.band`): a first pass this many times coarser, then
+    full resolution only near the surface. 1: evaluate every grid point (dense)."""
 
 
 def extract_sdf(field: Field, grid: GridConfig, cfg: SDFExtractConfig = SDFExtractConfig(),
@@ -31,8 +35,8 @@ def extract_sdf(field: Field, grid: GridConfig, cfg: SDFExtractConfig = SDFExtra
     Returns:
         vertices (V, 3) float32 m and faces (F, 3) int64, normals pointing outwards.
     """
-    # 1. Sample the field; 2. marching cubes on the same device; 3. clean up on the host.
-    values = evaluate(field, grid, device)
+    # 1. Sample the field (near the surface only, by default); 2. marching cubes on the same device; 3. clean up on the host.
+    values = evaluate(field, grid, device) if cfg.band_coarse <= 1 else evaluate_banded(field, grid, device, cfg.band_coarse)[0]
     verts, faces = marching_cubes(values, grid.lo, grid.spacing, cfg.level)
     v, f = verts.cpu().numpy(), faces.cpu().numpy()
     f = drop_degenerate(v, f)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from model.extract.band import evaluate_banded
 from model.extract.grid import Field, GridConfig, evaluate, gradients
 from model.extract.marching import edge_endpoints, edge_vertices, triangulate_cases
 from model.extract.meshops import compact, drop_degenerate, drop_small_components
@@ -40,6 +41,9 @@ class UDFExtractConfig:
     'distance > 1/N' rule in units of the voxel)."""
     min_component_fraction: float = 0.01
     """Drop components with fewer faces than this fraction of the largest (0 keeps all)."""
+    band_coarse: int = 4
+    """Narrow-band evaluation (`model.extract.band`): a first pass this many times coarser, then
+    full resolution only near the surface. 1: evaluate every grid point (dense)."""
 
 
 def _active_cubes(u: torch.Tensor, threshold: float) -> torch.Tensor:
@@ -77,8 +81,8 @@ def extract_udf(field: Field, grid: GridConfig, cfg: UDFExtractConfig = UDFExtra
     """
     h = grid.spacing
     shape = grid.shape
-    # 1. Distances everywhere (no autograd), then the cubes near the surface.
-    u = evaluate(field, grid, device)
+    # 1. Distances (no autograd; exact near the surface, coarse far from it), then the cubes near it.
+    u = evaluate(field, grid, device) if cfg.band_coarse <= 1 else evaluate_banded(field, grid, device, cfg.band_coarse)[0]
     cubes = _active_cubes(u, cfg.active_voxels * h)
     empty = (np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int64))
     if len(cubes) == 0:

@@ -81,3 +81,45 @@ def test_empty_fields_give_empty_meshes():
     assert len(v) == 0 and len(f) == 0
     v, f = extract_udf(lambda p: torch.ones(len(p)) + 0 * p.sum(-1), grid)
     assert len(f) == 0
+
+
+def _counting(field):
+    """The field, and a list that receives the number of points of every call."""
+    calls = []
+
+    def counted(p):
+        calls.append(len(p))
+        return field(p)
+    return counted, calls
+
+
+@pytest.mark.parametrize("kind", ["sdf", "udf"])
+def test_narrow_band_extraction_is_the_dense_mesh_for_a_fraction_of_the_points(kind):
+    """Coarse-to-fine evaluation gives the very mesh of the dense one (the band holds every
+    surface cube, and inside it the values are the dense ones), from a fraction of the field's
+    evaluations; on a box that does not divide by the coarse factor too."""
+    from dataclasses import replace
+
+    from model.extract.band import evaluate_banded
+    from model.extract.grid import evaluate
+    from model.extract.sdf import SDFExtractConfig
+    from model.extract.udf import UDFExtractConfig
+
+    grid = GridConfig(resolution=97, lo=(-0.5, -0.45, -0.5), hi=(0.5, 0.45, 0.5), chunk=50000)  # 97 x 88 x 97
+    sphere = lambda p: p.norm(dim=-1) - 0.3  # noqa: E731
+    field = sphere if kind == "sdf" else _cylinder_udf
+    extract, cfg = (extract_sdf, SDFExtractConfig()) if kind == "sdf" else (extract_udf, UDFExtractConfig())
+    counted, calls = _counting(field)
+    v_band, f_band = extract(counted, grid, cfg)
+    banded_points = sum(calls)
+    v_dense, f_dense = extract(field, grid, replace(cfg, band_coarse=1))
+    np.testing.assert_array_equal(f_band, f_dense)
+    np.testing.assert_allclose(v_band, v_dense, atol=1e-6)
+    dense_points = int(np.prod(grid.shape))
+    assert banded_points < 0.5 * dense_points, (banded_points, dense_points)  # UDF: + band gradients, centroids
+    # far from the surface the upsampled coarse field keeps the sign and the size of the distance
+    values, stats = evaluate_banded(field, grid)
+    exact = evaluate(field, grid)
+    assert stats["dense"] == dense_points and stats["fine"] + stats["coarse"] < 0.35 * dense_points
+    assert bool(((values > 0) == (exact > 0)).all())
+    assert float((values - exact).abs().max()) < 4 * grid.spacing
