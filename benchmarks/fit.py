@@ -67,9 +67,12 @@ DEPTH_NOISE = 0.003  # m, Gaussian along the view (a consumer ToF sensor at 3 m)
 
 def as_depth_map(points: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(16-bit depth in mm (H, W) with a wall at 4 m, person mask (H, W), the points the camera
-    sees (M, 3) in camera coordinates) of surface samples (N, 3) ours: each point splatted as a square about one
-    sample spacing wide into a z-buffer (the samples are dense enough that the front surface
-    covers its own gaps), then noise and millimetre rounding."""
+    sees (M, 3) in camera coordinates) of surface samples (N, 3) ours: each point splatted as a
+    square about one sample spacing wide into a z-buffer (the samples are dense enough that the
+    front surface covers its own gaps), the silhouette eroded back by the squares' overhang, then
+    noise and millimetre rounding."""
+    from scipy.ndimage import binary_erosion
+
     (w, h), (fx, fy, cx, cy) = DEPTH_SIZE, DEPTH_K
     mid = 0.5 * (points.min(0) + points.max(0))
     centre = mid - [0.0, DEPTH_DISTANCE, 0.0]
@@ -88,9 +91,10 @@ def as_depth_map(points: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarr
             closer = pc[ok, 2][order] < best[key[order]]
             best[key[order][closer]] = pc[ok, 2][order][closer]
             owner[key[order][closer]] = np.nonzero(ok)[0][order][closer]
-    mask = np.isfinite(best).reshape(h, w)
+    # the squares grow the silhouette by `half` pixels all round: eroded back to the surface's
+    mask = binary_erosion(np.isfinite(best).reshape(h, w), iterations=half)
     depth = np.where(mask, best.reshape(h, w) + rng.normal(scale=DEPTH_NOISE, size=(h, w)), 4.0)
-    seen = pc[np.unique(owner[owner >= 0])]
+    seen = pc[np.unique(owner[mask.reshape(-1)])]
     return np.round(depth * 1000).astype(np.uint16), mask, seen
 
 
