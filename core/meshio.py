@@ -87,34 +87,44 @@ def read_ply(path: Path | str) -> tuple[np.ndarray, np.ndarray, dict[str, np.nda
         fmt, elements = _parse_header(path, fh)
         if fmt not in ("ascii", "binary_little_endian"):
             raise MeshFileError(f"{path}: PLY format '{fmt}' is not supported (ascii or binary_little_endian)")
-        data: dict[str, np.ndarray] = {}
-        faces = np.zeros((0, 3), np.int64)
         rest = fh.read()
-        text = rest.decode("ascii", "replace").split() if fmt == "ascii" else None
-        offset = 0
-        for name, count, props in elements:
-            if any(p[0] == "list" for p in props):
-                faces, offset = _read_faces(path, rest, text, offset, count, props)
-                if name != "face":
-                    faces = np.zeros((0, 3), np.int64)
-                continue
-            dt = np.dtype([(p[1], _PLY_TYPES[p[0]]) for p in props])
-            if text is not None:
-                arr = np.array(text[offset: offset + count * len(props)], dtype=np.float64).reshape(count, len(props))
-                offset += count * len(props)
-                cols = {p[1]: arr[:, i] for i, p in enumerate(props)}
-            else:
-                rec = np.frombuffer(rest, dtype=dt, count=count, offset=offset)
-                offset += count * dt.itemsize
-                cols = {p[1]: rec[p[1]].astype(np.float64) for p in props}
-            if name == "vertex":
-                data = cols
+        try:
+            faces, data = _read_body(path, fmt, rest, elements)
+        except (ValueError, IndexError) as exc:  # fewer bytes or numbers than the header declares
+            raise MeshFileError(f"{path}: truncated or malformed PLY body ({exc}); the header declares "
+                                f"{', '.join(f'{c} {n}' for n, c, _ in elements)}; re-export the file") from None
     if not all(k in data for k in "xyz"):
         raise MeshFileError(f"{path}: PLY has no vertex x, y, z properties")
     verts = np.stack([data.pop("x"), data.pop("y"), data.pop("z")], axis=1)
     if faces.size and (faces.min() < 0 or faces.max() >= len(verts)):
         raise MeshFileError(f"{path}: a face index is outside [0, {len(verts)})")
     return verts, faces, data
+
+
+def _read_body(path, fmt, rest, elements):
+    """(faces (F, 3), vertex columns) of the bytes after the header."""
+    data: dict[str, np.ndarray] = {}
+    faces = np.zeros((0, 3), np.int64)
+    text = rest.decode("ascii", "replace").split() if fmt == "ascii" else None
+    offset = 0
+    for name, count, props in elements:
+        if any(p[0] == "list" for p in props):
+            faces, offset = _read_faces(path, rest, text, offset, count, props)
+            if name != "face":
+                faces = np.zeros((0, 3), np.int64)
+            continue
+        dt = np.dtype([(p[1], _PLY_TYPES[p[0]]) for p in props])
+        if text is not None:
+            arr = np.array(text[offset: offset + count * len(props)], dtype=np.float64).reshape(count, len(props))
+            offset += count * len(props)
+            cols = {p[1]: arr[:, i] for i, p in enumerate(props)}
+        else:
+            rec = np.frombuffer(rest, dtype=dt, count=count, offset=offset)
+            offset += count * dt.itemsize
+            cols = {p[1]: rec[p[1]].astype(np.float64) for p in props}
+        if name == "vertex":
+            data = cols
+    return faces, data
 
 
 def _read_faces(path, rest, text, offset, count, props):
@@ -128,7 +138,9 @@ def _read_faces(path, rest, text, offset, count, props):
             tris += [(idx[0], idx[i], idx[i + 1]) for i in range(1, n - 1)]
         return np.array(tris, np.int64).reshape(-1, 3), offset
     ct, it = np.dtype(_PLY_TYPES[count_t]), np.dtype(_PLY_TYPES[index_t])
-    first_n = int(np.frombuffer(rest, ct, 1, offset)[0]) if count else 3
+    if count == 0:  # a point cloud written with an empty face element
+        return np.zeros((0, 3), np.int64), offset
+    first_n = int(np.frombuffer(rest, ct, 1, offset)[0])
     fixed = np.dtype([("n", ct), ("i", it, first_n)])
     rec = np.frombuffer(rest, fixed, count, offset) if count else None
     if rec is not None and (rec["n"] == first_n).all():  # all faces the same size: one vectorised read

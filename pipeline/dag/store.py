@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import shutil
 import time
 import uuid
@@ -21,6 +22,46 @@ from core.files import file_sha256, write_json_atomic
 
 MANIFEST = "manifest.json"
 MANIFEST_SCHEMA = 1
+#: A key names a sample's folder: `keys.content_key` makes hex digests; any plain name is accepted.
+_KEY = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,127}")
+#: One component of a file name inside an artifact: no separators, no "." or "..", no control
+#: characters, not hidden-by-accident ("~" or leading "-" are allowed: they are plain names).
+_PART = re.compile(r"[^/\\\x00-\x1f]+")
+
+
+#: A stage name: it becomes a folder of the store root, so a plain name; "_" starts the store's own
+#: folders (_tmp, _failed, _logs, _runs).
+_STAGE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
+
+
+def check_stage_name(name: str, where: str) -> str:
+    """name, if it can be a stage folder of the store; StoreError naming `where` otherwise."""
+    if not isinstance(name, str) or not _STAGE.fullmatch(name):
+        raise StoreError(f"{where}: stage name {name!r} is not a plain name: use letters, digits, '_' and '-' "
+                         f"(up to 64, not starting with '_' or '-'): it becomes a folder of the store")
+    return name
+
+
+class StoreError(ValueError):
+    """A store entry that cannot be trusted (a name that leaves the store, a corrupt manifest);
+    the message names the file and the key."""
+
+
+def check_key(key: str, where: str) -> str:
+    """key, if it can name a folder of the store (a plain name); StoreError naming `where` otherwise."""
+    if not isinstance(key, str) or not _KEY.fullmatch(key):
+        raise StoreError(f"{where}: key {key!r} is not a plain name (letters, digits, '_', '-'); keys are the "
+                         "plan's content digests")
+    return key
+
+
+def check_file_name(name: str, where: str) -> str:
+    """name, if it is a relative POSIX path of plain components inside an artifact folder."""
+    parts = name.split("/") if isinstance(name, str) else []
+    if not parts or any(p in ("", ".", "..") or not _PART.fullmatch(p) for p in parts):
+        raise StoreError(f"{where}: file name {name!r} leaves the artifact folder or is not a plain relative "
+                         f"name; a manifest lists files as written by the stage (a/b.npz, never ../ or /)")
+    return name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,11 +87,19 @@ class Artifact:
         return self.manifest.get("params", {})
 
     def file(self, name: str) -> Path:
-        """Path of one of this artifact's files; a clear error if the stage never wrote it."""
+        """Path of one of this artifact's files; a clear error if the stage never wrote it, and
+        StoreError if the name or a symlink on the way leads outside the artifact's folder."""
         if name not in self.manifest.get("files", {}):
             raise FileNotFoundError(f"{self.path}: no file '{name}' in this {self.stage} artifact "
                                     f"(has: {', '.join(sorted(self.manifest.get('files', {})))})")
-        return self.path / name
+        check_file_name(name, f"{self.path / MANIFEST}: files")
+        path = self.path / name
+        folder = self.path.resolve()
+        if not path.resolve().is_relative_to(folder):
+            raise StoreError(f"{path}: resolves to {path.resolve()}, outside its artifact folder {folder} (a symlink "
+                             f"in the store); remove it and rerun the {self.stage} stage (nabc data run --force "
+                             f"{self.stage})")
+        return path
 
 
 class Store:
@@ -61,24 +110,30 @@ class Store:
         self._made: set[Path] = set()
 
     def stage_dir(self, stage: str) -> Path:
-        return self.root / stage
+        return self.root / check_stage_name(stage, "store")
 
     def artifact_dir(self, stage: str, key: str) -> Path:
-        return self.root / stage / key
+        return self.stage_dir(stage) / check_key(key, f"{self.root / stage}")
 
     def load(self, stage: str, key: str) -> Artifact | None:
-        """The complete artifact of (stage, key), or None if absent or incomplete."""
+        """The complete artifact of (stage, key), or None if absent or incomplete. StoreError when
+        its manifest lists a file name that would leave the folder."""
         folder = self.artifact_dir(stage, key)
         try:
             manifest = json.loads((folder / MANIFEST).read_text())
         except (FileNotFoundError, NotADirectoryError, json.JSONDecodeError):
             return None
+        if not isinstance(manifest, dict) or not isinstance(manifest.get("files", {}), dict):
+            raise StoreError(f"{folder / MANIFEST}: not a manifest (an object with a 'files' table); remove the "
+                             f"folder and rerun the {stage} stage")
+        for name in manifest.get("files", {}):
+            check_file_name(name, f"{folder / MANIFEST}: files")
         return Artifact(stage, key, manifest.get("sample_id", ""), folder, manifest)
 
     # -- writing ---------------------------------------------------------------------------------
 
     def new_temp_dir(self, stage: str, key: str) -> Path:
-        tmp = self.root / stage / "_tmp" / f"{key}.{uuid.uuid4().hex[:12]}"
+        tmp = self.stage_dir(stage) / "_tmp" / f"{check_key(key, str(self.root / stage))}.{uuid.uuid4().hex[:12]}"
         tmp.mkdir(parents=True)
         return tmp
 
@@ -128,7 +183,7 @@ class Store:
     # -- failures --------------------------------------------------------------------------------
 
     def failure_path(self, stage: str, key: str) -> Path:
-        return self.root / stage / "_failed" / f"{key}.json"
+        return self.stage_dir(stage) / "_failed" / f"{check_key(key, str(self.root / stage))}.json"
 
     def record_failure(self, stage: str, key: str, record: dict[str, Any]) -> None:
         path = self.failure_path(stage, key)
@@ -145,8 +200,8 @@ class Store:
         self.failure_path(stage, key).unlink(missing_ok=True)
 
     def log_path(self, stage: str, key: str) -> Path:
-        folder = self.root / stage / "_logs"
+        folder = self.stage_dir(stage) / "_logs"
         if folder not in self._made:
             folder.mkdir(parents=True, exist_ok=True)
             self._made.add(folder)
-        return folder / f"{key}.log"
+        return folder / f"{check_key(key, str(folder))}.log"

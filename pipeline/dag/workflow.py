@@ -27,6 +27,7 @@ from typing import Any, Literal
 
 from .config import WorkflowError, build_config, doc_field
 from .stage import Stage, registered
+from .store import StoreError, check_stage_name
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -138,6 +139,10 @@ def _topological_order(path: Path, stages: dict[str, StageSpec]) -> tuple[str, .
 
 def _stage_spec(path: Path, name: str, table: Any, kinds: dict[str, type[Stage]]) -> StageSpec:
     where = f"{path}: stages.{name}"
+    try:
+        check_stage_name(name, where)
+    except StoreError as exc:
+        raise WorkflowError(str(exc)) from None
     if not isinstance(table, dict):
         raise WorkflowError(f"{where}: expected a table [stages.{name}], got {table!r}")
     table = dict(table)

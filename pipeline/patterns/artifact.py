@@ -2,6 +2,8 @@
 stages that consume it (drape reads the box mesh, canon the pattern's panel frames)."""
 from __future__ import annotations
 
+import json
+
 DESIGN = "design.json"          # the design (type and parameters) or the imported file's name
 PATTERN = "pattern.json"        # our pattern (metres), lossless
 PATTERN_GC = "pattern_gc.json"  # the same in GarmentCode's specification format
@@ -29,10 +31,16 @@ def write_patterns(out_dir, design: dict, pattern, box, landmarks) -> None:
 
 
 def read_pattern(artifact):
-    """The Pattern of a `patterns` artifact (validated by Pattern.from_json)."""
-    from .model import Pattern
+    """The Pattern of a `patterns` artifact (validated by Pattern.from_json; errors name the file)."""
+    from .model import Pattern, PatternError
 
-    return Pattern.from_json(artifact.file(PATTERN).read_text())
+    path = artifact.file(PATTERN)
+    try:
+        return Pattern.from_json(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise PatternError(f"{path}: not JSON ({exc}); rerun the patterns stage (nabc data run --force patterns)") from None
+    except PatternError as exc:
+        raise PatternError(f"{path}: {exc}", exc.issues) from None
 
 
 def read_box_mesh(artifact):

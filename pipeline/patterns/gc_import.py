@@ -107,6 +107,8 @@ def _loop_order(edges: list, n_vertices: int, panel) -> list[int]:
                 or not all(0 <= v < n_vertices for v in ep)):
             raise _fail(panel, i, f"endpoints must be two vertex indices in [0, {n_vertices}), got {ep!r}")
         ends.append(tuple(ep))
+    if len(ends) < 2:
+        raise _fail(panel, None, f"an outline needs at least 2 edges, got {len(ends)}")
     starts = {}
     for i, (a, _) in enumerate(ends):
         if a in starts:
