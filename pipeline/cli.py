@@ -57,6 +57,12 @@ def data_run(
     progress: Annotated[bool, typer.Option(help="progress bars per stage")] = True,
     as_json: Annotated[bool, typer.Option("--json", help="print the JSON report instead of the table")] = False,
     strict: Annotated[bool, typer.Option(help="exit 1 if any sample failed, even where its stage has enough usable ones")] = False,
+    tls_ca_file: Annotated[str | None, typer.Option(help="--scheduler tls://...: the CA file (PEM) that signed the "
+                                                          "scheduler's certificate")] = None,
+    tls_cert: Annotated[str | None, typer.Option(help="--scheduler tls://...: this client's certificate (PEM)")] = None,
+    tls_key: Annotated[str | None, typer.Option(help="--scheduler tls://...: this client's private key (PEM)")] = None,
+    dashboard_address: Annotated[str, typer.Option(help="LocalCluster dashboard address; loopback unless you "
+                                                        "ask otherwise (e.g. 0.0.0.0:8787), '' for none")] = "127.0.0.1:0",
 ) -> None:
     """Run or resume WORKFLOW: complete work is skipped, failures are recorded and the run goes on.
 
@@ -67,8 +73,12 @@ def data_run(
     from .dag.report import errors_text, summary_text
 
     wf = _load(workflow, root)
+    if wf.run.modules:  # plugins run code: say so, every time
+        typer.echo(f"{workflow}: [run] modules imported (plugin code runs in this process and the workers): "
+                   f"{', '.join(wf.run.modules)}", err=True)
     opts = RunOptions(scheduler=scheduler, workers=workers, gpus=gpus, only=tuple(only or ()), force=tuple(force or ()),
-                      progress=progress, dry_run=dry_run)
+                      progress=progress, dry_run=dry_run, tls_ca_file=tls_ca_file, tls_cert=tls_cert, tls_key=tls_key,
+                      dashboard_address=dashboard_address)
     try:
         report = run_workflow(wf, opts)
     except RunError as exc:
@@ -150,6 +160,42 @@ def data_outputs(
         _fail(f"stage {stage} has no finished samples under {wf.root}; run `nabc data run {workflow}` first", 1)
     for a in arts:
         typer.echo(f"{a.sample_id}\t{a.path}")
+
+
+@data.command("gc")
+def data_gc(
+    workflows: Annotated[list[Path], typer.Argument(help="the workflow TOML file(s) whose store this is; list every "
+                                                         "workflow that writes into the same [run] root")],
+    root: Annotated[Path | None, typer.Option(help="store folder; overrides [run] root")] = None,
+    yes: Annotated[bool, typer.Option("--yes", help="remove the entries listed (default: only list them)")] = False,
+) -> None:
+    """List (default) or remove (--yes) what no current key of the workflows references: old keys'
+    samples, their failure records and logs, killed runs' temp folders, stages no workflow defines.
+    A complete current sample is never touched; removal holds the store's run lock."""
+    from .dag.gc import find_garbage, remove_garbage
+    from .dag.runner import RunError, run_lock
+    from .dag.store import Store
+
+    wfs = [_load(w, root) for w in workflows]
+    roots = {wf.root.resolve() for wf in wfs}
+    if len(roots) != 1:
+        _fail(f"the workflows write into different stores ({', '.join(map(str, sorted(roots)))}); gc one store at a time")
+    store = Store(wfs[0].root)
+    try:
+        with run_lock(store.root):  # no run writes while the store is read and cleaned
+            garbage = find_garbage(store, wfs)
+            for g in garbage:
+                typer.echo(f"{g.kind:8s} {g.bytes / 1e6:9.2f} MB  {g.path}")
+            total = sum(g.bytes for g in garbage) / 1e6
+            if not garbage:
+                typer.echo(f"{store.root}: nothing to collect")
+            elif yes:
+                freed = remove_garbage(store, garbage) / 1e6
+                typer.echo(f"removed {len(garbage)} entries, {freed:.1f} MB")
+            else:
+                typer.echo(f"{len(garbage)} entries, {total:.1f} MB; rerun with --yes to remove them")
+    except RunError as exc:
+        _fail(str(exc))
 
 
 @data.command("stages")

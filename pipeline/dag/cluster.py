@@ -53,6 +53,32 @@ def gpu_device_ids(count: int | None) -> list[str]:
     return listed[:count]
 
 
+def tls_security(address: str, ca_file: str | None, cert: str | None, key: str | None) -> Any:
+    """A distributed Security for a TLS scheduler address (tls://...), or None for a plain one.
+
+    ca_file: the CA that signed the scheduler's certificate; cert / key: this client's
+    certificate and private key (PEM; key may be None when the certificate file holds both).
+    Without these flags a tls:// address still works when dask's own configuration
+    (distributed.comm.tls.*) names the files. ClusterError names the flag to fix."""
+    from pathlib import Path
+
+    given = {"--tls-ca-file": ca_file, "--tls-cert": cert, "--tls-key": key}
+    if not any(given.values()):
+        return None
+    if not address.startswith("tls://"):
+        raise ClusterError(f"--scheduler {address}: TLS files were given but the address is not tls://...; use "
+                           f"tls://HOST:PORT, or drop {', '.join(k for k, v in given.items() if v)}")
+    if not ca_file or not cert:
+        raise ClusterError("TLS to the scheduler needs --tls-ca-file (the CA) and --tls-cert (this client's "
+                           "certificate; --tls-key if the key is a separate file)")
+    for flag, value in given.items():
+        if value and not Path(value).is_file():
+            raise ClusterError(f"{flag} {value}: no such file")
+    from distributed.security import Security
+
+    return Security(tls_ca_file=ca_file, tls_client_cert=cert, tls_client_key=key, require_encryption=True)
+
+
 def worker_specs(cpu_workers: int, gpu_ids: list[str], threads: int, memory_gib: float,
                  tasks_per_gpu: int = 1) -> dict[str, dict]:
     """SpecCluster worker specs: `cpu-<k>` workers and one `gpu-<k>` worker per entry of gpu_ids.
@@ -86,13 +112,18 @@ def worker_specs(cpu_workers: int, gpu_ids: list[str], threads: int, memory_gib:
     return specs
 
 
-def local_cluster(cpu_workers: int, gpu_ids: list[str], threads: int = 1, tasks_per_gpu: int = 1) -> Any:
-    """A started SpecCluster on this machine (scheduler and workers listen on 127.0.0.1 only);
-    arguments as in `worker_specs`."""
+def local_cluster(cpu_workers: int, gpu_ids: list[str], threads: int = 1, tasks_per_gpu: int = 1,
+                  dashboard_address: str = "127.0.0.1:0") -> Any:
+    """A started SpecCluster on this machine (scheduler and workers listen on 127.0.0.1 only; the
+    dashboard at `dashboard_address`, loopback by default, "" for none); other arguments as in
+    `worker_specs`."""
     from distributed import Scheduler, SpecCluster
 
     memory_gib = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
-    scheduler = {"cls": Scheduler, "options": {"host": "127.0.0.1", "dashboard_address": ":0"}}
+    options = {"host": "127.0.0.1", "dashboard": bool(dashboard_address)}
+    if dashboard_address:
+        options["dashboard_address"] = dashboard_address
+    scheduler = {"cls": Scheduler, "options": options}
     return SpecCluster(workers=worker_specs(cpu_workers, gpu_ids, threads, memory_gib, tasks_per_gpu),
                        scheduler=scheduler,
                        silence_logs=logging.ERROR, name="nabc")

@@ -35,6 +35,12 @@ class RunError(RuntimeError):
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class RunOptions:
     scheduler: str | None = None  # address of an existing dask scheduler; None: start a LocalCluster
+    #: TLS to the scheduler (`cluster.tls_security`): CA, this client's certificate and key (PEM files)
+    tls_ca_file: str | None = None
+    tls_cert: str | None = None
+    tls_key: str | None = None
+    #: where the LocalCluster's dashboard listens: loopback unless asked otherwise ("" for none)
+    dashboard_address: str = "127.0.0.1:0"
     workers: int | None = None  # LocalCluster CPU worker processes (default: CPU count; 0: GPU workers only)
     gpus: int | None = None  # LocalCluster GPU workers, one per GPU (device cuda only; default: every visible GPU)
     threads_per_worker: int = 1
@@ -90,7 +96,13 @@ def dask_client(opts: RunOptions, device: str) -> Iterator[Any]:
         if opts.gpus is not None:
             raise RunError(f"--gpus {opts.gpus} shapes the LocalCluster only; on the cluster at {opts.scheduler} "
                            "start one worker per GPU: CUDA_VISIBLE_DEVICES=k dask worker ADDR --resources \"GPU=1\"")
-        client = Client(opts.scheduler, timeout="20s")
+        from .cluster import tls_security
+
+        try:
+            security = tls_security(opts.scheduler, opts.tls_ca_file, opts.tls_cert, opts.tls_key)
+        except ClusterError as exc:
+            raise RunError(str(exc)) from None
+        client = Client(opts.scheduler, timeout="20s", **({"security": security} if security else {}))
         try:
             yield client
         finally:
@@ -99,7 +111,8 @@ def dask_client(opts: RunOptions, device: str) -> Iterator[Any]:
     cpu_workers = opts.workers if opts.workers is not None else (os.cpu_count() or 1)
     try:
         gpu_ids = gpu_device_ids(opts.gpus) if device.startswith("cuda") else []
-        cluster = local_cluster(cpu_workers, gpu_ids, opts.threads_per_worker, opts.tasks_per_gpu)
+        cluster = local_cluster(cpu_workers, gpu_ids, opts.threads_per_worker, opts.tasks_per_gpu,
+                                dashboard_address=opts.dashboard_address)
     except ClusterError as exc:
         raise RunError(str(exc)) from None
     client = Client(cluster)

@@ -12,13 +12,14 @@ from .conftest import complete_samples, toy_workflow, trace_counts
 QUIET = RunOptions(progress=False)
 
 
-def chain(tmp_path: Path, *, count=4, start=0, offset=0.0, fail="", reject="", retries=0, seed=0, root="store"):
+def chain(tmp_path: Path, *, count=4, start=0, offset=0.0, fail="", reject="", retries=0, seed=0, root="store",
+          name_suffix=""):
     trace = tmp_path / f"{root}.trace"
     body = (f'[stages.numbers]\ncount = {count}\nstart = {start}\ntrace = "{trace}"\n'
             f'[stages.square]\noffset = {offset}\nfail_ids = [{fail}]\nreject_ids = [{reject}]\n'
             f'retries = {retries}\ntrace = "{trace}"\n'
             f'[stages.total]\ntrace = "{trace}"\n')
-    return toy_workflow(tmp_path, body, seed=seed, root=root), trace
+    return toy_workflow(tmp_path, body, seed=seed, root=root, name=f"wf{name_suffix}.toml"), trace
 
 
 def executed(trace: Path, before: dict) -> dict[str, int]:
