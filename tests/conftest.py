@@ -15,6 +15,22 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 
+#: The project's required dependencies (pyproject.toml), by import name. A missing one fails the
+#: test run at start, naming it: a broken install must not pass as skipped tests. Only what is
+#: truly optional may skip (a GPU, openssl for a test certificate, trimesh for one comparison).
+REQUIRED = ("torch", "numpy", "dask", "distributed", "typer", "tqdm", "anny", "roma", "scipy", "igl", "PIL", "warp",
+            "newton", "safetensors", "bpy")
+
+
+def pytest_sessionstart(session):
+    import importlib.util
+
+    missing = [name for name in REQUIRED if importlib.util.find_spec(name) is None]
+    if missing:
+        raise pytest.UsageError(f"required dependencies missing: {', '.join(missing)}; set up the environment with "
+                                f"`bash dev.sh setup` (see README), tests do not skip what the project needs")
+
+
 @pytest.fixture(scope="session")
 def body_model():
     """The body model (Anny, float32, CPU), one per test session."""

@@ -363,3 +363,12 @@ def test_scans_and_depth_maps(tmp_path):
     write_ply(tmp_path / "tiny.ply", tall, np.zeros((0, 3), np.int64))
     with pytest.raises(FitInputError, match=r"tiny\.ply: .*--units"):
         load_scan(tmp_path / "tiny.ply")
+
+
+def test_a_missing_required_dependency_fails_the_test_run(monkeypatch):
+    """Tests never skip what the project needs: a missing dependency stops the session, named."""
+    import tests.conftest as root
+
+    monkeypatch.setattr(root, "REQUIRED", root.REQUIRED + ("no_such_dependency_xyz",))
+    with pytest.raises(pytest.UsageError, match="required dependencies missing: no_such_dependency_xyz"):
+        root.pytest_sessionstart(None)

@@ -80,7 +80,7 @@ def test_round_trip(dataset):
 
 
 def test_safetensors_can_read_a_shard(dataset):
-    st = pytest.importorskip("safetensors.numpy")
+    import safetensors.numpy as st
     root, _, index = dataset
     tensors = st.load_file(str(root / index.kinds["pose"].shards[0].file))
     assert tensors["theta"].shape == (3, 20, 3) and tensors["_offsets/queries"].tolist() == [0, 15, 30, 45]

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-torch = pytest.importorskip("torch")
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-igl = pytest.importorskip("igl")
+import igl
 
 from pipeline.patterns import BoxMesh, build_box_mesh, build_pattern  # noqa: E402
 from pipeline.patterns.curves import panel_area  # noqa: E402

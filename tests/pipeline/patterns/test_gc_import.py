@@ -10,7 +10,7 @@ import json
 import numpy as np
 import pytest
 
-igl = pytest.importorskip("igl")
+import igl
 
 from pipeline.patterns import (  # noqa: E402
     GARMENT_TYPES,

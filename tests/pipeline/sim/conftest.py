@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("newton")
-pytest.importorskip("igl")
+import newton  # noqa: F401
+import igl  # noqa: F401
 
 import torch  # noqa: E402
 

@@ -6,7 +6,7 @@ import itertools
 import numpy as np
 import pytest
 
-pytest.importorskip("igl")
+import igl  # noqa: F401
 
 from pipeline.sim import ClothMesh, QualityThresholds, check_quality  # noqa: E402
 from pipeline.sim.quality import crossing_edges, penetration, self_intersections, stretch  # noqa: E402
