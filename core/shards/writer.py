@@ -22,6 +22,7 @@ from typing import Iterable
 import numpy as np
 
 from core.config import doc_field
+from core.failpoints import failpoint
 from core.files import write_bytes_atomic
 
 from . import schema
@@ -138,6 +139,7 @@ class DatasetWriter:
         data = encode(tensors, meta)
         rel = f"{kind}/{len(kind_index.shards):05d}.safetensors"
         digest = write_bytes_atomic(self.root / rel, data)
+        failpoint("shards.file")  # fault-injection tests die here: shards written, no index yet
         kind_index.shards.append(ShardEntry(file=rel, sha256=digest, bytes=len(data), records=len(items),
                                             counts=counts, samples=samples, labels=labels))
 

@@ -27,6 +27,7 @@ from typing import Any
 import torch
 
 from core.config import build_config, config_to_data
+from core.failpoints import failpoint
 from core.files import file_sha256, temp_path, write_json_atomic
 from model.nets.model import FourSpaceModel, ModelConfig
 
@@ -145,6 +146,7 @@ def save_checkpoint(out_dir: str | Path, model: FourSpaceModel, opt: torch.optim
     state["files"] = {p.name: file_sha256(p) for p in sorted(tmp.iterdir())}
     write_json_atomic(tmp / "state.json", state, allow_nan=True)  # a diverged loss stays NaN
     final = root / name
+    failpoint("checkpoint.replace")  # fault-injection tests die here: a complete temp folder, no checkpoint yet
     if final.exists():
         shutil.rmtree(final)
     os.replace(tmp, final)

@@ -189,7 +189,7 @@ class _Run:
             opt.load_state_dict(opt_state)
             start = int(self.state["step"])
         history = self.state["history"].setdefault(stage, [])
-        data = batches(source, stage, cfg, self.device, ddp.stream_seed(self.cfg.seed * 1000 + start, self.ranks.rank))
+        data = None
         average_gradients = ddp.GradientAverager(nets + codes, self.ranks)
         # 2. The loop.
         bar = _progress(range(start, cfg.steps), stage, self.progress)
@@ -198,6 +198,11 @@ class _Run:
         for step in bar:
             for g in opt.param_groups:
                 g["lr"] = g["peak"] * learning_rate_factor(step, cfg)
+            if data is None or step % self.cfg.checkpoint_every == 0:
+                # the batch stream restarts at every checkpoint step from a seed of that step, so a
+                # run resumed from a checkpoint draws the very batches an uninterrupted one does
+                data = batches(source, stage, cfg, self.device, ddp.stream_seed(self.cfg.seed * 1000 + step,
+                                                                                   self.ranks.rank))
             batch = next(data)
             with _autocast(self.device, self.cfg.amp):
                 terms = TERMS[stage](self.model, batch, cfg)
