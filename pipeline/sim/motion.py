@@ -10,6 +10,8 @@ from typing import Callable
 
 import numpy as np
 
+from core.failpoints import failpoint
+
 from .config import SettleConfig
 
 Evaluator = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -143,6 +145,7 @@ def run_phase(sim, run, phase: str, goal, max_frames: int,
         if before_frame:
             before_frame(frame)
         sim.step_frame()
+        failpoint("sim.frame")  # fault-injection tests kill the drape's process here
         mon.after_frame(frame)
         if (frame + 1) % every == 0 or frame + 1 == max_frames:
             finished = mon.poll()

@@ -9,6 +9,7 @@ import signal
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from core.files import file_sha256
 
@@ -77,3 +78,38 @@ def test_kill_during_shard_writing_then_rewrite(tmp_path):
     for rel in files:
         assert file_sha256(tmp_path / "ref" / rel) == file_sha256(cut / rel), rel
     assert len(read_index(cut).kinds["identity_sdf"].shards) == 4
+
+
+def _drape_workflow(folder: Path, root: str) -> Path:
+    from tests.workflows import write_workflow
+
+    return write_workflow(folder, "[stages.bodies]\nmode = \"grid\"\nidentities = 1\nshapes = 1\n"
+                                  "[stages.patterns]\ncount = 0\nbodies_per_design = 1\nedge_length = 0.03\n"
+                                  "designs = [{ type = \"tshirt\" }]\n[stages.drape]\n",
+                          name=f"{root}.toml", root=root)
+
+
+@pytest.mark.slow
+def test_kill_during_a_drape_subprocess_then_resume(tmp_path, monkeypatch):
+    """The drape runs in a process of its own (isolate = True): killed mid-simulation, the run
+    records a retryable failure and exits non-zero; the next run drapes it again, to the same bytes."""
+    import json
+
+    from pipeline.dag import RunOptions, load_workflow, run_workflow
+
+    opts = RunOptions(progress=False, workers=1)
+    ref = run_workflow(load_workflow(_drape_workflow(tmp_path, "ref")), opts)
+    assert ref["stages"]["drape"]["ok"] == 1, ref
+    wf = load_workflow(_drape_workflow(tmp_path, "cut"))
+    monkeypatch.setenv("NABC_FAILPOINTS", "sim.frame=20")  # the isolated child inherits it
+    cut = run_workflow(wf, opts)
+    assert cut["stages"]["drape"]["failed"] == 1 and cut["errors"], cut
+    failure = next((tmp_path / "cut" / "drape" / "_failed").glob("*.json"))
+    assert "isolated process died (signal 9)" in json.loads(failure.read_text())["reason"]
+    monkeypatch.delenv("NABC_FAILPOINTS")
+    again = run_workflow(wf, opts)
+    assert again["stages"]["drape"]["ok"] == 1 and again["stages"]["bodies"]["cached"] == 1
+    a, b = (next(d for d in (tmp_path / r / "drape").iterdir() if not d.name.startswith("_")) for r in ("ref", "cut"))
+    assert a.name == b.name  # the same key
+    files = json.loads((a / "manifest.json").read_text())["files"]
+    assert files == json.loads((b / "manifest.json").read_text())["files"]  # every file's sha256
