@@ -1,4 +1,4 @@
-"""Bad input at every file boundary, one case per row: workflow TOML, store manifests and names,
+"""Bad input at every file boundary, one case per row (command-line arguments: test_cli.py): workflow TOML, store manifests and names,
 GarmentCode patterns and our own pattern artifacts, PLY / glTF meshes, BVH motion, shard files
 and dataset indexes, checkpoints, scans and depth maps. Each row builds a real (tiny) bad file,
 calls the loader a user's data goes through, and asserts the error type and that the message
