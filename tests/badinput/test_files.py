@@ -1,6 +1,6 @@
-"""Bad input at every file boundary, one case per row (command-line arguments: test_cli.py): workflow TOML, store manifests and names,
+"""Bad input at every file boundary, one case per row: workflow TOML, store manifests and names,
 GarmentCode patterns and our own pattern artifacts, PLY / glTF meshes, BVH motion, shard files
-and dataset indexes, checkpoints, scans and depth maps. Each row builds a real (tiny) bad file,
+and dataset indexes, checkpoints, scans and depth maps (command-line arguments: test_cli.py). Each row builds a real (tiny) bad file,
 calls the loader a user's data goes through, and asserts the error type and that the message
 names the file and what is wrong (the field, or what to pass). Store rows also assert that
 nothing in the store changed."""
