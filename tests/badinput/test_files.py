@@ -372,3 +372,20 @@ def test_a_missing_required_dependency_fails_the_test_run(monkeypatch):
     monkeypatch.setattr(root, "REQUIRED", root.REQUIRED + ("no_such_dependency_xyz",))
     with pytest.raises(pytest.UsageError, match="required dependencies missing: no_such_dependency_xyz"):
         root.pytest_sessionstart(None)
+
+
+def test_a_flipped_non_manifold_scan_in_cm_y_up_reads_like_the_clean_one(tmp_path, body_model):
+    """Real scans come inside out, with non-manifold edges and duplicated pieces, in centimetres
+    with Y up: none of that is an error, and the reading does not depend on it."""
+    v = body_model.mean_body().rest_vertices[0].detach().cpu().numpy().astype(np.float64)
+    used, f = np.unique(np.asarray(body_model.shell_faces, np.int64), return_inverse=True)
+    v, f = v[used], f.reshape(-1, 3)
+    write_ply(tmp_path / "clean.ply", v, f)
+    bad_f = np.concatenate([f[:, ::-1], f[:50, ::-1] + 0])  # every face flipped; 50 faces doubled: non-manifold
+    yup_cm = np.stack([v[:, 0], v[:, 2], -v[:, 1]], 1) * 100.0
+    write_ply(tmp_path / "messy.ply", yup_cm, bad_f)
+    clean, messy = load_scan(tmp_path / "clean.ply"), load_scan(tmp_path / "messy.ply")
+    assert messy.report["units"]["value"] == "cm" and messy.report["up"]["value"] == "+y"
+    # the same surface in our frame, up to the placement guess (it centres on random surface samples)
+    d = messy.vertices - clean.vertices
+    assert np.abs(d - d.mean(0)).max() < 1e-6 and np.abs(d).max() < 0.002
