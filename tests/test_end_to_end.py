@@ -264,6 +264,7 @@ def test_one_design_code_and_the_shape_space_carries_the_fit(run, tmp_path):
     sizes = [np.linalg.norm(m, axis=1).mean() for m in moved]
     assert abs(sizes[0] - sizes[1]) > 0.002
 
+@pytest.mark.slow  # 30 s: a second data run with a held-out split, then the evaluation
 def test_held_out_evaluation_fits_the_unseen_identity(run, tmp_path):
     """The same workflow with one of its two identities held out (on a copy of the store, so
     only shards and train rerun): the model never gets that identity's code, and `nabc model

@@ -189,7 +189,14 @@ class RecordSampler(IterableDataset):
         return out
 
     def __iter__(self) -> Iterator[dict[str, Any]]:
-        rng = np.random.default_rng(self.seed)
+        return self.segment_stream(0)
+
+    def segment_stream(self, segment: int) -> Iterator[dict[str, Any]]:
+        """The draws of training segment `segment` (the steps between two checkpoints): their
+        own Generator, so that a run resumed at a checkpoint draws what an uninterrupted one does.
+        Segment 0 is the plain stream."""
+        seed = self.seed if segment == 0 else [*np.atleast_1d(self.seed).tolist(), 1_000_003, segment]
+        rng = np.random.default_rng(seed)
         while True:
             yield self._draw(rng, self.records[rng.integers(len(self.records))])
 

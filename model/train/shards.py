@@ -45,6 +45,10 @@ def garment_object(sample_id: str) -> str:
 SPLITS = ("train", "held_out", "all")
 
 
+#: Epochs reserved per training segment: a segment never reads as many, so segments never share one.
+_SEGMENT_EPOCHS = 1 << 20
+
+
 class _Endless(IterableDataset):
     """Epoch after epoch of a ShardDataset, each item that `keep` accepts converted by `convert`."""
 
@@ -54,7 +58,13 @@ class _Endless(IterableDataset):
         self.dataset, self.convert, self.keep = dataset, convert, keep
 
     def __iter__(self) -> Iterator[dict]:
-        epoch = 0
+        return self.segment_stream(0)
+
+    def segment_stream(self, segment: int) -> Iterator[dict]:
+        """The items of training segment `segment` (the steps between two checkpoints): it starts
+        at an epoch of its own (a fresh shuffle), so that a run resumed at a checkpoint reads what
+        an uninterrupted one does. Segment 0 starts at epoch 0."""
+        epoch = segment * _SEGMENT_EPOCHS
         while True:
             self.dataset.set_epoch(epoch)
             got = False

@@ -78,10 +78,12 @@ def _subsample(batch: dict[str, torch.Tensor], stage: str, cfg: StageConfig,
     return batch
 
 
-def batches(source, stage: str, cfg: StageConfig, device: torch.device, seed: int) -> Iterator[dict]:
-    """Endless batches of B samples, validated once, on the device."""
+def batches(source, stage: str, cfg: StageConfig, device: torch.device, seed: int,
+            segment: int = 0) -> Iterator[dict]:
+    """Endless batches of B samples of training segment `segment` (`stream_of`), validated
+    once, on the device."""
     gen = torch.Generator().manual_seed(seed)
-    it = iter(source)
+    it = stream_of(source, segment)
     first = True
     while True:
         samples = [next(it) for _ in range(cfg.batch_objects)]
@@ -153,7 +155,17 @@ class _Interleaved:
         self.source, self.rank, self.world = source, rank, world
 
     def __iter__(self):
-        return itertools.islice(iter(self.source), self.rank, None, self.world)
+        return self.segment_stream(0)
+
+    def segment_stream(self, segment: int):
+        return itertools.islice(stream_of(self.source, segment), self.rank, None, self.world)
+
+
+def stream_of(source, segment: int) -> Iterator[dict]:
+    """The source's samples for training segment `segment` (the steps after checkpoint
+    `segment`): its `segment_stream` where it has one (ours do: their own seed per segment),
+    else its plain stream restarted."""
+    return source.segment_stream(segment) if hasattr(source, "segment_stream") else iter(source)
 
 
 class _Run:
@@ -199,10 +211,12 @@ class _Run:
             for g in opt.param_groups:
                 g["lr"] = g["peak"] * learning_rate_factor(step, cfg)
             if data is None or step % self.cfg.checkpoint_every == 0:
-                # the batch stream restarts at every checkpoint step from a seed of that step, so a
-                # run resumed from a checkpoint draws the very batches an uninterrupted one does
+                # the batch stream restarts at every checkpoint step, source included, from seeds
+                # of that step, so a run resumed from a checkpoint draws the very batches an
+                # uninterrupted one does (and every segment draws fresh ones)
                 data = batches(source, stage, cfg, self.device, ddp.stream_seed(self.cfg.seed * 1000 + step,
-                                                                                   self.ranks.rank))
+                                                                                   self.ranks.rank),
+                               segment=step // self.cfg.checkpoint_every)
             batch = next(data)
             with _autocast(self.device, self.cfg.amp):
                 terms = TERMS[stage](self.model, batch, cfg)

@@ -113,3 +113,17 @@ def test_kill_during_a_drape_subprocess_then_resume(tmp_path, monkeypatch):
     assert a.name == b.name  # the same key
     files = json.loads((a / "manifest.json").read_text())["files"]
     assert files == json.loads((b / "manifest.json").read_text())["files"]  # every file's sha256
+
+
+def test_every_training_segment_draws_its_own_samples(demo):
+    """The restart at a checkpoint step must not replay the stream's beginning: segment k has
+    its own draws, and the same ones each time it is asked for."""
+    import itertools
+
+    from model.train.trainer import stream_of
+
+    source = demo[0].stage("shape", points={"points": 64})
+    first = [next(stream_of(source, k))["points_mean"] for k in (0, 1, 2)]
+    assert not np.array_equal(first[0], first[1]) and not np.array_equal(first[1], first[2])
+    again = list(itertools.islice(stream_of(source, 1), 3))
+    assert np.array_equal(again[0]["points_mean"], first[1])

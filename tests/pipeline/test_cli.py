@@ -37,7 +37,8 @@ def test_dry_run_status_and_run(tmp_path):
     path = toy_workflow(tmp_path, '[stages.numbers]\ncount = 3\n[stages.square]\nfail_ids = ["n001"]\n')
     result = runner.invoke(app, ["data", "run", str(path), "--dry-run", "--json"])
     assert result.exit_code == 0, result.output
-    assert json.loads(result.output)["stages"]["square"]["to_run"] == 3
+    assert json.loads(result.stdout)["stages"]["square"]["to_run"] == 3  # --json: stdout is the report alone
+    assert "[run] modules imported" in result.stderr and "tests.pipeline.dag.toy_stages" in result.stderr
     result = runner.invoke(app, ["data", "run", str(path), "--workers", "1", "--no-progress"])
     assert result.exit_code == 0, result.output  # two of three usable: a failed sample alone is data
     assert "failed square/n001" in result.output and "run FAILED" not in result.output

@@ -117,6 +117,7 @@ def test_udf_extraction_of_a_trained_garment(demo, tmp_path):
     assert loops >= 1 and c["b_to_a"] < 0.015 and c["chamfer"] < 0.02, c
 
 
+@pytest.mark.slow  # 17 s of training; test_shape_stage and the e2e train and extract garments by default
 def test_udf_extraction_of_a_briefly_trained_garment(demo, tmp_path):
     """~30 s: 250 clothing steps; loose bounds (the field is still rough): open, and the training
     garment lies within 3 cm on average of the extracted one."""
