@@ -226,6 +226,7 @@ def test_the_skinning_field_trained_from_the_shards_reproduces_the_body_weights(
     assert l1.mean() < 0.25 and agree > 0.85
 
 
+@pytest.mark.slow  # 19 s of shape-space training on the shards
 def test_one_design_code_and_the_shape_space_carries_the_fit(run, tmp_path):
     """Both bodies wear design x000 and share its one clothing code; a shape field trained on the
     shards moves that one mean-shape garment to each body's shape, and the moved garment lies

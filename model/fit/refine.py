@@ -110,6 +110,8 @@ def refine_meshes(body: Mesh, garment: Mesh, points: np.ndarray, cfg: RefineConf
         seen = np.zeros(n, bool)
         seen[faces[np.unique(seen_faces[seen_faces >= 0])].reshape(-1)] = True
         exposed &= seen
+    if not exposed.any():  # nothing of the fit faces the input (a fit off the camera): leave it
+        return body, garment, {"steps": 0, "note": "no exposed vertex: nothing refined"}
     idx = torch.as_tensor(np.nonzero(exposed)[0])
     lu = _smoothing(faces, n, cfg.smoothness)
     scan_np = np.asarray(points, np.float64)

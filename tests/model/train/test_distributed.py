@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 from safetensors.torch import load_file
 
@@ -100,6 +101,7 @@ def test_only_rank_0_writes_checkpoints(tmp_path):
     assert (tmp_path / "checkpoints" / "shape-0000003" / "state.json").is_file()
 
 
+@pytest.mark.slow  # 8 s of torchrun start-up; the two-process replica test runs by default
 def test_nabc_model_train_under_torchrun_reports_once(tmp_path):
     from core.config import config_to_data
     from core.files import write_json_atomic

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from pipeline.dag import RunOptions, load_workflow, run_workflow
 from pipeline.patterns import build_pattern
 
@@ -11,6 +13,7 @@ from .gc_files import mirror_panel
 from .test_patterns_stage import by_sample, write_wf
 
 
+@pytest.mark.slow  # 11 s; test_patterns_stage's GarmentCode file takes the same path by default
 def test_pure_garmentcode_file_is_mapped_and_gated(tmp_path):
     from pipeline.patterns import nominal_landmarks, to_garmentcode
 
