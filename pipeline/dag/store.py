@@ -22,16 +22,19 @@ from core.files import file_sha256, write_json_atomic
 
 MANIFEST = "manifest.json"
 MANIFEST_SCHEMA = 1
+#: A stage name becomes a folder of the store root: a plain name, and "_" starts the store's own
+#: folders (_tmp, _failed, _logs, _runs).
+_STAGE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
 #: A key names a sample's folder: `keys.content_key` makes hex digests; any plain name is accepted.
 _KEY = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,127}")
-#: One component of a file name inside an artifact: no separators, no "." or "..", no control
-#: characters, not hidden-by-accident ("~" or leading "-" are allowed: they are plain names).
+#: One component of a file name inside an artifact: no separators and no control characters
+#: ("." and ".." are refused separately).
 _PART = re.compile(r"[^/\\\x00-\x1f]+")
 
 
-#: A stage name: it becomes a folder of the store root, so a plain name; "_" starts the store's own
-#: folders (_tmp, _failed, _logs, _runs).
-_STAGE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
+class StoreError(ValueError):
+    """A store entry that cannot be trusted (a name that leaves the store, a corrupt manifest);
+    the message names the file and the key."""
 
 
 def check_stage_name(name: str, where: str) -> str:
@@ -40,11 +43,6 @@ def check_stage_name(name: str, where: str) -> str:
         raise StoreError(f"{where}: stage name {name!r} is not a plain name: use letters, digits, '_' and '-' "
                          f"(up to 64, not starting with '_' or '-'): it becomes a folder of the store")
     return name
-
-
-class StoreError(ValueError):
-    """A store entry that cannot be trusted (a name that leaves the store, a corrupt manifest);
-    the message names the file and the key."""
 
 
 def check_key(key: str, where: str) -> str:
