@@ -127,12 +127,10 @@ def main() -> None:
     from PIL import Image
 
     from model.body import BodyModel
-    from model.eval.metrics import surface_metrics
     from model.fit import load_depth, load_scan
-    from model.fit.camera import depth_metrics, render_depth, render_faces
     from model.fit.depth_terms import DepthTerms
     from model.fit.optimise import FitConfig, fit_meshes, fit_points
-    from model.fit.outputs import union
+    from model.fit.outputs import fit_metrics
     from model.fit.refine import RefineConfig, refine_meshes
     from model.train.checkpoint import load_model
 
@@ -141,14 +139,6 @@ def main() -> None:
     rng = np.random.default_rng(0)
     modes = ["clothed", "body_only"] + (["clothed_refined"] if args.refine else [])
     rows = {kind: {mode: [] for mode in modes} for kind in args.inputs}
-
-    def measure(b, g, data, gt_here):
-        v, f = union([b, g])
-        if data.source != "depth":
-            return surface_metrics(v, f, gt_here, None)
-        seen = np.unique(render_faces(v, f, data.camera))  # a depth fit is judged where the camera looks
-        return {**surface_metrics(v, f[seen[seen >= 0]], gt_here, None),
-                **depth_metrics(render_depth(v, f, data.camera), data.depth, data.mask)}
 
     with tempfile.TemporaryDirectory() as tmp:
         for sid, gt in scan_records(Path(args.dataset), args.count):
@@ -175,12 +165,12 @@ def main() -> None:
                     res = fit_points(model, body, data.points, cfg, depth=terms)
                     fit = fit_meshes(model, body, res, args.resolution, clothing=mode == "clothed")
                     seconds = time.monotonic() - started
-                    rows[kind][mode].append({"sample": sid, "seconds": seconds, **measure(fit.body, fit.garment, data, gt_here)})
+                    rows[kind][mode].append({"sample": sid, "seconds": seconds, **fit_metrics(fit.body, fit.garment, data, gt_here)})
                     if mode == "clothed" and args.refine:
                         b, g, _ = refine_meshes(fit.body, fit.garment, data.points, RefineConfig(steps=args.refine),
                                                 depth=terms, camera=data.camera)
                         rows[kind]["clothed_refined"].append({"sample": sid, "seconds": time.monotonic() - started,
-                                                              **measure(b, g, data, gt_here)})
+                                                              **fit_metrics(b, g, data, gt_here)})
     device = torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu"
     out = {"benchmark": "fit", "device": device, "threads": args.threads, "samples": args.count,
            "steps": list(args.steps), "refine": args.refine, "resolution": args.resolution}

@@ -300,7 +300,7 @@ def fit(
     from model.fit import FitInputError, load_depth, load_scan
     from model.fit.depth_terms import DepthTerms
     from model.fit.optimise import FitConfig, fit_meshes, fit_points
-    from model.fit.outputs import fit_metrics, write_fit
+    from model.fit.outputs import fit_metrics, input_frames, write_fit
     from model.fit.refine import RefineConfig, refine_meshes
     from model.train.checkpoint import CheckpointError, load_model
 
@@ -323,19 +323,20 @@ def fit(
         result = fit_points(model, body, data.points, cfg, depth=terms)
         meshes = fit_meshes(model, body, result, resolution, clothing=not body_only)
         seconds = time.monotonic() - started
-        metrics = fit_metrics(meshes.body, meshes.garment, data)
+        frames = input_frames(data)  # the input's normals and spacings: shared by every metric and picture
+        metrics = fit_metrics(meshes.body, meshes.garment, data, frames=frames)
         refined = None
         if refine:
             started = time.monotonic()
             rb, rg, rep = refine_meshes(meshes.body, meshes.garment, data.points, RefineConfig(steps=refine, seed=seed),
                                         depth=terms, camera=data.camera)
-            refined = (rb, rg, {**rep, "seconds": round(time.monotonic() - started, 2), "after": fit_metrics(rb, rg, data)})
+            refined = (rb, rg, {**rep, "seconds": round(time.monotonic() - started, 2), "after": fit_metrics(rb, rg, data, frames=frames)})
     except (CheckpointError, FitInputError, ValueError, OSError) as exc:
         _fail(str(exc))
     folder = out or input.parent / f"{input.stem}_fit"
     write_fit(folder, data, result, meshes.body, meshes.garment, metrics,
               {"seconds": round(seconds, 2), "body_only": body_only, "steps": dict(cfg.steps)},
-              refined=refined, pushed_out=meshes.pushed_out)
+              refined=refined, pushed_out=meshes.pushed_out, frames=frames)
     for key in ("units", "up", "facing"):  # how the input was read: the normalisation is explicit
         if isinstance(data.report.get(key), dict):
             typer.echo(f"{key}: {data.report[key].get('value')} ({data.report[key].get('decided_by', '')})")

@@ -71,7 +71,7 @@ def largest_component_share(vertices: np.ndarray, faces: np.ndarray) -> float:
 
 def surface_metrics(vertices: np.ndarray, faces: np.ndarray, ref_points: np.ndarray,
                     ref_normals: np.ndarray | None = None, n: int = 20000, threshold: float = F_THRESHOLD,
-                    seed: int = 0) -> dict[str, float]:
+                    seed: int = 0, ref_frames: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
     """Compare a mesh (vertices (V, 3) m, faces (F, 3)) with reference surface points (M, 3) m
     and, optionally, their unit normals (M, 3).
 
@@ -81,7 +81,8 @@ def surface_metrics(vertices: np.ndarray, faces: np.ndarray, ref_points: np.ndar
     between each sample's normal and its nearest counterpart's, both directions), f_score at
     `threshold` with its precision and recall, largest_component (area share) and area_m2.
     Without reference normals they are estimated from the points' neighbourhoods
-    (`local_frames`). An empty mesh scores chamfer inf and F 0.
+    (`local_frames`); ref_frames: that `local_frames(ref_points)`, when the caller measures several
+    meshes against one reference. An empty mesh scores chamfer inf and F 0.
     """
     ref_points = np.asarray(ref_points, np.float64)
     if len(faces) == 0 or len(ref_points) == 0:
@@ -93,7 +94,7 @@ def surface_metrics(vertices: np.ndarray, faces: np.ndarray, ref_points: np.ndar
     face, bary = sample_surface(vertices, faces, n, rng)
     pred = surface_points(vertices, faces, face, bary)
     pred_n = normals[face]
-    estimated, spacing = local_frames(ref_points)
+    estimated, spacing = local_frames(ref_points) if ref_frames is None else ref_frames
     ref_normals = estimated if ref_normals is None else np.asarray(ref_normals, np.float64)
     d_pr, i_pr = distance_to_surface(pred, ref_points, ref_normals, spacing)
     d_rp, i_rp = distance_to_surface(ref_points, pred, pred_n, local_frames(pred)[1])

@@ -1,10 +1,11 @@
 """A depth input's pinhole camera, used both ways: our points into its image, and meshes rendered
-into depth maps (for the fit's silhouette IoU and depth error, and for the benchmark's synthetic
-depth inputs). OpenCV convention: camera x right, y down, z forward; pixel (row v, column u)
+into depth maps (for the fit's silhouette IoU, depth error and residual picture, and for the
+tests' synthetic depth inputs). OpenCV convention: camera x right, y down, z forward; pixel (row v, column u)
 centres at integer coordinates. numpy only.
 
     u, v, z = project(points, camera)               # pixels, metres along the view
     depth = render_depth(vertices, faces, camera)   # (H, W) metres, 0 = background
+    depth, face = render_depth_faces(vertices, faces, camera)   # and the face seen at each pixel
     m = depth_metrics(depth_fit, depth_observed, mask)
 """
 from __future__ import annotations
@@ -49,16 +50,22 @@ def render_faces(vertices: np.ndarray, faces: np.ndarray, camera: Camera) -> np.
 
 def render_depth(vertices: np.ndarray, faces: np.ndarray, camera: Camera) -> np.ndarray:
     """(H, W) metres along the view of the nearest surface of a mesh (V, 3) ours, (F, 3), 0 where
-    the image shows background: rasterised (`render_faces`), then each pixel's ray intersected
-    with its face's plane, so the depth is exact, not interpolated in screen space."""
+    the image shows background (`render_depth_faces`)."""
+    return render_depth_faces(vertices, faces, camera)[0]
+
+
+def render_depth_faces(vertices: np.ndarray, faces: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """(depth (H, W) metres, 0 = background; face index (H, W), -1 = background) of a mesh: one
+    rasterisation (`render_faces`), then each pixel's ray intersected with its face's plane, so
+    the depth is exact, not interpolated in screen space."""
     w, h = camera.size
     depth = np.zeros((h, w))
-    if len(faces) == 0:
-        return depth
     v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+    face = render_faces(v, f, camera)
+    if len(f) == 0:
+        return depth, face
     pc = to_camera(v, camera)
     fx, fy, cx, cy = camera.intrinsics
-    face = render_faces(v, f, camera)
     rows, cols = np.nonzero(face >= 0)
     ray = np.stack([(cols - cx) / fx, (rows - cy) / fy, np.ones(len(rows))], 1)
     tri = pc[f[face[rows, cols]]]
@@ -68,7 +75,7 @@ def render_depth(vertices: np.ndarray, faces: np.ndarray, camera: Camera) -> np.
     # a face seen edge-on can put its plane's hit far off; clamp to the face's own depth range
     z = np.clip(z, tri[:, :, 2].min(1), tri[:, :, 2].max(1))
     depth[rows, cols] = z
-    return depth
+    return depth, face
 
 
 def depth_metrics(fitted: np.ndarray, observed: np.ndarray, mask: np.ndarray) -> dict[str, float]:

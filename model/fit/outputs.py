@@ -35,19 +35,30 @@ Mesh = tuple[np.ndarray, np.ndarray]
 RESIDUAL_RANGE_CM = 5.0  # the residual picture's colour ramp: -5 cm (blue) .. +5 cm (red)
 
 
-def fit_metrics(body: Mesh, garment: Mesh, data: FitInput) -> dict[str, float]:
-    """Metrics of a clothed fit against the input: surface metrics against its points (and
-    normals where the input has them); for a depth map, on the faces the camera sees, plus the
-    image metrics (`model.fit.camera.depth_metrics`)."""
-    v, f = union([body, garment])
-    if data.source != "depth":
-        return surface_metrics(v, f, data.points, data.normals)
-    from model.fit.camera import depth_metrics, render_depth, render_faces
+def input_frames(data: FitInput) -> tuple[np.ndarray, np.ndarray]:
+    """(normals (N, 3), spacings (N,)) of the input points: its own normals where it has them,
+    else estimated (`local_frames`); computed once per fit, shared by its metrics and pictures."""
+    normals, spacing = local_frames(data.points)
+    return (normals if data.normals is None else data.normals), spacing
 
-    seen = np.unique(render_faces(v, f, data.camera))
-    seen = seen[seen >= 0]
-    m = surface_metrics(v, f[seen], data.points, data.normals) if len(seen) else {}
-    return {**m, **depth_metrics(render_depth(v, f, data.camera), data.depth, data.mask), "faces_seen": int(len(seen))}
+
+def fit_metrics(body: Mesh, garment: Mesh, data: FitInput, reference: np.ndarray | None = None,
+                frames: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
+    """Metrics of a clothed fit: surface metrics against `reference` points (default: the input's
+    points and normals; `frames`: their `input_frames`, if computed already); for a depth map on
+    the faces the camera sees, plus the image metrics (`model.fit.camera.depth_metrics`) against
+    the input's depth and mask."""
+    v, f = union([body, garment])
+    ref, normals = (data.points, data.normals) if reference is None else (reference, None)
+    ref_frames = frames if reference is None else None
+    if data.source != "depth":
+        return surface_metrics(v, f, ref, normals, ref_frames=ref_frames)
+    from model.fit.camera import depth_metrics, render_depth_faces
+
+    depth, face = render_depth_faces(v, f, data.camera)
+    seen = np.unique(face[face >= 0])
+    m = surface_metrics(v, f[seen], ref, normals, ref_frames=ref_frames) if len(seen) else {}
+    return {**m, **depth_metrics(depth, data.depth, data.mask), "faces_seen": int(len(seen))}
 
 
 def _depth_tone(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -101,12 +112,11 @@ def _write_meshes(out: Path, prefix: str, body: Mesh, garment: Mesh) -> list[Pat
     return paths
 
 
-def _comparison(out: Path, name: str, body: Mesh, garment: Mesh, data: FitInput) -> Path:
+def _comparison(out: Path, name: str, body: Mesh, garment: Mesh, data: FitInput,
+                frames: tuple[np.ndarray, np.ndarray]) -> Path:
     from model.generate.render import render_comparison_png
 
-    normals, spacing = local_frames(data.points)
-    if data.normals is not None:
-        normals = data.normals
+    normals, spacing = frames
     errors = [distance_to_surface(np.asarray(v, np.float64)[f].mean(1), data.points, normals, spacing)[0]
               if len(f) else np.zeros(0) for v, f in (body, garment)]
     return render_comparison_png([body, garment], errors, data.points, out / name)
@@ -114,10 +124,12 @@ def _comparison(out: Path, name: str, body: Mesh, garment: Mesh, data: FitInput)
 
 def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, garment: Mesh,
               metrics: dict[str, float], extra: dict[str, Any] | None = None,
-              refined: tuple[Mesh, Mesh, dict] | None = None, pushed_out: int = 0) -> list[Path]:
+              refined: tuple[Mesh, Mesh, dict] | None = None, pushed_out: int = 0,
+              frames: tuple[np.ndarray, np.ndarray] | None = None) -> list[Path]:
     """Write the files listed in the module doc into out (replacing a previous fit there);
-    refined: the refinement's (body, garment, report with its "after" metrics). Returns the
-    final paths."""
+    refined: the refinement's (body, garment, report with its "after" metrics); frames: the
+    input's `input_frames`, if computed already. Returns the final paths."""
+    frames = input_frames(data) if frames is None else frames
     out = Path(out).resolve()
     tmp = out.parent / f".{out.name}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -132,7 +144,7 @@ def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, ga
                             "note": "world = scale * R_z(yaw) @ model + translation, in our frame (see input)"},
               "losses": {s: {"first": h[0], "last": h[-1], "steps": len(h)} for s, h in result.history.items() if h},
               "pushed_out": int(pushed_out), **(extra or {})}
-    names.append(_comparison(tmp, "fit.png", body, garment, data).name)
+    names.append(_comparison(tmp, "fit.png", body, garment, data, frames).name)
     if data.source == "depth":
         from model.fit.camera import render_depth
 
@@ -141,7 +153,7 @@ def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, ga
     if refined is not None:
         rb, rg, rep = refined
         names += [p.name for p in _write_meshes(tmp, "fit_refined", rb, rg)]
-        names.append(_comparison(tmp, "fit_refined.png", rb, rg, data).name)
+        names.append(_comparison(tmp, "fit_refined.png", rb, rg, data, frames).name)
         report["refinement"] = {"before": metrics, **rep,
                                 "note": "fit_refined_*.ply move vertex by vertex beyond the codes; sample.json "
                                         "holds the unrefined fit"}

@@ -12,9 +12,9 @@ import pytest
 from core.gltf import to_gltf_axes
 from core.mesh import face_normals, sample_surface, surface_points, vertex_normals
 from core.meshio import write_ply
-from model.body.preview import rasterize
+from model.fit.camera import render_depth_faces
 from model.fit.depth import load_depth
-from model.fit.inputs import SOLE_Z, FitInputError, load_scan
+from model.fit.inputs import SOLE_Z, Camera, FitInputError, load_scan
 from tests.gltf_files import GlbWriter
 
 HEIGHT = 1.626  # the mean body, soles to crown (metres)
@@ -195,18 +195,10 @@ def test_noisy_xyz_with_a_hole_and_outliers(tmp_path, body):
 
 def render_depth(v, f):
     """(depth (H, W) metres, 0 = background, face per pixel (H, W)) of the body seen by the
-    camera CAM_POS / CAM_R / K: rasterised, then each pixel's ray intersected with its face."""
-    (w, h), (fx, fy, cx, cy) = SIZE, K
-    pc = (v - CAM_POS) @ CAM_R.T
-    u, vv = fx * pc[:, 0] / pc[:, 2] + cx, fy * pc[:, 1] / pc[:, 2] + cy
-    face = rasterize(u + 0.5, vv + 0.5, pc[:, 2], f, h, w)  # pixel centres at integer u, v
-    rows, cols = np.nonzero(face >= 0)
-    ray = np.stack([(cols - cx) / fx, (rows - cy) / fy, np.ones(len(rows))], 1)
-    tri = pc[f[face[rows, cols]]]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    depth = np.zeros((h, w))
-    depth[rows, cols] = np.einsum("nc,nc->n", n, tri[:, 0]) / np.einsum("nc,nc->n", n, ray)
-    return depth, face
+    camera CAM_POS / CAM_R / K (`model.fit.camera`, tested on an analytic sphere)."""
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = CAM_R.T, CAM_POS  # camera -> ours
+    return render_depth_faces(v, f, Camera(pose=pose, intrinsics=K, size=SIZE))
 
 
 @pytest.fixture(scope="module")
