@@ -1,19 +1,29 @@
 """Training throughput of each network of the four-space model: query points per second of a
-full training step (forward, loss terms incl. the double backward of the eikonal/gradient
-terms, backward, Adam step), on synthetic batches with the data contract's shapes.
+full training step (forward, loss terms with the SDF/UDF spatial gradients, backward, Adam
+step), on synthetic batches with the data contract's shapes.
 
 Prints one JSON line per network (identity, clothing, shape, skinning, pose) and one with the
-device's measured bf16 matmul peak (CUDA). Baseline in the same run: fp32 (TF32 off) against
-bf16 autocast + TF32 (CUDA) or fp32 against CPU bf16 autocast; "peak_fraction" = achieved
-matmul FLOP/s (FLOPs of one step counted by torch.utils.flop_counter) / the measured peak.
+device's measured bf16 matmul peak (CUDA). Variants of the same step, in the same run:
+
+- ``eager_fp32``, the named baseline: the spatial gradients from autograd's double backward,
+  fp32 (TF32 off), eager;
+- ``eager_bf16``: the same under bf16 autocast + TF32 (the trainer before the analytic gradients);
+- ``analytic_bf16``: the networks' written-out gradients (``value_and_gradient``), one backward;
+- ``compiled_bf16``: that step through torch.compile (``TrainConfig.compile``), the trainer's
+  CUDA default.
+
+On the CPU the variants are fp32 (the trainer's CPU path) and ``compiled`` only with
+--compile. "peak_fraction" = matmul FLOPs of one step (counted by torch.utils.flop_counter's
+formulas on the eager step; the compiled one does the same products) / time / measured peak.
 Only torch and numpy are imported (no anny/igl/scipy), so it runs on the GPU machine.
 
     python benchmarks/train.py [--device cuda] [--size default|small] [--points N] [--repeats 5]
+                               [--networks identity clothing] [--compile]
 """
 from __future__ import annotations
 
 import argparse
-import contextlib
+import dataclasses
 import json
 import statistics
 import sys
@@ -27,8 +37,8 @@ import torch  # noqa: E402
 from model.body.spaces import MEAN_REST_JOINTS  # noqa: E402  (numpy-only module)
 from model.nets.model import FourSpaceModel, ModelConfig  # noqa: E402
 from model.train.config import TrainConfig  # noqa: E402
-from model.train.losses import TERMS, weighted_total  # noqa: E402
-from model.train.trainer import stage_parameters  # noqa: E402
+from model.train.losses import stage_loss  # noqa: E402
+from model.train.trainer import make_optimizer, stage_parameters  # noqa: E402
 
 STAGES = ("identity", "clothing", "shape", "skinning", "pose")
 
@@ -56,22 +66,37 @@ def synthetic_batch(stage: str, b: int, n: int, m: int, device) -> dict[str, tor
     return {k: v.to(device) for k, v in out.items()}
 
 
-def make_step(model, stage: str, cfg, batch, device, bf16: bool):
+def make_step(model, stage: str, cfg, batch, device, *, bf16: bool, analytic: bool = True, compiled: bool = False):
+    """One trainer step of `stage` (loss, backward, Adam) as a closure over a fixed batch."""
     nets, codes = stage_parameters(model, stage)
     ids = {id(p) for p in nets + codes}
     for p in model.parameters():
         p.requires_grad_(id(p) in ids)
-    opt = torch.optim.Adam([{"params": nets, "lr": 1e-5}] + ([{"params": codes, "lr": 1e-5}] if codes else []))
+    groups = [{"params": nets, "lr": 1e-5}] + ([{"params": codes, "lr": 1e-5}] if codes else [])
+    opt = make_optimizer(groups, device)
     scfg = cfg.stage(stage)
+    if hasattr(scfg, "analytic_gradient"):
+        scfg = dataclasses.replace(scfg, analytic_gradient=analytic)
+    loss = stage_loss(stage, scfg, bf16=bf16, compiled=compiled)
 
     def step():
-        ctx = torch.autocast(device.type, dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
-        with ctx:
-            total = weighted_total(stage, TERMS[stage](model, {k: v.clone() for k, v in batch.items()}, scfg), scfg)
+        total, _ = loss(model, dict(batch))
         opt.zero_grad(set_to_none=True)
         total.backward()
         opt.step()
     return step
+
+
+VARIANTS = {  # name: (bf16, analytic gradients, compiled)
+    "eager_fp32": (False, False, False), "eager_bf16": (True, False, False),
+    "analytic_fp32": (False, True, False), "analytic_bf16": (True, True, False),
+    "compiled_fp32": (False, True, True), "compiled_bf16": (True, True, True)}
+
+
+def variants_for(device, compile_cpu: bool) -> list[str]:
+    if device.type == "cuda":
+        return ["eager_fp32", "eager_bf16", "analytic_bf16", "compiled_bf16"]
+    return ["eager_fp32", "analytic_fp32"] + (["compiled_fp32"] if compile_cpu else [])
 
 
 def median_seconds(fn, repeats: int, device) -> float:
@@ -138,6 +163,8 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=None, help="points per object (default 16384 cuda, 2048 cpu)")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    ap.add_argument("--networks", nargs="+", choices=STAGES, default=list(STAGES))
+    ap.add_argument("--compile", action="store_true", help="also time the compiled step on the CPU")
     args = ap.parse_args()
     device = torch.device(args.device)
     if args.threads:
@@ -152,20 +179,26 @@ def main() -> None:
     cfg = TrainConfig(model=model_config(args.size))
     torch.manual_seed(0)
     model = FourSpaceModel(cfg.model, ["a", "b"], ["c", "d"]).to(device)
-    for stage in STAGES:
+    for stage in args.networks:
         batch = synthetic_batch(stage, b, n, n // 4, device)
         row = {"benchmark": "train", "network": stage, "device": str(device), "size": args.size,
-               "points_per_step": b * n, "torch": torch.__version__}
-        variants = {"fp32": False, "bf16_autocast": True}
-        for name, bf16 in variants.items():
+               "points_per_step": b * n, "torch": torch.__version__, "baseline": "eager_fp32"}
+        flops = {}
+        for name in variants_for(device, args.compile):
+            bf16, analytic, compiled = VARIANTS[name]
             torch.backends.cuda.matmul.allow_tf32 = bf16
-            step = make_step(model, stage, cfg, batch, device, bf16)
+            step = make_step(model, stage, cfg, batch, device, bf16=bf16, analytic=analytic, compiled=compiled)
             t = median_seconds(step, args.repeats, device)
             row[f"{name}_points_per_s"] = round(b * n / t)
             row[f"{name}_step_ms"] = round(1e3 * t, 2)
             if peak is not None:
-                row[f"{name}_peak_fraction"] = round(step_flops(step) / t / peak, 4)
-        row["bf16_speedup"] = round(row["bf16_autocast_points_per_s"] / row["fp32_points_per_s"], 2)
+                key = (bf16, analytic)
+                if key not in flops:  # the compiled step does the eager step's products
+                    flops[key] = step_flops(make_step(model, stage, cfg, batch, device, bf16=bf16,
+                                                      analytic=analytic))
+                row[f"{name}_peak_fraction"] = round(flops[key] / t / peak, 4)
+                row[f"{name}_step_tflop"] = round(flops[key] / 1e12, 3)
+            row[f"{name}_vs_baseline"] = round(row[f"{name}_points_per_s"] / row["eager_fp32_points_per_s"], 2)
         print(json.dumps(row), flush=True)
 
 

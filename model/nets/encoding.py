@@ -59,3 +59,22 @@ class PositionalEncoding(nn.Module):
         # 2. Every coordinate times every band: (..., 3, L) -> (..., 3 L), then sin and cos.
         scaled = (u[..., :, None] * self.bands.to(u.dtype)).flatten(-2)
         return torch.cat([u, torch.sin(scaled), torch.cos(scaled)], dim=-1)
+
+    def vjp(self, x: torch.Tensor, grad_features: torch.Tensor) -> torch.Tensor:
+        """The chain rule back through the encoding: d/dx of sum(grad_features * gamma(x)).
+
+        x (..., 3) m and grad_features (..., 3 + 6 L) -> (..., 3) in 1/m units of the features'
+        gradient. Plain differentiable ops, so a loss on the result trains what made
+        grad_features (the networks' analytic input gradients use it).
+        """
+        g = grad_features if grad_features.dtype == torch.float64 else grad_features.float()
+        g_u = g[..., :3]
+        if self.cfg.frequencies:
+            L = self.cfg.frequencies
+            bands = self.bands.to(g.dtype)
+            scaled = self.normalise(x.to(g.dtype))[..., :, None] * bands  # (..., 3, L)
+            g_sin = g[..., 3:3 + 3 * L].unflatten(-1, (3, L))
+            g_cos = g[..., 3 + 3 * L:].unflatten(-1, (3, L))
+            # d sin(b u)/du = b cos(b u), d cos(b u)/du = -b sin(b u)
+            g_u = g_u + ((g_sin * torch.cos(scaled) - g_cos * torch.sin(scaled)) * bands).sum(-1)
+        return g_u / self.cfg.half_extent

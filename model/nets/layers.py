@@ -23,6 +23,38 @@ def activation(name: str) -> nn.Module:
     raise ValueError(f"unknown activation {name!r}; choose one of {', '.join(ACTIVATIONS)}")
 
 
+def activation_derivative(name: str, h: torch.Tensor) -> torch.Tensor:
+    """d act(h) / dh elementwise, for the networks' analytic input gradients (same shape as h)."""
+    if name == "softplus":
+        # Softplus(beta=100)', with torch's linear branch above beta h = 20
+        return torch.where(100.0 * h > 20.0, torch.ones_like(h), torch.sigmoid(100.0 * h))
+    if name == "relu":
+        return (h > 0).to(h.dtype)
+    if name == "silu":
+        s = torch.sigmoid(h)
+        return s * (1.0 + h * (1.0 - s))
+    raise ValueError(f"unknown activation {name!r}; choose one of {', '.join(ACTIVATIONS)}")
+
+
+def modulated_linear(layer: nn.Linear, scale: torch.Tensor, shift: torch.Tensor,
+                     factor: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+    """FiLM folded into per-object weights: factor (scale (W h + b) + shift) = W_b h + b_b.
+
+    scale, shift (B, 1, H_out) -> W_b (B, H_out, H_in), b_b (B, 1, H_out); apply with
+    ``torch.baddbmm(b_b, h, W_b.transpose(1, 2))`` on h (B, N, H_in). One batched product then
+    replaces the product and three elementwise passes over every point's activations, and W_b is
+    the matrix the analytic input gradient multiplies by.
+    """
+    weight = (factor * scale.transpose(1, 2)) * layer.weight
+    bias = factor * (scale * layer.bias + shift)
+    return weight, bias
+
+
+def full_precision(t: torch.Tensor) -> torch.Tensor:
+    """t in float32 at least (float64 stays float64): for the few products kept out of bf16."""
+    return t if t.dtype in (torch.float32, torch.float64) else t.float()
+
+
 def check_activation(name: str) -> None:
     if name not in ACTIVATIONS:
         raise ValueError(f"unknown activation {name!r}; choose one of {', '.join(ACTIVATIONS)}")

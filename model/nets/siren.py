@@ -2,6 +2,7 @@
 
     h_0     = gamma(x)                                     positional encoding (63-D)
     h_{k+1} = sin(omega_k (a_k(z) * (W_k h_k + b_k) + c_k(z)))     k = 0 .. L-1
+            = sin(W_k,z h_k + b_k,z)      (FiLM and omega folded into per-object weights)
     f_i(x)  = w^T h_L + b                                  signed distance (m), < 0 inside
 
 The mapping network turns the code z into the per-layer scales a_k = 1 + da_k and shifts c_k.
@@ -22,7 +23,7 @@ import torch
 from torch import nn
 
 from model.nets.encoding import EncodingConfig, PositionalEncoding
-from model.nets.layers import mlp, siren_bound, small_output_, uniform_
+from model.nets.layers import full_precision, mlp, modulated_linear, siren_bound, small_output_, uniform_
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -86,12 +87,49 @@ class IdentitySDF(nn.Module):
         mod = self.mapping(code).view(code.shape[0], self.cfg.layers, 2, 1, self.cfg.hidden)
         return 1.0 + mod[:, :, 0], mod[:, :, 1]
 
-    def forward(self, x: torch.Tensor, code: torch.Tensor) -> torch.Tensor:
-        # 1. Encode the points; modulations once per object, broadcast over its N points.
+    def _sine_layers(self, x: torch.Tensor, code: torch.Tensor, keep: bool
+                     ) -> tuple[torch.Tensor, list[tuple[torch.Tensor, torch.Tensor]]]:
+        """h_L (B, N, H) and, with keep, each layer's (W_b, cos(pre)) for the input gradient."""
+        # 1. Encode the points; modulations once per object, folded with omega into per-object
+        # weights and biases (model.nets.layers.modulated_linear).
         h = self.encode(x)
         scale, shift = self.modulations(code)
-        # 2. Modulated sine layers; each layer's modulated output is the next layer's input.
+        kept = []
         for k, (lin, omega) in enumerate(zip(self.linears, self.omegas)):
-            h = torch.sin(omega * (scale[:, k] * lin(h) + shift[:, k]))
-        # 3. Linear read-out of the distance.
+            weight, bias = modulated_linear(lin, scale[:, k], shift[:, k], omega)
+            if k == 0:
+                # 2. The first layer in float32 even under autocast: omega_0 = 30 times a bf16
+                # coordinate (8 bits) would place points only to ~4 mm. It is a 3-wide product.
+                with torch.autocast(h.device.type, enabled=False):
+                    pre = torch.baddbmm(full_precision(bias), full_precision(h), full_precision(weight).transpose(1, 2))
+            else:
+                pre = torch.baddbmm(bias, h, weight.transpose(1, 2))
+            # 3. Each layer's modulated output is the next layer's input.
+            h = torch.sin(pre)
+            if keep:
+                kept.append((weight, torch.cos(pre)))
+        return h, kept
+
+    def forward(self, x: torch.Tensor, code: torch.Tensor) -> torch.Tensor:
+        h, _ = self._sine_layers(x, code, keep=False)
+        # 4. Linear read-out of the distance.
         return self.out(h)[..., 0]
+
+    def value_and_gradient(self, x: torch.Tensor, code: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """f_i (B, N) m and its spatial gradient df_i/dx (B, N, 3), both float32.
+
+        The gradient is the chain rule written out (g <- (g * cos(pre_k)) W_b,k from the read-out
+        down), in plain differentiable ops: a loss on it trains the network with one ordinary
+        backward instead of autograd.grad(create_graph=True)'s double backward, and the whole step
+        can go through torch.compile. Equal to the autograd gradient to float rounding (tested).
+        """
+        h, kept = self._sine_layers(x, code, keep=True)
+        f = self.out(h)[..., 0]
+        g = self.out.weight.expand(*h.shape[:-1], -1)
+        for k in range(len(kept) - 1, 0, -1):
+            weight, cos = kept[k]
+            g = torch.bmm(g * cos, weight)
+        weight, cos = kept[0]
+        with torch.autocast(g.device.type, enabled=False):  # the 3-wide product in float32, as above
+            g = torch.bmm(full_precision(g * cos), full_precision(weight))
+        return full_precision(f), self.encode.vjp(x, g)

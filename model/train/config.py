@@ -49,6 +49,10 @@ class IdentityStage(StageConfig):
     """(|grad f| - 1)^2: a distance field, also where no sample constrains it."""
     latent_weight: float = 1e-4
     """||z_i||^2 prior of the codes (Gaussian)."""
+    analytic_gradient: bool = True
+    """The SDF's spatial gradient from the network's written-out chain rule
+    (``IdentitySDF.value_and_gradient``: one backward per step, compilable); False: from
+    autograd.grad(create_graph=True), the double backward (the slower reference)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -65,6 +69,9 @@ class ClothingStage(StageConfig):
     """(m) above this the clipped UDF is flat (no gradient to match)."""
     latent_weight: float = 1e-4
     """||z_c||^2 prior of the codes."""
+    analytic_gradient: bool = True
+    """The UDF's spatial gradient from the network's written-out chain rule
+    (``ClothingUDF.value_and_gradient``); False: autograd's double backward (the reference)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -137,11 +144,21 @@ class TrainConfig:
     """Steps between loss records (curves, history)."""
     amp: bool = True
     """On CUDA: bf16 autocast and TF32 matmuls (ignored on CPU)."""
+    compile: str = "auto"
+    """torch.compile of each stage's loss (forward, analytic gradients, loss terms; the backward
+    follows): "auto" on CUDA only, "on", "off". Stages that take their spatial gradient from
+    autograd's double backward (``analytic_gradient = false``) always run eagerly."""
 
     def __post_init__(self) -> None:
         bad = [s for s in self.stages if s not in STAGES]
         if bad:
             raise ValueError(f"unknown stage(s) {bad}; stages: {', '.join(STAGES)}")
+        if self.compile not in ("auto", "on", "off"):
+            raise ValueError(f"compile = {self.compile!r}: choose \"auto\" (CUDA only), \"on\" or \"off\"")
+
+    def compiles(self, device_type: str) -> bool:
+        """Whether stage losses go through torch.compile on this device type."""
+        return self.compile == "on" or (self.compile == "auto" and device_type == "cuda")
 
     def stage(self, name: str) -> StageConfig:
         return getattr(self, name)

@@ -5,6 +5,9 @@ config's documented weights. Batches follow ``model.train.data`` with a leading 
 """
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Callable
+
 import torch
 
 from model.nets.model import FourSpaceModel
@@ -20,10 +23,13 @@ def spatial_gradient(value: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
 def identity_terms(model: FourSpaceModel, batch: dict, cfg: IdentityStage) -> dict[str, torch.Tensor]:
     """sdf (L1, clamped), eikonal, normal (if normals given) and latent terms."""
     # 1. SDF at the samples, with its spatial gradient.
-    x = batch["points"].requires_grad_(True)
     z = model.identity_codes(batch["object"])
-    f = model.body_sdf(x, z).float()
-    grad = spatial_gradient(f, x)
+    if cfg.analytic_gradient:
+        f, grad = model.identity.value_and_gradient(batch["points"], z)
+    else:
+        x = batch["points"].requires_grad_(True)
+        f = model.body_sdf(x, z).float()
+        grad = spatial_gradient(f, x)
     c = cfg.sdf_clamp
     terms = {"sdf": (f.clamp(-c, c) - batch["sdf"].clamp(-c, c)).abs().mean(),
              # 2. A distance field has unit gradients.
@@ -38,13 +44,17 @@ def identity_terms(model: FourSpaceModel, batch: dict, cfg: IdentityStage) -> di
 
 def clothing_terms(model: FourSpaceModel, batch: dict, cfg: ClothingStage) -> dict[str, torch.Tensor]:
     """udf (L1), grad (squared error where the target gradient exists) and latent terms."""
-    x = batch["points"].requires_grad_(True)
     z_c = model.garment_codes(batch["object"])
-    z_i = model.identity_codes(batch["identity"]) if model.cfg.clothing.identity_code_dim else None
-    f = model.garment_udf(x, z_c, None if z_i is None else z_i.detach()).float()
+    z_i = model.identity_codes(batch["identity"]).detach() if model.cfg.clothing.identity_code_dim else None
+    wants_grad = cfg.grad_weight > 0  # the gradient is most of a step's cost: skip it when unused
+    if wants_grad and cfg.analytic_gradient:
+        f, grad = model.clothing.value_and_gradient(batch["points"], z_c, z_i)
+    else:
+        x = batch["points"].requires_grad_(wants_grad)
+        f = model.garment_udf(x, z_c, z_i).float()
+        grad = spatial_gradient(f, x) if wants_grad else None
     terms = {"udf": (f - batch["udf"]).abs().mean(), "latent": (z_c.float() ** 2).sum(-1).mean()}
-    if cfg.grad_weight > 0:  # double backward is most of a step's cost: skip it when unused
-        grad = spatial_gradient(f, x)
+    if grad is not None:
         mask = ((batch["udf"] > cfg.grad_min) & (batch["udf"] < cfg.grad_max)).float()
         grad_err = ((grad - batch["grad"]) ** 2).sum(-1)
         terms["grad"] = (grad_err * mask).sum() / mask.sum().clamp_min(1.0)
@@ -119,3 +129,32 @@ WEIGHTS = {
 def weighted_total(stage: str, terms: dict[str, torch.Tensor], cfg) -> torch.Tensor:
     """sum_t weight_t * term_t with the stage config's weights."""
     return sum(getattr(cfg, WEIGHTS[stage][name]) * value for name, value in terms.items())
+
+
+def uses_double_backward(stage: str, cfg) -> bool:
+    """Whether the stage's terms call autograd.grad(create_graph=True) (torch.compile cannot)."""
+    if stage == "identity":
+        return not cfg.analytic_gradient
+    if stage == "clothing":
+        return cfg.grad_weight > 0 and not cfg.analytic_gradient
+    return False
+
+
+def stage_loss(stage: str, cfg, *, bf16: bool = False, compiled: bool = False
+               ) -> Callable[[FourSpaceModel, dict], tuple[torch.Tensor, dict[str, torch.Tensor]]]:
+    """loss(model, batch) -> (weighted total, {term: value}) of one stage.
+
+    bf16: under bf16 autocast (the networks keep their first layers in float32). compiled:
+    through torch.compile (dynamic=False: batches keep their shapes; a new shape recompiles),
+    unless the stage needs the double backward (``uses_double_backward``), which compiled
+    graphs cannot differentiate; then eager.
+    """
+    def loss(model: FourSpaceModel, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        ctx = torch.autocast(model.device.type, dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
+        with ctx:
+            terms = TERMS[stage](model, batch, cfg)
+            return weighted_total(stage, terms, cfg), terms
+
+    if compiled and not uses_double_backward(stage, cfg):
+        return torch.compile(loss, dynamic=False)
+    return loss

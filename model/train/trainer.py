@@ -14,7 +14,6 @@ the model, history and curves and shows the bars; the effective batch is world x
 """
 from __future__ import annotations
 
-import contextlib
 import inspect
 import itertools
 import math
@@ -32,7 +31,7 @@ from model.train import checkpoint as ckpt
 from model.train import distributed as ddp
 from model.train.config import StageConfig, TrainConfig
 from model.train.data import POINT_GROUPS, TrainingData, check_sample, collate
-from model.train.losses import TERMS, weighted_total
+from model.train.losses import stage_loss
 
 
 @dataclass
@@ -52,6 +51,12 @@ def stage_parameters(model: FourSpaceModel, stage: str) -> tuple[list, list]:
            "skinning": model.skinning, "pose": model.pose}[stage]
     codes = {"identity": [model.identity_codes.codes], "clothing": [model.garment_codes.codes]}
     return list(net.parameters()), codes.get(stage, [])
+
+
+def make_optimizer(groups: list[dict], device: torch.device) -> torch.optim.Adam:
+    """Adam over the parameter groups; fused on CUDA (one kernel for every parameter of a step
+    instead of a few per tensor: at millisecond steps the launches show)."""
+    return torch.optim.Adam(groups, fused=device.type == "cuda")
 
 
 def learning_rate_factor(step: int, cfg: StageConfig) -> float:
@@ -117,12 +122,6 @@ def _progress(it, desc: str, enabled: bool):
     except ImportError:
         return _NoBar(it)
     return tqdm(it, desc=desc, disable=not enabled, leave=False)
-
-
-def _autocast(device: torch.device, amp: bool):
-    if device.type == "cuda" and amp:
-        return torch.autocast("cuda", dtype=torch.bfloat16)
-    return contextlib.nullcontext()
 
 
 def _takes(fn, name: str) -> bool:
@@ -195,7 +194,9 @@ class _Run:
         groups = [{"params": nets, "lr": cfg.lr, "peak": cfg.lr}]
         if codes:
             groups.append({"params": codes, "lr": cfg.code_lr, "peak": cfg.code_lr})
-        opt = torch.optim.Adam(groups)
+        opt = make_optimizer(groups, self.device)
+        loss = stage_loss(stage, cfg, bf16=self.device.type == "cuda" and self.cfg.amp,
+                          compiled=self.cfg.compiles(self.device.type))
         start = 0
         if opt_state is not None and self.state["stage"] == stage:
             opt.load_state_dict(opt_state)
@@ -218,9 +219,7 @@ class _Run:
                                                                                    self.ranks.rank),
                                segment=step // self.cfg.checkpoint_every)
             batch = next(data)
-            with _autocast(self.device, self.cfg.amp):
-                terms = TERMS[stage](self.model, batch, cfg)
-                total = weighted_total(stage, terms, cfg)
+            total, terms = loss(self.model, batch)
             opt.zero_grad(set_to_none=True)
             total.backward()
             average_gradients()  # before clipping: every rank clips the same mean gradient
