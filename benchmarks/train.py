@@ -87,6 +87,31 @@ def make_step(model, stage: str, cfg, batch, device, *, bf16: bool, analytic: bo
     return step
 
 
+def gradients(model, stage: str, cfg, batch, *, bf16: bool, analytic: bool, compiled: bool):
+    """({term: value}, flat parameter gradient) of one loss evaluation, without a step."""
+    nets, codes = stage_parameters(model, stage)
+    scfg = cfg.stage(stage)
+    if hasattr(scfg, "analytic_gradient"):
+        scfg = dataclasses.replace(scfg, analytic_gradient=analytic)
+    model.zero_grad(set_to_none=True)
+    torch.backends.cuda.matmul.allow_tf32 = bf16
+    total, terms = stage_loss(stage, scfg, bf16=bf16, compiled=compiled)(model, dict(batch))
+    total.backward()
+    grads = torch.cat([p.grad.flatten().float() for p in nets + codes if p.grad is not None])
+    return {k: float(v.detach()) for k, v in terms.items()}, grads
+
+
+def agreement(model, stage: str, cfg, batch, variant: str) -> dict:
+    """How far `variant`'s loss terms and gradient are from the eager fp32 step's (same weights
+    and batch): the largest relative term difference and the gradients' cosine."""
+    bf16, analytic, compiled = VARIANTS[variant]
+    ref_terms, ref = gradients(model, stage, cfg, batch, bf16=False, analytic=False, compiled=False)
+    terms, got = gradients(model, stage, cfg, batch, bf16=bf16, analytic=analytic, compiled=compiled)
+    worst = max(abs(terms[k] - v) / max(abs(v), 1e-6) for k, v in ref_terms.items())
+    return {f"{variant}_max_term_rel_diff": round(worst, 5),
+            f"{variant}_grad_cosine": round(float(torch.nn.functional.cosine_similarity(got, ref, dim=0)), 5)}
+
+
 VARIANTS = {  # name: (bf16, analytic gradients, compiled)
     "eager_fp32": (False, False, False), "eager_bf16": (True, False, False),
     "analytic_fp32": (False, True, False), "analytic_bf16": (True, True, False),
@@ -199,6 +224,7 @@ def main() -> None:
                 row[f"{name}_peak_fraction"] = round(flops[key] / t / peak, 4)
                 row[f"{name}_step_tflop"] = round(flops[key] / 1e12, 3)
             row[f"{name}_vs_baseline"] = round(row[f"{name}_points_per_s"] / row["eager_fp32_points_per_s"], 2)
+        row.update(agreement(model, stage, cfg, batch, variants_for(device, args.compile)[-1]))
         print(json.dumps(row), flush=True)
 
 
