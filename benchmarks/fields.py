@@ -9,7 +9,9 @@ SDF mix scaled to --points: 47% at sigma 5 mm, 47% at 3 cm, 6% uniform), and the
 `speedup_vs_igl`; the unsigned one also against igl's unsigned `point_mesh_squared_distance`.
 Our timings include building the structures (once per body in a sampler); query-only figures
 are reported too, and the whole samplers (`identity_sdf_samples` on that mix, `clothing_udf_samples`
-on the DrapeNet mix scaled to --points, whose surface third needs no query) on the body. Checks in the same run: sign agreement with igl and the largest distance
+on the DrapeNet mix scaled to --points, whose surface third needs no query) on the body, with
+numpy's host-drawn points (the samplers' baseline) and with ``on_device`` (points drawn on the
+query device, `pipeline.fields.device_mix`). Checks in the same run: sign agreement with igl and the largest distance
 difference to |P - C| of igl's closest points (igl's FWN signed distance is (1 - 2w) d, not d).
 
     python benchmarks/fields.py [--points 200000] [--repeats 5] [--device cpu] [--threads 0]
@@ -98,6 +100,9 @@ def _timed(v, f, pts, args, device) -> tuple[dict, SignedDistanceField, Unsigned
         # whole samplers: point generation + fields, per body / garment
         "sdf_sampler": lambda: identity_sdf_samples(v, f, rng, _sdf_mix(args.points), **kw),
         "udf_sampler": lambda: clothing_udf_samples(v, f, rng, udf_mix, **kw),
+        # the same with the points drawn on the query device (pipeline.fields.device_mix)
+        "sdf_sampler_on_device": lambda: identity_sdf_samples(v, f, rng, _sdf_mix(args.points), on_device=True, **kw),
+        "udf_sampler_on_device": lambda: clothing_udf_samples(v, f, rng, udf_mix, on_device=True, **kw),
     }
     return _interleaved(fns, args.repeats), sdf_field, udf_field
 
@@ -137,6 +142,8 @@ def main() -> None:
         "speedup_vs_igl": round(t["igl_fwn"] / t["sdf"], 2),
         "udf_speedup_vs_igl": round(t["igl_fwn"] / t["udf"], 2),
         "udf_speedup_vs_igl_unsigned": round(t["igl_unsigned"] / t["udf"], 2),
+        "sdf_sampler_on_device_vs_host_points": round(t["sdf_sampler"] / t["sdf_sampler_on_device"], 2),
+        "udf_sampler_on_device_vs_host_points": round(t["udf_sampler"] / t["udf_sampler_on_device"], 2),
         **_agreement(v, f, pts, sdf_field, udf_field, device),
         "median_s": {k: round(x, 4) for k, x in t.items()},
     }))

@@ -8,13 +8,17 @@ out as the shard records of `core.shards.schema` (one record each).
 - `pose_samples`: canonical <-> posed correspondences (x^c, x^p) of body and garment, and UDF query
   points around the posed clothed surface.
 Every function takes an explicit numpy Generator; device/backend/threads go to the mesh queries.
+With ``on_device`` the SDF/UDF query points are drawn on the query device (`device_mix`, seeded
+from the Generator) and stay there through the queries: one transfer of the finished sample.
 """
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from core.mesh import face_normals, sample_surface, surface_points
 
+from . import device_mix, trigeom
 from .config import BODY_NEAR, PoseSampleConfig, SdfMix, ShapePairConfig, SignConfig, SkinningSampleConfig, UdfMix
 from .mixes import QueryPoints, mix_points
 from .query import MeshQuery
@@ -28,11 +32,27 @@ def _np(t) -> np.ndarray:
     return t.detach().cpu().numpy()
 
 
+def _np32(t: torch.Tensor) -> np.ndarray:
+    """float32 on the host (narrowed on the device: half the transfer)."""
+    return _np(t.float() if t.is_floating_point() else t)
+
+
+def _seed(rng: np.random.Generator) -> int:
+    return int(rng.integers(1 << 62))
+
+
 def identity_sdf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generator, mix: SdfMix = SdfMix(),
                          *, sign: SignConfig = SignConfig(), face_weights: np.ndarray | None = None,
-                         **query_kw) -> dict[str, np.ndarray]:
+                         on_device: bool = False, **query_kw) -> dict[str, np.ndarray]:
     """SDF samples of a closed body mesh (V, 3) / (F, 3) (the skin shell): points (N, 3),
     sdf (N,) (m, negative inside), gradient (N, 3) unit, group (N,) uint8 (see mixes)."""
+    if on_device:
+        dq = device_mix.mix_points_on_device(vertices, faces, mix, _seed(rng), query_kw.get("device", "cpu"),
+                                             face_weights)
+        res = SignedDistanceField(vertices, faces, sign=sign, **query_kw)(dq.points)
+        sdf = torch.where(dq.group == 0, 0.0, res.sdf)  # surface samples: exactly on the surface
+        return {"points": _np32(dq.points), "sdf": _np32(sdf), "gradient": _np32(res.gradient),
+                "group": _np(dq.group)}
     qp = mix_points(vertices, faces, mix, rng, face_weights)
     res = SignedDistanceField(vertices, faces, sign=sign, **query_kw)(qp.points)
     sdf = _np(res.sdf)
@@ -42,7 +62,8 @@ def identity_sdf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random
 
 
 def clothing_udf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generator, mix: UdfMix = UdfMix(),
-                         *, body: tuple[np.ndarray, np.ndarray] | None = None, **query_kw) -> dict[str, np.ndarray]:
+                         *, body: tuple[np.ndarray, np.ndarray] | None = None, on_device: bool = False,
+                         **query_kw) -> dict[str, np.ndarray]:
     """UDF samples of a garment mesh: points (N, 3), udf (N,) in [0, clip] (m), gradient (N, 3)
     unit (for surface points, udf 0, the gradient is undefined: the sampled triangle's normal is
     stored, see udf.py), group (N,) uint8. With `body` (vertices (V, 3), faces) the garment is
@@ -52,6 +73,8 @@ def clothing_udf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random
     if body is not None:
         bv = np.asarray(body[0], np.float64)
         box = (bv.min(0) - mix.bbox_padding, bv.max(0) + mix.bbox_padding)
+    if on_device:
+        return _clothing_udf_on_device(vertices, faces, _seed(rng), mix, body, box, query_kw)
     qp = mix_points(vertices, faces, mix, rng, box=box)
     if body is not None and mix.body_near_count:
         face, bary = sample_surface(body[0], body[1], mix.body_near_count, rng)
@@ -68,6 +91,28 @@ def clothing_udf_samples(vertices: np.ndarray, faces: np.ndarray, rng: np.random
         res = UnsignedDistanceField(vertices, faces, clip=mix.clip, **query_kw)(qp.points[~on])
         udf[~on], grad[~on] = _np(res.udf), _np(res.gradient)
     return {"points": qp.points.astype(F32), "udf": udf.astype(F32), "gradient": grad.astype(F32), "group": qp.group}
+
+
+def _clothing_udf_on_device(vertices, faces, seed: int, mix: UdfMix, body, box, query_kw: dict) -> dict[str, np.ndarray]:
+    """`clothing_udf_samples` with its points drawn and queried on the query device."""
+    device = query_kw.get("device", "cpu")
+    dq = device_mix.mix_points_on_device(vertices, faces, mix, seed, device, box=box)
+    points, group, face = dq.points, dq.group, dq.face
+    if body is not None and mix.body_near_count:
+        bv, bf = trigeom.as_tensor(body[0], points.device), trigeom.as_tensor(body[1], points.device, torch.int64)
+        near = device_mix.near_surface_points(bv, bf, mix.body_near_count, mix.body_near_sigma, seed, stream=10)
+        points = torch.cat([points, near])
+        group = torch.cat([group, torch.full((len(near),), BODY_NEAR, dtype=torch.uint8, device=points.device)])
+        face = torch.cat([face, torch.full((len(near),), -1, dtype=torch.int64, device=points.device)])
+    # surface points need no query: udf 0 and their triangle's normal
+    on = group == 0
+    normals, _ = trigeom.face_normals(trigeom.as_tensor(vertices, points.device),
+                                      trigeom.as_tensor(faces, points.device, torch.int64))
+    udf = torch.zeros(len(points), dtype=torch.float64, device=points.device)
+    grad = normals[face.clamp_min(0)]
+    res = UnsignedDistanceField(vertices, faces, clip=mix.clip, **query_kw)(points[~on])
+    udf[~on], grad[~on] = res.udf, res.gradient
+    return {"points": _np32(points), "udf": _np32(udf), "gradient": _np32(grad), "group": _np(group)}
 
 
 def shape_pairs(mean_body: np.ndarray, shaped_body: np.ndarray, body_faces: np.ndarray, rng: np.random.Generator,
@@ -136,7 +181,7 @@ def pose_samples(canonical_body: np.ndarray, posed_body: np.ndarray, body_faces:
                  garment_canonical: np.ndarray | None = None, garment_posed: np.ndarray | None = None,
                  garment_faces: np.ndarray | None = None, mean_body: np.ndarray | None = None,
                  garment_mean: np.ndarray | None = None, garment_unposed: np.ndarray | None = None,
-                 **query_kw) -> dict[str, np.ndarray]:
+                 on_device: bool = False, **query_kw) -> dict[str, np.ndarray]:
     """Pose correspondences: canonical (N, 3) x^c on the canonical body-with-shape and garment,
     posed (N, 3) x^p the same material points posed, mean (N, 3) the same points at the mean
     shape (on mean_body (V, 3) / garment_mean (M, 3), same topologies; canonical if not given),
@@ -165,7 +210,7 @@ def pose_samples(canonical_body: np.ndarray, posed_body: np.ndarray, body_faces:
             surf_v, surf_f = gv, gf
         else:
             surf_v, surf_f = np.concatenate([surf_v, gv]), np.concatenate([surf_f, gf + len(surf_v)])
-    udf = clothing_udf_samples(surf_v, surf_f, rng, cfg.query_mix, **query_kw)
+    udf = clothing_udf_samples(surf_v, surf_f, rng, cfg.query_mix, on_device=on_device, **query_kw)
     return {"canonical": np.concatenate(canon).astype(F32), "posed": np.concatenate(posed).astype(F32),
             "mean": np.concatenate(mean).astype(F32), "unposed": np.concatenate(unposed).astype(F32),
             "part": np.concatenate(part), "query": udf["points"], "query_udf": udf["udf"],

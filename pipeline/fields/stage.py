@@ -46,6 +46,10 @@ class FieldsStageConfig:
     pose: PoseSampleConfig = doc_field("pose correspondence and posed-UDF query counts",
                                        default_factory=PoseSampleConfig)
     backend: str = doc_field("closest-point backend: auto, warp or igl", "auto")
+    points_on_device: bool = doc_field(
+        "draw the SDF/UDF query points on the query device (pipeline.fields.device_mix: a counter-based "
+        "generator, the same points on CPU and GPU) instead of numpy's: GPU samples then stay on the card "
+        "from the points to the finished fields", False)
 
 
 def labels_of(body, garment: str | None = None, pose: str | None = None) -> dict[str, str | None]:
@@ -103,7 +107,8 @@ class Fields(Stage):
         labels = labels_of(body_art)
         with torch.no_grad():  # the identity at the mean shape (the identity network's object)
             ident = model.rest(np.full((1, len(beta_s)), 0.5), beta_i[None]).rest_vertices[0].double().cpu().numpy()
-        sdf = identity_sdf_samples(ident, body.faces, ctx.rng("identity_sdf"), cfg.sdf, sign=cfg.sign, **query)
+        sdf = identity_sdf_samples(ident, body.faces, ctx.rng("identity_sdf"), cfg.sdf, sign=cfg.sign,
+                                   on_device=cfg.points_on_device, **query)
         write_record(ctx.out_dir, "identity_sdf", "identity_sdf", sdf, labels, table)
         aligned = alignment_to_mean(body.joints, mean.joints).points(body.vertices)
         # The skinning field is evaluated at canonical (mean-shape) points (FourSpaceModel.deform:
@@ -127,7 +132,7 @@ class Fields(Stage):
         gf = c["faces"].astype(np.int64)
         bf = mean.faces
         udf = clothing_udf_samples(c["mean_garment"], gf, ctx.rng("clothing_udf"), cfg.udf,
-                                   body=(mean.vertices, bf), **query)
+                                   body=(mean.vertices, bf), on_device=cfg.points_on_device, **query)
         write_record(ctx.out_dir, "clothing_udf", "clothing_udf", udf, labels, table, clip=cfg.udf.clip)
         pair_cfg = dataclasses.replace(cfg.shape, body_surface_count=0, body_near_count=0)
         pairs = shape_pairs(mean.vertices, c["body"], bf, ctx.rng("shape_pairs"), pair_cfg,
@@ -144,7 +149,7 @@ class Fields(Stage):
             rec = pose_samples(c["body"], c["posed_body"][p], bf, ctx.rng(f"pose_{name}"), cfg.pose,
                                garment_canonical=c["garment"], garment_posed=c["posed"][p], garment_faces=gf,
                                mean_body=mean.vertices, garment_mean=c["mean_garment"],
-                               garment_unposed=c["canonical"][p], **query)
+                               garment_unposed=c["canonical"][p], on_device=cfg.points_on_device, **query)
             rec.update(theta=c["theta"][p].astype(F32), beta_s=beta_s.astype(F32),
                        rest_joints=c["rest_joints"].astype(F32))
             write_record(ctx.out_dir, f"pose_{name}", "pose", rec, {**labels, "pose": name}, table,
