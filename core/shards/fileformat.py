@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import struct
+import time
 from pathlib import Path
 
 import numpy as np
@@ -83,16 +85,35 @@ def decode(data: bytes, name: str = "<bytes>") -> tuple[dict[str, np.ndarray], d
     return arrays, {str(k): str(v) for k, v in meta.items()}
 
 
+# Files whose sha256 matched in this process, by (path, inode, size, mtime, expected digest): a
+# training run re-opens every shard each epoch, and hashing them again was a third of the host
+# time of a batch. A rewrite (atomic rename: a new inode) or an edit in place (a new mtime) misses
+# the cache. Only files whose mtime was over a second old when hashed are remembered, so an edit
+# within the clock's granularity of the hash cannot hide behind an unchanged mtime (git's
+# "racily clean" rule).
+_VERIFIED: set[tuple] = set()
+_SETTLED_NS = 1_000_000_000
+
+
+def _stamp(path: Path, sha256: str) -> tuple:
+    st = os.stat(path)
+    return (str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns, sha256)
+
+
 def read(path: Path | str, sha256: str | None = None, size: int | None = None) -> tuple[dict, dict]:
-    """Read and decode a shard, checking its size and sha256 first when given."""
+    """Read and decode a shard, checking its size and sha256 first when given (a file unchanged
+    since it last matched in this process is not hashed again)."""
     path = Path(path)
     if not path.is_file():
         raise ShardFileError(f"{path}: missing")
+    stamp = _stamp(path, sha256) if sha256 is not None else None
     data = path.read_bytes()
     if size is not None and len(data) != size:
         raise ShardFileError(f"{path}: {len(data)} bytes, the index says {size} (truncated or replaced)")
-    if sha256 is not None:
+    if sha256 is not None and stamp not in _VERIFIED:
         digest = hashlib.sha256(data).hexdigest()
         if digest != sha256:
             raise ShardFileError(f"{path}: sha256 {digest[:16]}... does not match the index ({sha256[:16]}...)")
+        if time.time_ns() - stamp[3] > _SETTLED_NS and _stamp(path, sha256) == stamp:
+            _VERIFIED.add(stamp)
     return decode(data, str(path))

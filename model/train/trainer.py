@@ -32,6 +32,7 @@ from model.train import distributed as ddp
 from model.train.config import StageConfig, TrainConfig
 from model.train.data import POINT_GROUPS, TrainingData, check_sample, collate
 from model.train.losses import stage_loss
+from model.train.prefetch import Prefetched
 
 
 @dataclass
@@ -83,10 +84,9 @@ def _subsample(batch: dict[str, torch.Tensor], stage: str, cfg: StageConfig,
     return batch
 
 
-def batches(source, stage: str, cfg: StageConfig, device: torch.device, seed: int,
-            segment: int = 0) -> Iterator[dict]:
+def host_batches(source, stage: str, cfg: StageConfig, seed: int, segment: int = 0) -> Iterator[dict]:
     """Endless batches of B samples of training segment `segment` (`stream_of`), validated
-    once, on the device."""
+    once, on the host."""
     gen = torch.Generator().manual_seed(seed)
     it = stream_of(source, segment)
     first = True
@@ -96,8 +96,24 @@ def batches(source, stage: str, cfg: StageConfig, device: torch.device, seed: in
             for s in samples:
                 check_sample(stage, s)
             first = False
-        batch = _subsample(collate(samples), stage, cfg, gen)
-        yield {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+        yield _subsample(collate(samples), stage, cfg, gen)
+
+
+def batches(source, stage: str, cfg: StageConfig, device: torch.device, seed: int,
+            segment: int = 0) -> Iterator[dict]:
+    """`host_batches` on the device. On CUDA they are made two ahead on a background thread in
+    pinned memory (`model.train.prefetch`), so the host work overlaps the steps."""
+    host = host_batches(source, stage, cfg, seed, segment)
+    if device.type != "cuda":
+        for batch in host:
+            yield {k: v.to(device) for k, v in batch.items()}
+        return
+    ahead = Prefetched(host, depth=2, pin=True)
+    try:
+        for batch in ahead:
+            yield {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+    finally:  # the stream is dropped at every checkpoint step: stop its thread
+        ahead.close()
 
 
 class _NoBar:

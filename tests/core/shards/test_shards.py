@@ -197,3 +197,36 @@ def test_nabc_data_verify_command(dataset):
     shard.write_bytes(bytes(data))
     result = CliRunner().invoke(app, ["data", "verify", str(root)])
     assert result.exit_code == 1 and shard.name in result.output, result.output
+
+
+def test_a_verified_shard_is_hashed_once_per_process_until_it_changes(dataset, monkeypatch):
+    """Reading a shard again (every training epoch) skips the sha256 of an unchanged file; an
+    edit in place (new mtime) or a rewrite is hashed again and a corruption is still refused."""
+    import hashlib
+    import os
+
+    from core.shards import fileformat
+
+    root, _, index = dataset
+    entry = index.kinds["clothing_udf"].shards[0]
+    path = root / entry.file
+    old = path.stat().st_mtime_ns - 10 * 10**9
+    os.utime(path, ns=(old, old))  # settled: written over a second ago
+    calls = []
+    real = hashlib.sha256
+    monkeypatch.setattr(fileformat.hashlib, "sha256", lambda data: calls.append(1) or real(data))
+    for _ in range(3):
+        fileformat.read(path, sha256=entry.sha256, size=entry.bytes)
+    assert len(calls) == 1
+    _corrupt(path, "flip")  # same size, new mtime
+    os.utime(path, ns=(old - 10**9, old - 10**9))  # still an old one, but not the one hashed
+    with pytest.raises(ShardFileError, match="sha256"):
+        fileformat.read(path, sha256=entry.sha256, size=entry.bytes)
+    # a fresh file (mtime within the last second) is not remembered: hashed on every read
+    fresh = root / "fresh.bin"
+    fresh.write_bytes((root / index.kinds["clothing_udf"].shards[1].file).read_bytes())
+    e1 = index.kinds["clothing_udf"].shards[1]
+    calls.clear()
+    for _ in range(2):
+        fileformat.read(fresh, sha256=e1.sha256, size=e1.bytes)
+    assert len(calls) == 2
