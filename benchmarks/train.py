@@ -18,7 +18,7 @@ formulas on the eager step; the compiled one does the same products) / time / me
 Only torch and numpy are imported (no anny/igl/scipy), so it runs on the GPU machine.
 
     python benchmarks/train.py [--device cuda] [--size default|small] [--points N] [--repeats 5]
-                               [--networks identity clothing] [--compile]
+                               [--networks identity clothing] [--compile] [--dataset SHARDS]
 """
 from __future__ import annotations
 
@@ -172,6 +172,21 @@ def matmul_peak(device, repeats: int) -> float | None:
     return 10 * 2 * 8192 ** 3 / t
 
 
+def host_batch_ms(root: str, stage: str, b: int, n: int, repeats: int) -> float | None:
+    """Median host milliseconds of one trainer batch (`host_batches`: shard reads, draws,
+    collation) of b objects x n points from the shard dataset at root; None without records."""
+    from model.train.shards import ShardData
+    from model.train.trainer import _source, host_batches
+
+    cfg = dataclasses.replace(TrainConfig().stage(stage), batch_objects=b, points=n, extra_points=n // 4)
+    source = _source(ShardData(root), stage, cfg)
+    if source is None:
+        return None
+    it = host_batches(source, stage, cfg, seed=0)
+    next(it)
+    return 1e3 * median_seconds(lambda: next(it), max(repeats, 10), torch.device("cpu"))
+
+
 def model_config(size: str) -> ModelConfig:
     if size == "default":
         return ModelConfig()
@@ -190,6 +205,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--networks", nargs="+", choices=STAGES, default=list(STAGES))
     ap.add_argument("--compile", action="store_true", help="also time the compiled step on the CPU")
+    ap.add_argument("--dataset", default="", help="a shard dataset folder: also time the host side of a batch")
     args = ap.parse_args()
     device = torch.device(args.device)
     if args.threads:
@@ -225,6 +241,8 @@ def main() -> None:
                 row[f"{name}_step_tflop"] = round(flops[key] / 1e12, 3)
             row[f"{name}_vs_baseline"] = round(row[f"{name}_points_per_s"] / row["eager_fp32_points_per_s"], 2)
         row.update(agreement(model, stage, cfg, batch, variants_for(device, args.compile)[-1]))
+        if args.dataset:  # does the host keep up? (on CUDA the trainer overlaps it with the step)
+            row["host_batch_ms"] = host_batch_ms(args.dataset, stage, b, n, args.repeats)
         print(json.dumps(row), flush=True)
 
 

@@ -83,8 +83,9 @@ class ShardDataset(IterableDataset):
             pick[group] = rng.choice(total, size=n, replace=total < n) if total else np.zeros(0, np.int64)
         item: dict = {}
         for f in self.kind.fields:
-            a = arrays[f.name] if f.group not in pick else arrays[f.name][pick[f.group]]
-            item[f.name] = torch.from_numpy(np.array(a))  # a writable copy
+            # np.take makes the copy (writable); it gathers rows ~4x faster than a[pick]
+            a = np.array(arrays[f.name]) if f.group not in pick else np.take(arrays[f.name], pick[f.group], axis=0)
+            item[f.name] = torch.from_numpy(a)
         item.update(shard.labels(i))
         item["sample_id"] = shard.entry.samples[i]
         return item

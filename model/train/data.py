@@ -185,7 +185,7 @@ class RecordSampler(IterableDataset):
             n = self.points.get(group, min(total, 1024))
             pick = rng.choice(total, size=n, replace=n > total)
             for k in present:
-                out[k] = record[k][pick]
+                out[k] = np.take(record[k], pick, axis=0)  # = record[k][pick], ~4x faster on rows
         return out
 
     def __iter__(self) -> Iterator[dict[str, Any]]:
