@@ -10,7 +10,7 @@ device's measured bf16 matmul peak (CUDA). Variants of the same step, in the sam
 - ``eager_bf16``: the same under bf16 autocast + TF32 (the trainer before the analytic gradients);
 - ``analytic_bf16``: the networks' written-out gradients (``value_and_gradient``), one backward;
 - ``compiled_bf16``: that step through torch.compile (``TrainConfig.compile``), the trainer's
-  CUDA default.
+  CUDA default; ``autotuned_bf16`` (--autotune): the same in mode max-autotune-no-cudagraphs.
 
 On the CPU the variants are fp32 (the trainer's CPU path) and ``compiled`` only with
 --compile. "peak_fraction" = matmul FLOPs of one step (counted by torch.utils.flop_counter's
@@ -66,7 +66,8 @@ def synthetic_batch(stage: str, b: int, n: int, m: int, device) -> dict[str, tor
     return {k: v.to(device) for k, v in out.items()}
 
 
-def make_step(model, stage: str, cfg, batch, device, *, bf16: bool, analytic: bool = True, compiled: bool = False):
+def make_step(model, stage: str, cfg, batch, device, *, bf16: bool, analytic: bool = True, compiled: bool = False,
+              mode: str = "default"):
     """One trainer step of `stage` (loss, backward, Adam) as a closure over a fixed batch."""
     nets, codes = stage_parameters(model, stage)
     ids = {id(p) for p in nets + codes}
@@ -77,7 +78,7 @@ def make_step(model, stage: str, cfg, batch, device, *, bf16: bool, analytic: bo
     scfg = cfg.stage(stage)
     if hasattr(scfg, "analytic_gradient"):
         scfg = dataclasses.replace(scfg, analytic_gradient=analytic)
-    loss = stage_loss(stage, scfg, bf16=bf16, compiled=compiled)
+    loss = stage_loss(stage, scfg, bf16=bf16, compiled=compiled, mode=mode)
 
     def step():
         total, _ = loss(model, dict(batch))
@@ -115,12 +116,13 @@ def agreement(model, stage: str, cfg, batch, variant: str) -> dict:
 VARIANTS = {  # name: (bf16, analytic gradients, compiled)
     "eager_fp32": (False, False, False), "eager_bf16": (True, False, False),
     "analytic_fp32": (False, True, False), "analytic_bf16": (True, True, False),
-    "compiled_fp32": (False, True, True), "compiled_bf16": (True, True, True)}
+    "compiled_fp32": (False, True, True), "compiled_bf16": (True, True, True),
+    "autotuned_bf16": (True, True, "max-autotune-no-cudagraphs")}
 
 
-def variants_for(device, compile_cpu: bool) -> list[str]:
+def variants_for(device, compile_cpu: bool, autotune: bool = False) -> list[str]:
     if device.type == "cuda":
-        return ["eager_fp32", "eager_bf16", "analytic_bf16", "compiled_bf16"]
+        return ["eager_fp32", "eager_bf16", "analytic_bf16", "compiled_bf16"] + (["autotuned_bf16"] if autotune else [])
     return ["eager_fp32", "analytic_fp32"] + (["compiled_fp32"] if compile_cpu else [])
 
 
@@ -205,6 +207,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--networks", nargs="+", choices=STAGES, default=list(STAGES))
     ap.add_argument("--compile", action="store_true", help="also time the compiled step on the CPU")
+    ap.add_argument("--autotune", action="store_true", help="also time torch.compile's max-autotune mode (CUDA)")
     ap.add_argument("--dataset", default="", help="a shard dataset folder: also time the host side of a batch")
     args = ap.parse_args()
     device = torch.device(args.device)
@@ -225,10 +228,12 @@ def main() -> None:
         row = {"benchmark": "train", "network": stage, "device": str(device), "size": args.size,
                "points_per_step": b * n, "torch": torch.__version__, "baseline": "eager_fp32"}
         flops = {}
-        for name in variants_for(device, args.compile):
+        for name in variants_for(device, args.compile, args.autotune):
             bf16, analytic, compiled = VARIANTS[name]
             torch.backends.cuda.matmul.allow_tf32 = bf16
-            step = make_step(model, stage, cfg, batch, device, bf16=bf16, analytic=analytic, compiled=compiled)
+            mode = compiled if isinstance(compiled, str) else "default"
+            step = make_step(model, stage, cfg, batch, device, bf16=bf16, analytic=analytic, compiled=bool(compiled),
+                             mode=mode)
             t = median_seconds(step, args.repeats, device)
             row[f"{name}_points_per_s"] = round(b * n / t)
             row[f"{name}_step_ms"] = round(1e3 * t, 2)
@@ -240,7 +245,8 @@ def main() -> None:
                 row[f"{name}_peak_fraction"] = round(flops[key] / t / peak, 4)
                 row[f"{name}_step_tflop"] = round(flops[key] / 1e12, 3)
             row[f"{name}_vs_baseline"] = round(row[f"{name}_points_per_s"] / row["eager_fp32_points_per_s"], 2)
-        row.update(agreement(model, stage, cfg, batch, variants_for(device, args.compile)[-1]))
+        for name in (["eager_bf16", "compiled_bf16"] if cuda else variants_for(device, args.compile)[1:]):
+            row.update(agreement(model, stage, cfg, batch, name))
         if args.dataset:  # does the host keep up? (on CUDA the trainer overlaps it with the step)
             row["host_batch_ms"] = host_batch_ms(args.dataset, stage, b, n, args.repeats)
         print(json.dumps(row), flush=True)

@@ -140,14 +140,14 @@ def uses_double_backward(stage: str, cfg) -> bool:
     return False
 
 
-def stage_loss(stage: str, cfg, *, bf16: bool = False, compiled: bool = False
+def stage_loss(stage: str, cfg, *, bf16: bool = False, compiled: bool = False, mode: str = "default"
                ) -> Callable[[FourSpaceModel, dict], tuple[torch.Tensor, dict[str, torch.Tensor]]]:
     """loss(model, batch) -> (weighted total, {term: value}) of one stage.
 
     bf16: under bf16 autocast (the networks keep their first layers in float32). compiled:
     through torch.compile (dynamic=False: batches keep their shapes; a new shape recompiles),
     unless the stage needs the double backward (``uses_double_backward``), which compiled
-    graphs cannot differentiate; then eager.
+    graphs cannot differentiate; then eager. mode: torch.compile's mode.
     """
     def loss(model: FourSpaceModel, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         ctx = torch.autocast(model.device.type, dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
@@ -156,5 +156,5 @@ def stage_loss(stage: str, cfg, *, bf16: bool = False, compiled: bool = False
             return weighted_total(stage, terms, cfg), terms
 
     if compiled and not uses_double_backward(stage, cfg):
-        return torch.compile(loss, dynamic=False)
+        return torch.compile(loss, dynamic=False, mode=mode)
     return loss
