@@ -22,6 +22,7 @@ so compare its sign, and compare distances with |P - C| or igl.point_mesh_square
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,6 +52,26 @@ def grow_faces(faces: torch.Tensor, flagged: torch.Tensor, rings: int) -> torch.
         touched[faces[flagged].reshape(-1)] = True
         flagged = touched[faces].any(dim=1)
     return flagged
+
+
+_COMPONENTS: dict[bytes, np.ndarray] = {}
+
+
+def face_components(faces: np.ndarray) -> np.ndarray:
+    """Connected-component label (F,) int64 of each triangle, labels 0..C-1. A function of the
+    topology alone, so it is computed once per process per face array: every body of a run shares
+    Anny's faces, and this host pass was a fifth of a GPU SDF sampler's time."""
+    from core.mesh import graph_components
+
+    f = np.ascontiguousarray(faces, np.int64)
+    key = hashlib.blake2b(f.tobytes(), digest_size=16).digest() + bytes(str(f.shape), "ascii")
+    if key not in _COMPONENTS:
+        edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])  # duplicates are harmless here
+        _, comp = np.unique(graph_components(edges, int(f.max()) + 1)[f[:, 0]], return_inverse=True)
+        if len(_COMPONENTS) >= 8:
+            _COMPONENTS.pop(next(iter(_COMPONENTS)))
+        _COMPONENTS[key] = comp.astype(np.int64)
+    return _COMPONENTS[key]
 
 
 class SignedDistanceField:
@@ -88,12 +109,8 @@ class SignedDistanceField:
         """(F,) bool: the triangles of connected components lying wholly inside another. Such a
         component crosses nothing, so only components without crossing triangles are probed,
         one triangle each."""
-        from core.mesh import graph_components
-
         f = self.query.faces.cpu().numpy()
-        edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])  # duplicates are harmless here
-        _, comp = np.unique(graph_components(edges, int(f.max()) + 1)[f[:, 0]], return_inverse=True)
-        comp = torch.as_tensor(comp, device=self.device)
+        comp = torch.as_tensor(face_components(f), device=self.device)
         n_comp = int(comp.max()) + 1
         touched = torch.zeros(n_comp, dtype=torch.bool, device=self.device)
         touched[comp[crossing]] = True

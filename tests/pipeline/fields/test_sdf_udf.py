@@ -139,3 +139,13 @@ def test_nested_component_is_handled():
     field = SignedDistanceField(v, f)
     assert np.array_equal(field(p).sdf.numpy() < 0, inside)
     assert field.suspect[12:].all() and not field.suspect[:12].any()
+
+
+def test_face_components_are_cached_by_topology():
+    from pipeline.fields.sdf import face_components
+
+    faces = np.array([[0, 1, 2], [2, 1, 3], [4, 5, 6]])
+    first = face_components(faces)
+    assert first.tolist() == [0, 0, 1]
+    assert face_components(faces.copy()) is first  # the same topology: computed once
+    assert face_components(faces[[2, 0, 1]]).tolist() == [1, 0, 0]  # another face order: another entry
