@@ -17,6 +17,7 @@ collate.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -39,12 +40,16 @@ class ShardDataset(IterableDataset):
             "queries" group (None: all rows).
         verify_sha: check each shard's sha256 when opening it (size and header are always checked).
         rank / world_size: this process's place in a distributed run.
+        keep: a predicate on a record's label codes ({"identity": int, ...}); records it refuses
+            are skipped before their arrays are read (a held-out split costs no gathers).
     """
 
     def __init__(self, root: Path | str, kind: str, *, seed: int = 0, shuffle: bool = True, buffer_size: int = 64,
                  points_per_record: int | None = None, queries_per_record: int | None = None,
-                 verify_sha: bool = True, rank: int = 0, world_size: int = 1) -> None:
+                 verify_sha: bool = True, rank: int = 0, world_size: int = 1,
+                 keep: Callable[[dict], bool] | None = None) -> None:
         super().__init__()
+        self.keep = keep
         self.root = Path(root)
         self.kind = schema.kind(kind)
         index = read_index(self.root)
@@ -100,6 +105,8 @@ class ShardDataset(IterableDataset):
             shard = open_shard(self.root, self.entries[s], self.kind.name, verify_sha=self.verify_sha)
             order = rng.permutation(shard.records) if self.shuffle else range(shard.records)
             for i in order:
+                if self.keep is not None and not self.keep(shard.labels(int(i))):
+                    continue
                 item = self._item(shard, int(i), rng)
                 if not self.shuffle:
                     yield item

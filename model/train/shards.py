@@ -50,12 +50,12 @@ _SEGMENT_EPOCHS = 1 << 20
 
 
 class _Endless(IterableDataset):
-    """Epoch after epoch of a ShardDataset, each item that `keep` accepts converted by `convert`."""
+    """Epoch after epoch of a ShardDataset (whose `keep` applies the split), each item converted
+    by `convert`."""
 
-    def __init__(self, dataset: ShardDataset, convert: Callable[[dict], dict],
-                 keep: Callable[[dict], bool] = lambda item: True) -> None:
+    def __init__(self, dataset: ShardDataset, convert: Callable[[dict], dict]) -> None:
         super().__init__()
-        self.dataset, self.convert, self.keep = dataset, convert, keep
+        self.dataset, self.convert = dataset, convert
 
     def __iter__(self) -> Iterator[dict]:
         return self.segment_stream(0)
@@ -69,8 +69,6 @@ class _Endless(IterableDataset):
             self.dataset.set_epoch(epoch)
             got = False
             for item in self.dataset:
-                if not self.keep(item):
-                    continue
                 got = True
                 yield self.convert(item)
             if not got:
@@ -139,8 +137,8 @@ class ShardData:
         queries = int((points or {}).get("query_p", 1024)) if name == "pose" else 1
         ds = ShardDataset(self.root, kind, seed=self.seed + list(STAGE_KINDS).index(name), points_per_record=n,
                           queries_per_record=queries, verify_sha=self.verify_sha, rank=self.rank,
-                          world_size=self.world_size)
-        return _Endless(ds, getattr(self, f"_{name}"), self._keep)
+                          world_size=self.world_size, keep=self._keep)  # the split, before any gather
+        return _Endless(ds, getattr(self, f"_{name}"))
 
     # One converter per stage: shard item (tensors + label codes + sample_id) -> contract sample.
     def _code(self, item: Mapping[str, Any], label: str) -> torch.Tensor:

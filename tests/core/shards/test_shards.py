@@ -230,3 +230,19 @@ def test_a_verified_shard_is_hashed_once_per_process_until_it_changes(dataset, m
     for _ in range(2):
         fileformat.read(fresh, sha256=e1.sha256, size=e1.bytes)
     assert len(calls) == 2
+
+
+def test_keep_skips_records_before_reading_their_arrays(dataset, monkeypatch):
+    from core.shards import ShardDataset
+
+    root, items, _ = dataset
+    everything = list(ShardDataset(root, "clothing_udf", shuffle=False))
+    codes = sorted({int(it["identity"]) for it in everything})
+    assert len(codes) > 1
+    reads = []
+    real = ShardDataset._item
+    monkeypatch.setattr(ShardDataset, "_item", lambda self, *a: reads.append(1) or real(self, *a))
+    kept = list(ShardDataset(root, "clothing_udf", shuffle=False, keep=lambda labels: labels["identity"] != codes[0]))
+    assert kept and all(int(it["identity"]) != codes[0] for it in kept)
+    assert len(kept) == sum(int(it["identity"]) != codes[0] for it in everything)
+    assert len(reads) == len(kept)  # the refused records were never gathered
