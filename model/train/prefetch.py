@@ -1,9 +1,10 @@
 """Host batches made ahead on a background thread, so that reading, drawing and collating the
 next batches overlaps the device's step instead of following it.
 
-Measured on the demo shards (2-core CPU): a batch of 8 objects x 16,384 points takes ~20-30 ms
-of host work, as long as a default-network training step on the H100/H200; without overlap the
-card waits for the host every step. The iterator is consumed by the one thread in order, so the
+Measured on the demo shards (`benchmarks/train.py --dataset`): a batch of 8 objects x 16,384
+points takes 5-20 ms of host work on the H200 machine's CPU (identity 20 ms, skinning 15 ms), as
+long as or longer than a compiled default-network step there (4-20 ms); without overlap the card
+waits for the host every step. The iterator is consumed by the one thread in order, so the
 batches and their order are those of the plain iterator (a result stays a function of its key).
 """
 from __future__ import annotations

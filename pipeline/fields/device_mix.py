@@ -6,8 +6,9 @@ Random numbers come from a counter-based generator (SplitMix64 of seed, stream a
 torch's int64 arithmetic, which is exact and the same on every device: the same seed gives the
 same faces, barycentrics and offsets on a CPU and on any GPU (the float64 transcendental
 functions of the Box-Muller step agree to an ulp or so). numpy's Generator cannot run on a GPU,
-and torch's own CUDA generator's stream depends on the launch configuration, so neither would
-make a result a function of its seed alone.
+and torch's CPU and CUDA generators draw different streams from one seed, so neither would make a
+sample a function of its seed alone whatever the device. (The SplitMix products overflow int64 on
+purpose: torch wraps them mod 2^64 on both.)
 
 The mixes are those of `mixes` (same groups, counts and layout), drawn from another stream than
 numpy's: `FieldsStageConfig.points_on_device` selects this path, and enters the key.
