@@ -81,7 +81,9 @@ def make_step(model, stage: str, cfg, batch, device, *, bf16: bool, analytic: bo
     loss = stage_loss(stage, scfg, bf16=bf16, compiled=compiled, mode=mode)
 
     def step():
-        total, _ = loss(model, dict(batch))
+        # fresh tensors each step, as the trainer's: the double-backward path marks its points
+        # requires_grad in place, which must not leak into the other variants' batches
+        total, _ = loss(model, {k: v.clone() for k, v in batch.items()})
         opt.zero_grad(set_to_none=True)
         total.backward()
         opt.step()
@@ -96,7 +98,7 @@ def gradients(model, stage: str, cfg, batch, *, bf16: bool, analytic: bool, comp
         scfg = dataclasses.replace(scfg, analytic_gradient=analytic)
     model.zero_grad(set_to_none=True)
     torch.backends.cuda.matmul.allow_tf32 = bf16
-    total, terms = stage_loss(stage, scfg, bf16=bf16, compiled=compiled)(model, dict(batch))
+    total, terms = stage_loss(stage, scfg, bf16=bf16, compiled=compiled)(model, {k: v.clone() for k, v in batch.items()})
     total.backward()
     grads = torch.cat([p.grad.flatten().float() for p in nets + codes if p.grad is not None])
     return {k: float(v.detach()) for k, v in terms.items()}, grads

@@ -48,7 +48,7 @@ def evaluate_banded(field: Field, grid: GridConfig, device: torch.device | str =
 
 def _level_points(lo: torch.Tensor, h: float, shape: tuple[int, ...], index: torch.Tensor) -> torch.Tensor:
     """Positions (P, 3) of linear indices of the grid of `shape` with spacing h from lo."""
-    x, y, z = shape
+    _, y, z = shape
     ijk = torch.stack([index // (y * z), (index // z) % y, index % z], -1).float()
     return lo + ijk * h
 

@@ -49,10 +49,13 @@ class IdentityStage(StageConfig):
     """(|grad f| - 1)^2: a distance field, also where no sample constrains it."""
     latent_weight: float = 1e-4
     """||z_i||^2 prior of the codes (Gaussian)."""
-    analytic_gradient: bool = True
+    analytic_gradient: bool | None = None
     """The SDF's spatial gradient from the network's written-out chain rule
-    (``IdentitySDF.value_and_gradient``: one backward per step, compilable); False: from
-    autograd.grad(create_graph=True), the double backward (the slower reference)."""
+    (``IdentitySDF.value_and_gradient``: one backward per step, which torch.compile needs) or
+    from autograd.grad(create_graph=True), the double backward. None (default): the analytic one
+    when the step is compiled (``TrainConfig.compile``), autograd's when eager (as fast or faster
+    eagerly: on the 2-core CPU the analytic clothing step measured 0.64-0.85x); true / false
+    force one."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -69,9 +72,10 @@ class ClothingStage(StageConfig):
     """(m) above this the clipped UDF is flat (no gradient to match)."""
     latent_weight: float = 1e-4
     """||z_c||^2 prior of the codes."""
-    analytic_gradient: bool = True
+    analytic_gradient: bool | None = None
     """The UDF's spatial gradient from the network's written-out chain rule
-    (``ClothingUDF.value_and_gradient``); False: autograd's double backward (the reference)."""
+    (``ClothingUDF.value_and_gradient``) or autograd's double backward; None: as in the identity
+    stage (analytic when compiled)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -146,8 +150,8 @@ class TrainConfig:
     """On CUDA: bf16 autocast and TF32 matmuls (ignored on CPU)."""
     compile: str = "auto"
     """torch.compile of each stage's loss (forward, analytic gradients, loss terms; the backward
-    follows): "auto" on CUDA only, "on", "off". Stages that take their spatial gradient from
-    autograd's double backward (``analytic_gradient = false``) always run eagerly."""
+    follows): "auto" on CUDA only, "on", "off". Stages forced to autograd's double backward
+    (``analytic_gradient = false``) run eagerly."""
 
     def __post_init__(self) -> None:
         bad = [s for s in self.stages if s not in STAGES]

@@ -6,6 +6,7 @@ config's documented weights. Batches follow ``model.train.data`` with a leading 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 from collections.abc import Callable
 
 import torch
@@ -146,9 +147,13 @@ def stage_loss(stage: str, cfg, *, bf16: bool = False, compiled: bool = False, m
 
     bf16: under bf16 autocast (the networks keep their first layers in float32). compiled:
     through torch.compile (dynamic=False: batches keep their shapes; a new shape recompiles),
-    unless the stage needs the double backward (``uses_double_backward``), which compiled
-    graphs cannot differentiate; then eager. mode: torch.compile's mode.
+    unless the stage is forced to the double backward (``uses_double_backward``), which compiled
+    graphs cannot differentiate; then eager. A stage's ``analytic_gradient = None`` resolves
+    here: analytic when compiled. mode: torch.compile's mode.
     """
+    if getattr(cfg, "analytic_gradient", False) is None:  # auto: analytic exactly when compiled
+        cfg = dataclasses.replace(cfg, analytic_gradient=compiled)
+
     def loss(model: FourSpaceModel, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         ctx = torch.autocast(model.device.type, dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
         with ctx:

@@ -235,7 +235,7 @@ def test_a_verified_shard_is_hashed_once_per_process_until_it_changes(dataset, m
 def test_keep_skips_records_before_reading_their_arrays(dataset, monkeypatch):
     from core.shards import ShardDataset
 
-    root, items, _ = dataset
+    root, _, _ = dataset
     everything = list(ShardDataset(root, "clothing_udf", shuffle=False))
     codes = sorted({int(it["identity"]) for it in everything})
     assert len(codes) > 1
