@@ -66,6 +66,12 @@ def synthetic_batch(stage: str, b: int, n: int, m: int, device) -> dict[str, tor
     return {k: v.to(device) for k, v in out.items()}
 
 
+def stage_config(cfg, stage: str, analytic: bool):
+    """The stage's config with its spatial gradients forced analytic or autograd (where it has them)."""
+    scfg = cfg.stage(stage)
+    return dataclasses.replace(scfg, analytic_gradient=analytic) if hasattr(scfg, "analytic_gradient") else scfg
+
+
 def make_step(model, stage: str, cfg, batch, device, *, bf16: bool, analytic: bool = True, compiled: bool = False,
               mode: str = "default"):
     """One trainer step of `stage` (loss, backward, Adam) as a closure over a fixed batch."""
@@ -75,10 +81,7 @@ def make_step(model, stage: str, cfg, batch, device, *, bf16: bool, analytic: bo
         p.requires_grad_(id(p) in ids)
     groups = [{"params": nets, "lr": 1e-5}] + ([{"params": codes, "lr": 1e-5}] if codes else [])
     opt = make_optimizer(groups, device)
-    scfg = cfg.stage(stage)
-    if hasattr(scfg, "analytic_gradient"):
-        scfg = dataclasses.replace(scfg, analytic_gradient=analytic)
-    loss = stage_loss(stage, scfg, bf16=bf16, compiled=compiled, mode=mode)
+    loss = stage_loss(stage, stage_config(cfg, stage, analytic), bf16=bf16, compiled=compiled, mode=mode)
 
     def step():
         # fresh tensors each step, as the trainer's: the double-backward path marks its points
@@ -93,12 +96,9 @@ def make_step(model, stage: str, cfg, batch, device, *, bf16: bool, analytic: bo
 def gradients(model, stage: str, cfg, batch, *, bf16: bool, analytic: bool, compiled: bool):
     """({term: value}, flat parameter gradient) of one loss evaluation, without a step."""
     nets, codes = stage_parameters(model, stage)
-    scfg = cfg.stage(stage)
-    if hasattr(scfg, "analytic_gradient"):
-        scfg = dataclasses.replace(scfg, analytic_gradient=analytic)
     model.zero_grad(set_to_none=True)
     torch.backends.cuda.matmul.allow_tf32 = bf16
-    total, terms = stage_loss(stage, scfg, bf16=bf16, compiled=compiled)(model, {k: v.clone() for k, v in batch.items()})
+    total, terms = stage_loss(stage, stage_config(cfg, stage, analytic), bf16=bf16, compiled=compiled)(model, {k: v.clone() for k, v in batch.items()})
     total.backward()
     grads = torch.cat([p.grad.flatten().float() for p in nets + codes if p.grad is not None])
     return {k: float(v.detach()) for k, v in terms.items()}, grads

@@ -25,7 +25,7 @@ import math
 
 import torch
 
-from model.extract.grid import Field, GridConfig
+from model.extract.grid import Field, GridConfig, lattice_points
 
 
 def _run(field: Field, points: torch.Tensor, chunk: int) -> torch.Tensor:
@@ -46,13 +46,6 @@ def evaluate_banded(field: Field, grid: GridConfig, device: torch.device | str =
     return values, {"coarse": sum(counts[1:]), "fine": counts[0], "dense": math.prod(grid.shape)}
 
 
-def _level_points(lo: torch.Tensor, h: float, shape: tuple[int, ...], index: torch.Tensor) -> torch.Tensor:
-    """Positions (P, 3) of linear indices of the grid of `shape` with spacing h from lo."""
-    _, y, z = shape
-    ijk = torch.stack([index // (y * z), (index // z) % y, index % z], -1).float()
-    return lo + ijk * h
-
-
 def _banded(field: Field, lo: torch.Tensor, h: float, shape: tuple[int, ...], coarse: int, margin: float,
             chunk: int, fine_points=None) -> tuple[torch.Tensor, list[int]]:
     """Values on the grid (lo, h, shape) and the points evaluated per level, finest first.
@@ -64,7 +57,7 @@ def _banded(field: Field, lo: torch.Tensor, h: float, shape: tuple[int, ...], co
     stays right on them.
     """
     device = lo.device
-    points = fine_points or (lambda index: _level_points(lo, h, shape, index))
+    points = fine_points or (lambda index: lattice_points(lo, h, shape, index))
     if coarse <= 1:
         return _run(field, points(torch.arange(math.prod(shape), device=device)), chunk).view(*shape), \
             [math.prod(shape)]

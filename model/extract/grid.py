@@ -41,9 +41,14 @@ class GridConfig:
 
     def points(self, index: torch.Tensor) -> torch.Tensor:
         """Positions (P, 3) float32 of linear grid indices (P,)."""
-        x, y, z = self.shape
-        ijk = torch.stack([index // (y * z), (index // z) % y, index % z], -1).float()
-        return torch.tensor(self.lo, device=index.device) + ijk * self.spacing
+        return lattice_points(torch.tensor(self.lo, device=index.device), self.spacing, self.shape, index)
+
+
+def lattice_points(lo: torch.Tensor, h: float, shape: tuple[int, ...], index: torch.Tensor) -> torch.Tensor:
+    """Positions (P, 3) of linear indices (P,) of the (X, Y, Z) lattice with spacing h (m) from lo (3,)."""
+    _, y, z = shape
+    ijk = torch.stack([index // (y * z), (index // z) % y, index % z], -1).float()
+    return lo + ijk * h
 
 
 def evaluate(field: Field, grid: GridConfig, device: torch.device | str = "cpu",

@@ -7,24 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from pipeline.fields import UNIFORM, SdfMix, UdfMix, clothing_udf_samples, identity_sdf_samples, mix_points
-from pipeline.fields import device_mix
+from pipeline.fields import UNIFORM, SdfMix, UdfMix, clothing_udf_samples, device_mix, identity_sdf_samples, mix_points
 from pipeline.fields.query import MeshQuery
-from tests.pipeline.fields.test_samples import _check_schema
-
-
-@pytest.fixture(scope="module")
-def mean_body():
-    from tests.pipeline.canon.helpers import body
-
-    return body()
-
-
-@pytest.fixture(scope="module")
-def skirt():
-    from tests.pipeline.canon.helpers import garment
-
-    return garment((("type", "skirt"), ("style", "pencil")))
+from tests.pipeline.fields.helpers import check_schema
 
 
 def _distance(mesh, points: np.ndarray) -> np.ndarray:
@@ -94,7 +79,7 @@ def test_identity_sdf_record_on_device(mean_body):
     mix = SdfMix(surface_count=500, near_counts=(2000, 2000), uniform_count=500)
     rng = np.random.default_rng(1)
     rec = identity_sdf_samples(mean_body.vertices, mean_body.faces, rng, mix, on_device=True)
-    _check_schema("identity_sdf", rec)
+    check_schema("identity_sdf", rec)
     assert (rec["sdf"][rec["group"] == 0] == 0).all()
     near = rec["group"] == 1
     assert np.abs(rec["sdf"][near]).mean() < 0.01 and (rec["sdf"][near] < 0).mean() > 0.3
@@ -109,7 +94,7 @@ def test_clothing_udf_record_on_device(mean_body, skirt):
     mix = UdfMix(surface_count=500, near_counts=(500, 500, 100), uniform_count=1000, body_near_count=700)
     rec = clothing_udf_samples(skirt.vertices, skirt.faces, np.random.default_rng(3), mix,
                                body=(mean_body.vertices, mean_body.faces), on_device=True)
-    _check_schema("clothing_udf", rec)
+    check_schema("clothing_udf", rec)
     assert len(rec["points"]) == mix.total and (rec["group"] == BODY_NEAR).sum() == 700
     on = rec["group"] == 0
     assert (rec["udf"][on] == 0).all() and rec["udf"].max() <= np.float32(0.1)

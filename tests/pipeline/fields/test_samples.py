@@ -6,33 +6,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.shards import schema
-from pipeline.fields import (UNIFORM, PoseSampleConfig, SdfMix, ShapePairConfig, SkinningSampleConfig, UdfMix,
-                             clothing_udf_samples, identity_sdf_samples, mix_points, pose_samples, shape_pairs,
-                             skinning_samples)
+from pipeline.fields import (
+    UNIFORM,
+    PoseSampleConfig,
+    SdfMix,
+    ShapePairConfig,
+    SkinningSampleConfig,
+    UdfMix,
+    clothing_udf_samples,
+    identity_sdf_samples,
+    mix_points,
+    pose_samples,
+    shape_pairs,
+    skinning_samples,
+)
+from tests.pipeline.fields.helpers import check_schema
 
 SMALL_UDF = UdfMix(surface_count=2000, near_counts=(2000, 1500, 300), uniform_count=300)
-
-
-@pytest.fixture(scope="module")
-def mean_body():
-    from tests.pipeline.canon.helpers import body
-
-    return body()
-
-
-@pytest.fixture(scope="module")
-def skirt():
-    from tests.pipeline.canon.helpers import garment
-
-    return garment((("type", "skirt"), ("style", "pencil")))
-
-
-def _check_schema(kind, rec):
-    rk = schema.kind(kind)
-    schema.group_counts(rk, rec)
-    for f in rk.fields:
-        assert not schema.rule_violations(f, rec[f.name], {"clip": 0.1}), f.name
 
 
 def test_mix_counts_groups_and_box(mean_body):
@@ -53,7 +43,7 @@ def test_mix_counts_groups_and_box(mean_body):
 def test_identity_sdf_record(mean_body):
     mix = SdfMix(surface_count=500, near_counts=(2000, 2000), uniform_count=500)
     rec = identity_sdf_samples(mean_body.vertices, mean_body.faces, np.random.default_rng(1), mix)
-    _check_schema("identity_sdf", rec)
+    check_schema("identity_sdf", rec)
     assert (rec["sdf"][rec["group"] == 0] == 0).all()
     near = rec["group"] == 1
     assert np.abs(rec["sdf"][near]).mean() < 0.01 and (rec["sdf"][near] < 0).mean() > 0.3
@@ -61,7 +51,7 @@ def test_identity_sdf_record(mean_body):
 
 def test_clothing_udf_record(skirt):
     rec = clothing_udf_samples(skirt.vertices, skirt.faces, np.random.default_rng(2), SMALL_UDF)
-    _check_schema("clothing_udf", rec)
+    check_schema("clothing_udf", rec)
     assert len(rec["points"]) == SMALL_UDF.total
     on = rec["group"] == 0
     assert (rec["udf"][on] == 0).all() and (rec["udf"] >= 0).all() and rec["udf"].max() <= np.float32(0.1)
@@ -73,7 +63,7 @@ def test_shape_pairs_are_identity_on_the_same_shape(mean_body, skirt):
     rec = shape_pairs(mean_body.vertices, mean_body.vertices, mean_body.faces, np.random.default_rng(3), cfg,
                       garment_mean=skirt.vertices, garment_shaped=skirt.vertices, garment_faces=skirt.faces)
     rec["beta_s"] = np.full(6, 0.5, np.float32)
-    _check_schema("shape_pairs", rec)
+    check_schema("shape_pairs", rec)
     np.testing.assert_allclose(rec["mean"], rec["shaped"], atol=1e-6)
     assert np.bincount(rec["part"]).tolist() == [500, 500, 300]
 
@@ -96,7 +86,7 @@ def test_skinning_record(mean_body, skirt):
     cfg = SkinningSampleConfig(surface_count=500, near_counts=(500, 500), garment_count=200)
     rec = skinning_samples(mean_body.vertices, mean_body.faces, mean_body.weights, np.random.default_rng(5), cfg,
                            garment_vertices=skirt.vertices, garment_faces=skirt.faces, garment_weights=gw)
-    _check_schema("skinning", rec)
+    check_schema("skinning", rec)
     assert (rec["group"] == 254).sum() == 200
 
 
@@ -108,7 +98,7 @@ def test_pose_record_at_rest_is_identity(mean_body, skirt):
     rec["theta"] = np.zeros((20, 3), np.float32)
     rec["beta_s"] = np.full(6, 0.5, np.float32)
     rec["rest_joints"] = np.zeros((20, 3), np.float32)
-    _check_schema("pose", rec)
+    check_schema("pose", rec)
     np.testing.assert_array_equal(rec["mean"], rec["canonical"])  # no mean shape given: the canonical one
     np.testing.assert_allclose(rec["canonical"], rec["posed"], atol=1e-6)
     assert len(rec["query"]) == 1200 and np.bincount(rec["part"]).tolist() == [400, 300]
@@ -122,7 +112,7 @@ def test_clothing_udf_record_around_its_body(mean_body, skirt):
     mix = UdfMix(surface_count=500, near_counts=(500, 500, 100), uniform_count=2000, body_near_count=700)
     rec = clothing_udf_samples(skirt.vertices, skirt.faces, np.random.default_rng(3), mix,
                                body=(mean_body.vertices, mean_body.faces))
-    _check_schema("clothing_udf", rec)
+    check_schema("clothing_udf", rec)
     assert len(rec["points"]) == mix.total and (rec["group"] == BODY_NEAR).sum() == 700
     uniform = rec["points"][rec["group"] == UNIFORM]
     assert uniform[:, 2].max() > skirt.vertices[:, 2].max() + 0.3  # reaches the head, above the skirt
