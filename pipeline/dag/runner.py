@@ -202,7 +202,11 @@ def _submit_and_wait(client: Any, units: list[tuple[list[PlannedSample], list[Ta
     bars = {s: tqdm(total=n, desc=f"{s:>12}", position=i, leave=True, disable=not progress or None,
                     dynamic_ncols=True) for i, (s, n) in enumerate(per_stage.items())}
     results = []
-    for fut, res in _completed(as_completed(futures, with_results=True, raise_errors=False)):
+    # as_completed tracks the futures on the *current* client's loop unless told: with another
+    # client current in this process (a notebook's, a test's), that is a foreign loop, whose
+    # wake-ups from this client's thread can be lost, and the run waited forever (seen in CI)
+    stream = as_completed(futures, loop=client.loop, with_results=True, raise_errors=False)
+    for fut, res in _completed(stream):
         members = origin[fut.key]
         if isinstance(res, BaseException):  # the task never got to record it (a killed worker, a lost dependency)
             reason = f"{type(res).__name__}: {res}"

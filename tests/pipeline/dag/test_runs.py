@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import json
+import threading
+import time
 from pathlib import Path
 
 from pipeline.dag import RunOptions, load_workflow, run_workflow
@@ -148,3 +150,19 @@ def test_default_local_cluster_run_and_lock(tmp_path):
     latest = json.loads((tmp_path / "store" / "_runs" / "latest.json").read_text())
     assert latest["stages"] == report["stages"]
     assert list((tmp_path / "store" / "_runs").glob("*.txt"))
+
+
+def test_a_run_waits_on_its_own_client_not_the_current_one(tmp_path, client):
+    """Another client current in the process (a notebook's; here the module's) whose event loop is
+    busy must not hold up a run on a client of its own: its futures are tracked on its own loop."""
+    wf_path, _ = chain(tmp_path, count=2)
+    release = threading.Event()
+    client.loop.add_callback(release.wait, 60)  # the other client's loop blocks until released
+    try:
+        with client.as_current():
+            t0 = time.monotonic()
+            report = run_workflow(load_workflow(wf_path), RunOptions(progress=False, workers=1))
+            elapsed = time.monotonic() - t0
+    finally:
+        release.set()
+    assert report["stages"]["total"]["ok"] == 1 and elapsed < 40

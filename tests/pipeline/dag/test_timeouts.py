@@ -49,17 +49,18 @@ def test_isolated_attempt_is_killed_recorded_retryable_then_rerun_matches(tmp_pa
     flag.touch()
     helper = tmp_path / "helper.pid"
     extra = f'poll = false\nhelper_pid_file = "{helper}"\n'  # only the kill can stop it
-    wf_path = slow_workflow(tmp_path, kind="isolated_square", timeout=2, flag=flag, extra=extra)
+    # 10 s: ample for n000's fresh child on a loaded CI machine (2 s was not), far short of the hang
+    wf_path = slow_workflow(tmp_path, kind="isolated_square", timeout=10, flag=flag, extra=extra)
     t0 = time.monotonic()
     report = run_workflow(load_workflow(wf_path), QUIET, client=client)
-    assert time.monotonic() - t0 < 30  # the hang (60 s) was cut short
+    assert time.monotonic() - t0 < 45  # the hang (60 s) was cut short
     row = report["stages"]["sq"]
     assert (row["ok"], row["timed_out"], row["failed"], row["rejected"]) == (1, 1, 0, 0)
     root = tmp_path / "store"
     assert complete_samples(root, "sq") == {"n000"}  # nothing committed for the timed-out attempt
     assert trace_counts(tmp_path / "trace")[("sq", "n001")] == 1  # no retry on the safer path
     (problem,) = report["problems"]
-    assert problem["timed_out"] and problem["retryable"] and "timeout_s = 2" in problem["reason"]
+    assert problem["timed_out"] and problem["retryable"] and "timeout_s = 10" in problem["reason"]
     assert not report["ok"] and any("timed out" in e and "retryable" in e for e in report["errors"])
     key = make_plan(load_workflow(wf_path)).lookup("sq", "n001").key
     record = Store(root).load_failure("sq", key)
@@ -89,7 +90,7 @@ def test_isolated_attempt_is_killed_recorded_retryable_then_rerun_matches(tmp_pa
 def test_in_process_stage_polls_its_deadline_and_keeps_attempt_zero(tmp_path, client):
     flag = tmp_path / "busy"
     flag.touch()
-    wf_path = slow_workflow(tmp_path, kind="square", timeout=0.5, flag=flag)
+    wf_path = slow_workflow(tmp_path, kind="square", timeout=3, flag=flag)  # n000 takes milliseconds
     report = run_workflow(load_workflow(wf_path), QUIET, client=client)
     row = report["stages"]["sq"]
     assert (row["ok"], row["timed_out"], row["failed"]) == (1, 1, 0)
