@@ -26,8 +26,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from model.extract.band import evaluate_banded  # noqa: E402
 from model.extract.grid import GridConfig, evaluate  # noqa: E402
 from model.extract.marching import marching_cubes  # noqa: E402
+from model.extract.meshops import compact, drop_degenerate, drop_small_components  # noqa: E402
 from model.extract.sdf import SDFExtractConfig, extract_sdf  # noqa: E402
 from model.extract.tables import CORNERS, EDGE_AXIS, EDGE_ORIGIN, triangle_table  # noqa: E402
 from model.extract.udf import UDFExtractConfig, extract_udf  # noqa: E402
@@ -125,6 +127,11 @@ def main() -> None:
         t_eval, values = timed(lambda: evaluate(sdf, grid, device), args.repeats, device)
         t_mc, _ = timed(lambda: marching_cubes(values, grid.lo, grid.spacing), args.repeats, device)
         t_sdf, (v, f) = timed(lambda: extract_sdf(sdf, grid, device=device), args.repeats, device)
+        # where the banded SDF extraction's time goes: the banded field, and the host clean-up
+        t_band, _ = timed(lambda: evaluate_banded(sdf, grid, device), args.repeats, device)
+        raw = [a.cpu().numpy() for a in marching_cubes(values, grid.lo, grid.spacing)]
+        t_clean, _ = timed(lambda: drop_small_components(*compact(raw[0], drop_degenerate(*raw)), 0.01),
+                           args.repeats, torch.device("cpu"))
         t_udf, (vu, fu) = timed(lambda: extract_udf(udf, grid, device=device), args.repeats, device)
         # the named baseline: the dense evaluation (every grid point through the network)
         t_sdf_d, (vd, fd) = timed(lambda: extract_sdf(sdf, grid, SDFExtractConfig(band_coarse=1), device), args.repeats, device)
@@ -133,7 +140,8 @@ def main() -> None:
         row[f"r{res}"] = {"points": int(np.prod(grid.shape)), "sdf_s": round(t_sdf, 3), "sdf_dense_s": round(t_sdf_d, 3),
                           "sdf_speedup": round(t_sdf_d / t_sdf, 2), "udf_s": round(t_udf, 3),
                           "udf_dense_s": round(t_udf_d, 3), "udf_speedup": round(t_udf_d / t_udf, 2),
-                          "sdf_field_eval_dense_s": round(t_eval, 3), "marching_cubes_s": round(t_mc, 4),
+                          "sdf_field_eval_dense_s": round(t_eval, 3), "sdf_field_eval_banded_s": round(t_band, 3),
+                          "marching_cubes_s": round(t_mc, 4), "host_cleanup_s": round(t_clean, 4),
                           "sdf_faces": int(len(f)), "udf_faces": int(len(fu)),
                           "sdf_same_mesh_as_dense": _same(v, f, vd, fd), "udf_same_mesh_as_dense": _same(vu, fu, vud, fud)}
     row["baseline_r24"] = baselines(args.repeats)
