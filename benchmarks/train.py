@@ -12,6 +12,10 @@ device's measured bf16 matmul peak (CUDA). Variants of the same step, in the sam
 - ``compiled_bf16``: that step through torch.compile (``TrainConfig.compile``), the trainer's
   CUDA default; ``autotuned_bf16`` (--autotune): the same in mode max-autotune-no-cudagraphs.
 
+With --dataset, the data side of a step too: ``host_batch_ms`` (a batch streamed from the shards
+on the host: read, draw, collate) against ``resident_batch_ms`` (drawn from the stage's records
+held on the benchmark's device, the trainer's CUDA default).
+
 On the CPU the variants are fp32 (the trainer's CPU path) and ``compiled`` only with
 --compile. "peak_fraction" = matmul FLOPs of one step (counted by torch.utils.flop_counter's
 formulas on the eager step; the compiled one does the same products) / time / measured peak.
@@ -191,6 +195,22 @@ def host_batch_ms(root: str, stage: str, b: int, n: int, repeats: int) -> float 
     return 1e3 * median_seconds(lambda: next(it), max(repeats, 10), torch.device("cpu"))
 
 
+def resident_batch_ms(root: str, stage: str, b: int, n: int, repeats: int, device) -> float | None:
+    """Median milliseconds of one batch drawn from the stage's records held on `device`
+    (`model.train.resident`, the trainer's CUDA default), the same b x n; None without records."""
+    from model.train.resident import ResidentRecords
+    from model.train.shards import ShardData
+    from model.train.trainer import points_wanted
+
+    records = ShardData(root).records_of(stage)
+    if not records:
+        return None
+    cfg = dataclasses.replace(TrainConfig().stage(stage), batch_objects=b, points=n, extra_points=n // 4)
+    it = ResidentRecords.build(stage, records, device).batches(b, points_wanted(stage, cfg), seed=0)
+    next(it)
+    return 1e3 * median_seconds(lambda: next(it), max(repeats, 10), device)
+
+
 def model_config(size: str) -> ModelConfig:
     if size == "default":
         return ModelConfig()
@@ -251,6 +271,7 @@ def main() -> None:
             row.update(agreement(model, stage, cfg, batch, name))
         if args.dataset:  # does the host keep up? (on CUDA the trainer overlaps it with the step)
             row["host_batch_ms"] = host_batch_ms(args.dataset, stage, b, n, args.repeats)
+            row["resident_batch_ms"] = resident_batch_ms(args.dataset, stage, b, n, args.repeats, device)
         print(json.dumps(row), flush=True)
 
 

@@ -152,6 +152,14 @@ class TrainConfig:
     """torch.compile of each stage's loss (forward, analytic gradients, loss terms; the backward
     follows): "auto" on CUDA only, "on", "off". Stages forced to autograd's double backward
     (``analytic_gradient = false``) run eagerly."""
+    resident: str = "auto"
+    """Hold each stage's whole records on the device and draw the batches there
+    (``model.train.resident``) instead of streaming every batch from the host: "auto" on CUDA
+    when the stage's records fit ``resident_max_gib``, "on" on any device within that limit,
+    "off" always streams. A source without whole records (``records``) always streams."""
+    resident_max_gib: float = 4.0
+    """Largest records of one stage held on the device (GiB, as the source counts them, e.g. a
+    shard dataset's file sizes); a larger stage streams."""
 
     def __post_init__(self) -> None:
         bad = [s for s in self.stages if s not in STAGES]
@@ -159,10 +167,18 @@ class TrainConfig:
             raise ValueError(f"unknown stage(s) {bad}; stages: {', '.join(STAGES)}")
         if self.compile not in ("auto", "on", "off"):
             raise ValueError(f"compile = {self.compile!r}: choose \"auto\" (CUDA only), \"on\" or \"off\"")
+        if self.resident not in ("auto", "on", "off"):
+            raise ValueError(f"resident = {self.resident!r}: choose \"auto\" (CUDA only), \"on\" or \"off\"")
+        if not self.resident_max_gib >= 0:
+            raise ValueError(f"resident_max_gib = {self.resident_max_gib}: give a size >= 0 (GiB)")
 
     def compiles(self, device_type: str) -> bool:
         """Whether stage losses go through torch.compile on this device type."""
         return self.compile == "on" or (self.compile == "auto" and device_type == "cuda")
+
+    def holds_records(self, device_type: str) -> bool:
+        """Whether stages try to hold their records on this device type (``resident``)."""
+        return self.resident == "on" or (self.resident == "auto" and device_type == "cuda")
 
     def stage(self, name: str) -> StageConfig:
         return getattr(self, name)

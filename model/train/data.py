@@ -13,6 +13,10 @@ A data source is any object with (see ``TrainingData``):
                       (e.g. by shard) says whose share it serves; matching the run's, its
                       stream is used as it is. Any other source is interleaved (rank k takes
                       every world-th sample).
+    records_of(name, max_bytes) -> list[dict] | None   optional: the stage's whole-object records
+                      (every point; any count per record), or None when it has none or they
+                      would take more than max_bytes: the trainer may hold them on the device
+                      and draw its batches there (``model.train.resident``).
 
 One sample = one object (one identity, one garment, one shaped body, one posed body), with N
 points drawn from it. The trainer stacks B samples of a stage into a batch, so within a stage
@@ -219,6 +223,13 @@ class MemoryData:
         if name not in self.records:
             return None
         return RecordSampler(name, self.records[name], points or {}, self.seed if stream == 0 else (self.seed, stream))
+
+    def records_of(self, name: str, max_bytes: float | None = None) -> list[dict] | None:
+        """The stage's records (see the module docstring's ``records``), or None."""
+        recs = self.records.get(name)
+        if not recs or (max_bytes is not None and sum(np.asarray(v).nbytes for r in recs for v in r.values()) > max_bytes):
+            return None
+        return recs
 
 
 def save_npz_folder(data: MemoryData, root: str) -> None:

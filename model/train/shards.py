@@ -140,6 +140,20 @@ class ShardData:
                           world_size=self.world_size, keep=self._keep)  # the split, before any gather
         return _Endless(ds, getattr(self, f"_{name}"))
 
+    def records_of(self, name: str, max_bytes: float | None = None) -> list[dict] | None:
+        """The stage's whole records of this split (every point), in shard order, or None when
+        the dataset has none or its shards of that kind exceed `max_bytes` (checked on the index,
+        before anything is read). Every rank gets them all (draws on the device differ by seed)."""
+        if name not in STAGE_KINDS:
+            raise DataError(f"unknown stage {name!r}; stages: {', '.join(STAGE_KINDS)}")
+        kind = STAGE_KINDS[name]
+        if kind not in self.index.kinds or (
+                max_bytes is not None and sum(sh.bytes for sh in self.index.kinds[kind].shards) > max_bytes):
+            return None
+        ds = ShardDataset(self.root, kind, shuffle=False, verify_sha=self.verify_sha, keep=self._keep)
+        convert = getattr(self, f"_{name}")
+        return [convert(item) for item in ds] or None
+
     # One converter per stage: shard item (tensors + label codes + sample_id) -> contract sample.
     def _code(self, item: Mapping[str, Any], label: str) -> torch.Tensor:
         """The identity code index of a record (its position in `identities`)."""

@@ -4,7 +4,9 @@
 
 Each stage optimises its own network (and, for identity and clothing, the latent codes of the
 training objects) with Adam, warm-up + cosine decay, gradient clipping; CUDA runs use bf16
-autocast and TF32. Progress: a tqdm bar per stage; the loss history goes to the checkpoints and
+autocast and TF32, and draw each stage's batches on the GPU from its records held there
+(``model.train.resident``; a stage too large for ``TrainConfig.resident_max_gib`` streams from
+the host, as the CPU does). Progress: a tqdm bar per stage; the loss history goes to the checkpoints and
 to ``curves.png``. Re-running on the same out_dir resumes from the latest checkpoint (the stage
 and step it reached, optimiser moments included).
 
@@ -33,6 +35,7 @@ from model.train.config import StageConfig, TrainConfig
 from model.train.data import POINT_GROUPS, TrainingData, check_sample, collate
 from model.train.losses import stage_loss
 from model.train.prefetch import Prefetched
+from model.train.resident import ResidentRecords
 
 
 @dataclass
@@ -145,12 +148,25 @@ def _takes(fn, name: str) -> bool:
     return any(p.name == name or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
 
 
+def points_wanted(stage: str, cfg: StageConfig) -> dict[str, int]:
+    """Points per sample of each point group: `points` for the stage's first, `extra_points` else."""
+    return {g: (cfg.points if k == 0 else cfg.extra_points) for k, g in enumerate(POINT_GROUPS[stage])}
+
+
+def hold_records(data: TrainingData, stage: str, cfg: TrainConfig, device: torch.device) -> ResidentRecords | None:
+    """The stage's records on `device` when the config holds records there (``resident``), the
+    source has them (``records_of``) and they fit ``resident_max_gib``; else None (stream)."""
+    if not cfg.holds_records(device.type) or not hasattr(data, "records_of"):
+        return None
+    records = data.records_of(stage, max_bytes=cfg.resident_max_gib * 2**30)
+    return ResidentRecords.build(stage, records, device) if records else None
+
+
 def _source(data: TrainingData, stage: str, cfg: StageConfig, ranks: ddp.Ranks = ddp.SINGLE):
     """The stage's sample stream for this rank: rank k asks the source for its stream k; a
     source already split by rank (its `rank` and `world_size` are this run's, e.g. ShardData)
     is used as it is; any other takes every world-th sample starting at k."""
-    groups = list(POINT_GROUPS[stage])
-    want = {g: (cfg.points if k == 0 else cfg.extra_points) for k, g in enumerate(groups)}
+    want = points_wanted(stage, cfg)
     if ranks.world > 1 and _takes(data.stage, "stream"):
         return data.stage(stage, points=want, stream=ranks.rank)
     try:
@@ -199,7 +215,9 @@ class _Run:
             ckpt.save_checkpoint(self.out_dir, self.model, opt, self.state, keep=self.cfg.keep_checkpoints)
 
     def run_stage(self, stage: str, source, opt_state: dict | None, deadline: float | None,
-                  check: Callable[[], None] | None = None) -> None:
+                  check: Callable[[], None] | None = None, held: ResidentRecords | None = None) -> None:
+        """Train one stage from its sample stream `source`, or from its records held on the
+        device (`held`, see `hold_records`)."""
         cfg = self.cfg.stage(stage)
         nets, codes = stage_parameters(self.model, stage)
         # 1. Only this stage's parameters take gradients (the frozen networks still pass them
@@ -231,9 +249,9 @@ class _Run:
                 # the batch stream restarts at every checkpoint step, source included, from seeds
                 # of that step, so a run resumed from a checkpoint draws the very batches an
                 # uninterrupted one does (and every segment draws fresh ones)
-                data = batches(source, stage, cfg, self.device, ddp.stream_seed(self.cfg.seed * 1000 + step,
-                                                                                   self.ranks.rank),
-                               segment=step // self.cfg.checkpoint_every)
+                seed = ddp.stream_seed(self.cfg.seed * 1000 + step, self.ranks.rank)
+                data = (held.batches(cfg.batch_objects, points_wanted(stage, cfg), seed) if held is not None else
+                        batches(source, stage, cfg, self.device, seed, segment=step // self.cfg.checkpoint_every))
             batch = next(data)
             total, terms = loss(self.model, batch)
             opt.zero_grad(set_to_none=True)
@@ -265,7 +283,7 @@ class _Run:
             "steps": step + 1, "planned_steps": cfg.steps, "seconds": round(time.monotonic() - began, 3),
             "final_loss": history[-1][1] if history else None,
             "terms": sorted(terms) or self.state["summary"].get(stage, {}).get("terms", []),
-            "stopped_by_budget": step + 1 < cfg.steps}
+            "stopped_by_budget": step + 1 < cfg.steps, "resident_records": held.records if held is not None else 0}
         self.state["completed"].append(stage)
         self.checkpoint(opt, stage, step + 1)
         for p in self.model.parameters():
@@ -336,7 +354,7 @@ def train(cfg: TrainConfig, data: TrainingData, out_dir: str | Path, *, stages: 
         if budget_s is not None:
             left = budget_s - (time.monotonic() - started)
             deadline = time.monotonic() + left * shares[stage] / sum(shares[s] for s in todo[k:])
-        run.run_stage(stage, source, opt_state, deadline, check)
+        run.run_stage(stage, source, opt_state, deadline, check, hold_records(data, stage, cfg, device))
         opt_state = None
     model.eval()
     if ranks.main:

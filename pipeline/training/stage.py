@@ -98,9 +98,10 @@ def reference_meshes(data, bodies, canons, ctx=None) -> dict:
 @register
 class Train(Stage):
     name = "train"
+    # 5: on CUDA the batches are drawn from the records held on the GPU (model.train.resident);
     # 4: FiLM folded into per-object weights, analytic SDF/UDF gradients (same math, other rounding);
     # 3: the batch stream restarts at checkpoint steps (resumes are exact); 2: a step budget
-    code_version = "4"
+    code_version = "5"
     Config = TrainStageConfig
     inputs = ("shards", "canon", "bodies")
     allow_missing_inputs = True  # rejected canon samples are simply not in the dataset

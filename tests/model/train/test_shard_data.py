@@ -111,6 +111,8 @@ def test_a_held_out_split_keeps_its_records_out_of_training(tmp_path):
     assert seen == {0, 1}  # id2's SDF is never served
     clothing = iter(train.stage("clothing", {"points": 8}))
     assert {int(next(clothing)["identity"]) for _ in range(6)} == {0}  # only x000 on b0 (id0)
+    whole = train.records_of("identity")  # what the trainer would hold on the device: this split's only
+    assert sorted(int(r["object"]) for r in whole) == [0, 1] and all(len(r["points"]) == 40 for r in whole)
     held = ShardData(tmp_path / "d", split="held_out")
     assert held.identities == ["id1", "id2"] and held.garments == ["x000", "x001"]
     everything = ShardData(tmp_path / "d", split="all")
@@ -122,3 +124,18 @@ def test_a_dataset_without_a_split_says_so(shard_root):
         ShardData(shard_root, split="held_out")
     with pytest.raises(DataError, match="split must be one of"):
         ShardData(shard_root, split="test")
+
+
+def test_whole_records_for_the_device_follow_the_contract_and_the_size_limit(shard_root):
+    data = ShardData(shard_root)
+    for stage in ("identity", "clothing", "skinning", "pose"):
+        records = data.records_of(stage)
+        assert records, stage
+        for r in records:
+            check_sample(stage, r)
+    identity = data.records_of("identity")
+    assert [int(r["object"]) for r in identity] == [0, 1] and len(identity[0]["points"]) == 40  # every point
+    assert data.records_of("shape") is None  # no shape_pairs in this dataset
+    assert data.records_of("identity", max_bytes=100) is None  # its shards are larger: stream instead
+    with pytest.raises(DataError, match="unknown stage"):
+        data.records_of("hair")
