@@ -55,8 +55,9 @@ def _smoothing(faces: np.ndarray, n: int, strength: float):
     import scipy.sparse as sp
     from scipy.sparse.linalg import splu
 
-    f = np.asarray(faces, np.int64)
-    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), 1), axis=0)
+    from core.mesh import unique_edges
+
+    e = unique_edges(faces)[0]
     a = sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n)).tocsr()
     lap = sp.diags(np.asarray(a.sum(1)).ravel()) - a
     return splu((sp.identity(n) + strength * lap).tocsc())

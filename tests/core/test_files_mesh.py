@@ -58,3 +58,17 @@ def test_normals_and_area_uniform_samples():
     p = mesh.surface_points(v, f, face, bary)
     assert (bary >= 0).all() and np.allclose(bary.sum(1), 1)
     assert abs(np.mean(p[face == 0, 0] > 2 / 3) - 5 / 9) < 0.03  # uniform on the triangle, no sqrt bias
+
+
+def test_unique_pairs_is_numpys_row_wise_unique():
+    rng = np.random.default_rng(3)
+    for n, m in ((1, 5), (7, 40), (3000, 20000)):
+        p = rng.integers(0, n, (m, 2))
+        got, want = mesh.unique_pairs(p), np.unique(p, axis=0, return_counts=True)
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    for odd in (np.zeros((0, 2), np.int64), np.array([[-1, 2], [0, 0], [-1, 2]])):  # empty; padding entries
+        got, want = mesh.unique_pairs(odd), np.unique(odd, axis=0, return_counts=True)
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    # a tetrahedron: six edges, each shared by two faces
+    e, c = mesh.unique_edges(np.array([[0, 1, 2], [0, 3, 1], [1, 3, 2], [0, 2, 3]]))
+    assert e.tolist() == [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]] and (c == 2).all()
