@@ -156,7 +156,7 @@ class TrainConfig:
     """Hold each stage's whole records on the device and draw the batches there
     (``model.train.resident``) instead of streaming every batch from the host: "auto" on CUDA
     when the stage's records fit ``resident_max_gib``, "on" on any device within that limit,
-    "off" always streams. A source without whole records (``records``) always streams."""
+    "off" always streams. A source without whole records (``records_of``) always streams."""
     resident_max_gib: float = 4.0
     """Largest records of one stage held on the device (GiB, as the source counts them, e.g. a
     shard dataset's file sizes); a larger stage streams."""

@@ -225,7 +225,7 @@ class MemoryData:
         return RecordSampler(name, self.records[name], points or {}, self.seed if stream == 0 else (self.seed, stream))
 
     def records_of(self, name: str, max_bytes: float | None = None) -> list[dict] | None:
-        """The stage's records (see the module docstring's ``records``), or None."""
+        """The stage's records (see the module docstring's ``records_of``), or None."""
         recs = self.records.get(name)
         if not recs or (max_bytes is not None and sum(np.asarray(v).nbytes for r in recs for v in r.values()) > max_bytes):
             return None
