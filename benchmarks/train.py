@@ -180,13 +180,18 @@ def matmul_peak(device, repeats: int) -> float | None:
     return 10 * 2 * 8192 ** 3 / t
 
 
+def batch_stage_config(stage: str, b: int, n: int):
+    """The default stage config with b objects x n points per batch (n // 4 in the other groups)."""
+    return dataclasses.replace(TrainConfig().stage(stage), batch_objects=b, points=n, extra_points=n // 4)
+
+
 def host_batch_ms(root: str, stage: str, b: int, n: int, repeats: int) -> float | None:
     """Median host milliseconds of one trainer batch (`host_batches`: shard reads, draws,
     collation) of b objects x n points from the shard dataset at root; None without records."""
     from model.train.shards import ShardData
     from model.train.trainer import _source, host_batches
 
-    cfg = dataclasses.replace(TrainConfig().stage(stage), batch_objects=b, points=n, extra_points=n // 4)
+    cfg = batch_stage_config(stage, b, n)
     source = _source(ShardData(root), stage, cfg)
     if source is None:
         return None
@@ -205,7 +210,7 @@ def resident_batch_ms(root: str, stage: str, b: int, n: int, repeats: int, devic
     records = ShardData(root).records_of(stage)
     if not records:
         return None
-    cfg = dataclasses.replace(TrainConfig().stage(stage), batch_objects=b, points=n, extra_points=n // 4)
+    cfg = batch_stage_config(stage, b, n)
     it = ResidentRecords.build(stage, records, device).batches(b, points_wanted(stage, cfg), seed=0)
     next(it)
     return 1e3 * median_seconds(lambda: next(it), max(repeats, 10), device)

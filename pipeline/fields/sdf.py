@@ -61,13 +61,12 @@ def face_components(faces: np.ndarray) -> np.ndarray:
     """Connected-component label (F,) int64 of each triangle, labels 0..C-1. A function of the
     topology alone, so it is computed once per process per face array: every body of a run shares
     Anny's faces, and this host pass was a fifth of a GPU SDF sampler's time."""
-    from core.mesh import graph_components
+    from core.mesh import connected_components
 
     f = np.ascontiguousarray(faces, np.int64)
     key = hashlib.blake2b(f.tobytes(), digest_size=16).digest() + bytes(str(f.shape), "ascii")
     if key not in _COMPONENTS:
-        edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])  # duplicates are harmless here
-        _, comp = np.unique(graph_components(edges, int(f.max()) + 1)[f[:, 0]], return_inverse=True)
+        _, comp = np.unique(connected_components(f)[f[:, 0]], return_inverse=True)
         if len(_COMPONENTS) >= 8:
             _COMPONENTS.pop(next(iter(_COMPONENTS)))
         _COMPONENTS[key] = comp.astype(np.int64)
