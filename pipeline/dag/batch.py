@@ -36,7 +36,7 @@ def plan_batches(samples: list, size: int) -> list[list]:
 def outcome_of(value: Any) -> dict[str, Any]:
     """An attempt outcome from what `run_batch` gave for one sample: metrics, or an exception."""
     if isinstance(value, Rejected):
-        return {"status": "rejected", "reason": value.reason, "metrics": value.metrics}
+        return {"status": "rejected", "reason": value.reason, "metrics": value.metrics, "final": value.final}
     if isinstance(value, TimedOut):
         return {"status": "timeout", "reason": str(value)}
     if isinstance(value, BaseException):

@@ -133,7 +133,7 @@ def _attempt_in_process(spec: TaskSpec, inputs: dict[str, list[Artifact]], out_d
         json.dumps(metrics, allow_nan=False)  # metrics must be JSON data: fail here, not at commit
         return {"status": "ok", "metrics": metrics}
     except Rejected as rej:
-        return {"status": "rejected", "reason": rej.reason, "metrics": rej.metrics}
+        return {"status": "rejected", "reason": rej.reason, "metrics": rej.metrics, "final": rej.final}
     except TimedOut as exc:
         return {"status": "timeout", "reason": str(exc), "traceback": traceback.format_exc()}
     except Exception as exc:  # a stage's bug or bad input: record it, the run goes on
@@ -349,7 +349,7 @@ class Tries:
         None: try again (a failed attempt, or a rejection the stage retries)."""
         spec = self.spec
         retry_rejection = (outcome["status"] == "rejected" and spec.kind.retry_rejected
-                           and attempt < spec.retries)
+                           and not outcome.get("final") and attempt < spec.retries)
         if outcome["status"] in ("ok", "rejected") and not retry_rejection:
             manifest = _manifest(spec, outcome, attempt, self.earlier, self.missing, self.started, seconds)
             store.commit(spec.stage, spec.key, out_dir, manifest, replace=self.replace)

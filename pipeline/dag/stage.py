@@ -58,12 +58,15 @@ class TimedOut(Exception):
 
 
 class Rejected(Exception):
-    """Raised by `run` for a quality failure: files and metrics are kept, downstream excludes it."""
+    """Raised by `run` for a quality failure: files and metrics are kept, downstream excludes it.
+    `final`: no retry can cure it (a broken start, not a setting), so a stage with
+    `retry_rejected` commits it at once instead of paying for a retry that cannot pass."""
 
-    def __init__(self, reason: str, metrics: dict[str, Any] | None = None):
+    def __init__(self, reason: str, metrics: dict[str, Any] | None = None, final: bool = False):
         super().__init__(reason)
         self.reason = reason
         self.metrics = metrics or {}
+        self.final = bool(final)
 
 
 @dataclasses.dataclass

@@ -106,6 +106,10 @@ class SewConfig:
                                     "outside the body (needs a posable body; 0: sew in the canonical pose)", 25.0)
     smooth_weights: int = doc_field("neighbour-averaging rounds of the cloth's skinning weights for the sewing pose", 50)
     lower_frames: int = doc_field("frames to bring the arms back to the canonical pose after welding", 30)
+    max_tangle: float = doc_field("a welded garment with more intersecting triangle pairs per triangle than this "
+                                  "(10x the gate's 0.03) fails at once, before settling: a start that tangled is "
+                                  "a placement problem no retry cures (measured: an imported skirt at 1.7 ran "
+                                  "1,677 s of retry and ended unsettled)", 0.3)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -146,6 +150,20 @@ class SettleConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ResolveConfig:
+    """Collision resolution before the gate (`pipeline.sim.resolve`): vertices that end inside the
+    body are pushed out along the body normal, then the garment settles a few frames with contact
+    on. Draping and posing both run it; the gate itself stays strict."""
+
+    enabled: bool = doc_field("run the pass (off: the gate sees the cloth as the frame loop left it)", True)
+    rounds: int = doc_field("push-and-settle rounds at most; vertices still inside after the last one get "
+                            "a last push without settling", 2)
+    frames: int = doc_field("frames settled after each push (static body, contact, gravity, the waist's hold)", 10)
+    offset: float | None = doc_field("distance (m) from the skin a pushed vertex is put at; None: the cloth's "
+                                     "contact distance, ClothMaterial.radius + ContactConfig.margin", None)
+
+
+@dataclass(frozen=True, kw_only=True)
 class GuardConfig:
     """Explosion / NaN detection: the run stops early and reports a failure reason."""
 
@@ -165,15 +183,20 @@ class DrapeConfig:
     pins: PinConfig = doc_field("temporary attachments", default_factory=PinConfig)
     settle: SettleConfig = doc_field("settling detection and budgets", default_factory=SettleConfig)
     guard: GuardConfig = doc_field("explosion detection", default_factory=GuardConfig)
+    resolve: ResolveConfig = doc_field("collision resolution before the gate", default_factory=ResolveConfig)
 
     def __post_init__(self) -> None:
         s = self.solver
         if s.frame_dt <= 0 or s.substeps < 1 or s.iterations < 1:
             raise ValueError("solver: frame_dt > 0, substeps >= 1 and iterations >= 1 are required")
-        if self.sew.close_frames < 1 or self.sew.max_frames < self.sew.close_frames or self.sew.damping < 0:
-            raise ValueError("sew: 1 <= close_frames <= max_frames and damping >= 0 are required")
+        if (self.sew.close_frames < 1 or self.sew.max_frames < self.sew.close_frames or self.sew.damping < 0
+                or self.sew.max_tangle < 0):
+            raise ValueError("sew: 1 <= close_frames <= max_frames, damping >= 0 and max_tangle >= 0 are required")
         if self.settle.window < 1 or self.settle.max_frames < 1:
             raise ValueError("settle: window >= 1 and max_frames >= 1 are required")
+        r = self.resolve
+        if r.rounds < 0 or r.frames < 0 or (r.offset is not None and r.offset < 0):
+            raise ValueError("resolve: rounds >= 0, frames >= 0 and offset >= 0 (or None) are required")
         if min(self.cloth.density, self.cloth.radius, self.contact.ke) <= 0:
             raise ValueError("cloth density, radius and contact ke must be > 0")
         sc = self.self_contact

@@ -16,7 +16,11 @@ Phases (per batch of garment-body worlds in one Newton model):
      when the garment has settled (`SettleConfig`) or at the frame budget. Cloth self-contact
      (`SelfContactConfig`, off by default) acts in this phase only, and only on a welded start
      that sewing left untangled (tangles would be locked in): folds that form then cannot
-     interpenetrate.
+     interpenetrate. A welded garment tangled far beyond the gate (`sew.max_tangle`) fails here,
+     before settling: its placement is broken and no retry can settle it.
+  5. Resolve (`pipeline.sim.resolve`): vertices left inside the body are pushed out along the
+     body normal and the garment settles a few frames with contact on (`DrapeConfig.resolve`);
+     its work is in the metrics (`resolve_*`).
 Budgets count frames only, so a result is the same on a quiet or a busy machine; the wall-clock
 safety net belongs to the DAG engine (the stage's `timeout_s`), whose expiry is a retryable failure.
 Every frame is checked for NaN positions and explosions (speed or extent): a failing world is
@@ -33,6 +37,7 @@ import numpy as np
 from .config import DrapeConfig, GuardConfig
 from .garment import ClothMesh, from_box_mesh, validate_body, weld
 from .motion import SimBody, interpolate_poses, play_and_settle, run_phase, skin_points, smooth_weights
+from .resolve import resolve_batch
 
 Progress = Callable[[str, int, dict], None]
 
@@ -242,6 +247,14 @@ def _sew(clothes, stitches, bodies_v, faces, cfg: DrapeConfig, run: RunState, de
     return run_phase(sim, run, "sew", goal, cfg.sew.max_frames, shrink)
 
 
+def tangled_start_reason(tangle: float, cfg: DrapeConfig) -> str:
+    """Why a welded garment that starts tangled fails at once (SewConfig.max_tangle)."""
+    return (f"tangled start: {tangle:.3g} intersecting triangle pairs per triangle after sewing (more than "
+            f"sew.max_tangle = {cfg.sew.max_tangle:g}; the gate allows 0.03): panels placed through each other "
+            f"or seams pulled across the body; check the pattern's placement and stitches (no retry: settling "
+            f"cannot undo it)")
+
+
 def start_tangles(garments: Sequence[ClothMesh]) -> list[float]:
     """Intersecting pairs of non-adjacent triangles per triangle of each welded garment."""
     from .quality import self_intersections
@@ -313,9 +326,14 @@ def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), de
     xs, sewn = _sew(clothes, stitches, [s[1] for s in starts], faces, cfg, run, device)
     garments = [weld(c, s, x) for c, s, x in zip(clothes, stitches, xs)]
     tangles = start_tangles(garments)
+    for w, t in enumerate(tangles):
+        if run.failure[w] is None and t > cfg.sew.max_tangle:
+            run.failure[w] = tangled_start_reason(t, cfg)
     self_contact = [cfg.self_contact.enabled and t <= cfg.self_contact.max_start_tangle for t in tangles]
     final, ends = _settle_groups(garments, [s[1] for s in starts], faces, [s[2] for s in starts], self_contact, cfg,
                                  run, device)
+    final, resolved = resolve_batch(garments, final, [it.body.rest_vertices for it in items], faces, cfg,
+                                    self_contact, device, skip=[f is not None for f in run.failure])
     seconds = run.elapsed()
     out = []
     for w, (g, x) in enumerate(zip(garments, final)):
@@ -327,8 +345,9 @@ def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), de
                    "seconds": seconds / len(items), "batch_seconds": seconds, "worlds": len(items),
                    "box_vertices": len(parsed[w][0].vertices), "garment_vertices": garment.n_vertices,
                    "device": device, "self_contact": self_contact[w], "start_tangle": tangles[w],
-                   "failure": run.failure[w]}
-        metrics["frames"] = metrics["sew_frames"] + metrics["settle_frames"]
+                   "broken_start": tangles[w] > cfg.sew.max_tangle, "failure": run.failure[w],
+                   **resolved[w].metrics()}
+        metrics["frames"] = metrics["sew_frames"] + metrics["settle_frames"] + resolved[w].frames
         metrics["drop"] = top_drop(parsed[w][0].vertices, x[g.weld_map])
         out.append(DrapeResult(garment, x[g.weld_map], metrics, run.failure[w]))
     return out

@@ -8,6 +8,8 @@ Two modes (`PoseConfig.from_canonical`):
         not depend on which other poses were asked for.
   False the targets are visited in order, each starting from the previous settled pose (one
         world; cheaper per pose for small motions, but every result depends on the path).
+Each settled pose then runs the collision-resolution pass (`pipeline.sim.resolve`, the drape's
+`resolve` settings) on its posed body before the gate.
 """
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ from .draping import Progress, RunState, pin_vertices, skin_attachment
 from .garment import ClothMesh, validate_cloth
 from .motion import SimBody, interpolate_poses, play_and_settle
 from .quality import judge_pose
+from .resolve import ResolveReport, resolve_batch
 
 
 @dataclass
@@ -86,11 +89,20 @@ def _sim(worlds: Sequence[tuple[ClothMesh, SimBody]], cfg: PoseConfig, device: s
     return sim
 
 
-def _frame(name, theta, x, body_v, end, w, run: RunState, seconds: float) -> PoseFrame:
+def _frame(name, theta, x, body_v, end, w, run: RunState, seconds: float, resolved: ResolveReport) -> PoseFrame:
     at = end.settled[w]
-    metrics = {"frames": end.frames[w], "settled": at is not None and run.failure[w] is None,
-               "moving_fraction": float(end.moving[w]), "seconds": seconds, "failure": run.failure[w]}
+    metrics = {"frames": end.frames[w] + resolved.frames, "settled": at is not None and run.failure[w] is None,
+               "moving_fraction": float(end.moving[w]), "seconds": seconds, "failure": run.failure[w],
+               **resolved.metrics()}
     return PoseFrame(name, theta, x, body_v, metrics, run.failure[w])
+
+
+def _resolve(garments, xs, bodies, bodies_v, cfg: PoseConfig, run: RunState, device):
+    """The collision-resolution pass (`pipeline.sim.resolve`) of each world at its target pose
+    (bodies_v[w] (V, 3), the posed skin); failed worlds are kept as they are."""
+    sc = cfg.drape.self_contact.enabled
+    return resolve_batch(garments, xs, bodies_v, [b.faces for b in bodies], cfg.drape, [sc] * len(xs), device,
+                         skip=[f is not None for f in run.failure])
 
 
 def _parallel(jobs: Sequence[tuple[ClothMesh, SimBody, list[str], np.ndarray]], cfg: PoseConfig, device,
@@ -102,8 +114,10 @@ def _parallel(jobs: Sequence[tuple[ClothMesh, SimBody, list[str], np.ndarray]], 
     sim = _sim([(g, b) for g, b, _, _ in worlds], cfg, device)
     xs, end = play_and_settle(sim, run, "pose", motions, cfg.drape.settle, cfg.frames + cfg.settle_frames,
                               cfg.frames + cfg.min_settle_frames)
+    xs, resolved = _resolve([g for g, *_ in worlds], xs, [b for _, b, *_ in worlds], [m[-1] for m in motions], cfg,
+                            run, device)
     seconds = run.elapsed() / len(worlds)
-    frames = [_frame(n, t, x, m[-1], end, w, run, seconds)
+    frames = [_frame(n, t, x, m[-1], end, w, run, seconds, resolved[w])
               for w, ((_, _, n, t), x, m) in enumerate(zip(worlds, xs, motions))]
     out, at = [], 0
     for _, _, names, _ in jobs:
@@ -124,7 +138,9 @@ def _chain(garment, body, names, thetas, cfg: PoseConfig, device, progress) -> l
         t0 = run.elapsed()
         xs, end = play_and_settle(sim, run, f"pose {name}", [motion], cfg.drape.settle,
                                   cfg.frames + cfg.settle_frames, cfg.frames + cfg.min_settle_frames)
-        out.append(_frame(name, theta, xs[0], motion[-1], end, 0, run, run.elapsed() - t0))
+        # the reported pose is resolved; the chain goes on from the simulated state
+        xs, resolved = _resolve([garment], xs, [body], [motion[-1]], cfg, run, device)
+        out.append(_frame(name, theta, xs[0], motion[-1], end, 0, run, run.elapsed() - t0, resolved[0]))
         if run.failure[0] is not None:
             break  # later poses would start from a broken state
     return out

@@ -7,6 +7,8 @@
 A sample that explodes or fails the quality gate (`quality` thresholds) is retried once with
 safer settings (`safer`: cloth self-contact on, or more substeps and iterations where it already
 was); if it still fails it is kept, rejected, with its metrics and reason, and excluded downstream.
+A garment that sewing left tangled far beyond the gate (`sim.sew.max_tangle`) is rejected at once,
+without the retry (`Rejected(final=True)`): its placement is broken, no setting cures it.
 
 `pose` files per sample (one sample per drape; all its poses run as worlds of one model, and with
 `batch_size` > 1 those of several drapes too):
@@ -79,7 +81,7 @@ class DrapeStageConfig:
 @register
 class Drape(Stage):
     name = "drape"
-    code_version = "5"
+    code_version = "6"  # 6: collision resolution before the gate; a tangled start fails at once
     Config = DrapeStageConfig
     inputs = ("patterns", "bodies")
     retries = 1  # ... with `safer` settings (config_for_attempt), also after a rejection
@@ -141,8 +143,8 @@ class Drape(Stage):
 
         ok, reason, metrics = judge_drape(res, body.rest_vertices, model.shell_faces, cfg.quality, attempt=ctx.attempt)
         metrics = json.loads(json.dumps(metrics, default=float))
-        if res.failure:
-            raise Rejected(reason, metrics)  # nothing to keep; the engine retries with safer settings
+        if res.failure:  # nothing to keep; the engine retries with safer settings unless the start is broken
+            raise Rejected(reason, metrics, final=bool(metrics.get("broken_start")))
         res.garment.write_npz(ctx.out_dir / files.GARMENT)
         write_ply(ctx.out_dir / files.GARMENT_PLY, res.garment.vertices, res.garment.faces)
         if cfg.preview:
@@ -196,7 +198,7 @@ def with_drape_contact(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
 @register
 class Pose(Stage):
     name = "pose"
-    code_version = "5"
+    code_version = "6"  # 6: collision resolution before the gate
     Config = PoseStageConfig
     inputs = ("drape", "bodies")
     isolate = True

@@ -39,3 +39,15 @@ def test_a_retry_rejected_again_is_kept_as_the_rejection(tmp_path, client):
     art, m = _manifest(tmp_path / "store", "retried_square", "n000")
     assert m["status"] == "rejected" and m["attempts"] == 2 and not art.ok
     assert json.loads(art.file("square.json").read_text())["attempt"] == 1  # the last attempt's files
+
+
+def test_a_final_rejection_is_not_retried(tmp_path, client):
+    """Rejected(final=True) (a broken start no setting can cure) is committed at the first attempt,
+    even in a `retry_rejected` stage with tries left."""
+    wf = toy_workflow(tmp_path, '[stages.numbers]\ncount = 1\n[stages.retried_square]\n'
+                                'final_reject_ids = ["n000"]\n')
+    run_workflow(load_workflow(wf), RunOptions(progress=False), client=client)
+    art, m = _manifest(tmp_path / "store", "retried_square", "n000")
+    assert m["status"] == "rejected" and m["attempts"] == 1 and not art.ok
+    assert m["earlier_attempts"] == []
+    assert json.loads(art.file("square.json").read_text())["attempt"] == 0

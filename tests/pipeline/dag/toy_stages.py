@@ -57,6 +57,7 @@ class SquareConfig:
     fail_ids: tuple[str, ...] = doc_field("sample ids that raise", ())
     fail_flag: str = doc_field("if set, fail_ids raise only while this file exists (a transient fault)", "")
     reject_ids: tuple[str, ...] = doc_field("sample ids that fail a quality gate", ())
+    final_reject_ids: tuple[str, ...] = doc_field("sample ids rejected for good (Rejected(final=True): no retry)", ())
     crash_ids: tuple[str, ...] = doc_field("sample ids whose process dies (isolated stages only)", ())
     sleep_s: float = doc_field("seconds each sample sleeps", 0.0)
     trace: str = doc_field("file that gets one line per execution", "")
@@ -103,6 +104,8 @@ class Square(Stage):
         result = value * value + cfg.offset
         # a retry is a different computation (as a drape's safer settings are): the file says which ran
         (ctx.out_dir / "square.json").write_text(json.dumps({"square": result, "attempt": ctx.attempt}))
+        if ctx.sample.id in cfg.final_reject_ids:
+            raise Rejected("square broken from the start", {"square": result}, final=True)
         if ctx.sample.id in cfg.reject_ids:
             raise Rejected("square too large", {"square": result})
         return {"square": result}

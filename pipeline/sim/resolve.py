@@ -1,0 +1,139 @@
+"""Collision resolution before the gate: cloth vertices that ended inside the body are pushed out
+along the body normal to the cloth's contact offset, then the garment settles a few frames with
+contact on, so the push is taken up by the cloth around it (a pushed vertex alone would leave a
+spike). Runs after draping and after posing; the gate is unchanged (no vertex inside).
+
+Why it is needed: the frame loop resolves contact per particle with penalty springs, and where
+two layers of cloth are pressed together by self-contact, or a fold is pinched in a body crease
+(armpit, hip when sitting), a few vertices end a few millimetres inside the skin although the
+drape is right everywhere else (measured: 1-21 vertices, up to 19 mm, in sit and arms-up poses).
+
+Counted and recorded per world (`ResolveReport`): how many vertices were inside before the pass
+and how deep, the rounds and frames it took, and how many were left inside after the last settle
+(those get a last push without settling, also counted). A vertex inside two overlapping parts of
+the posed body (winding number above 1.5: an LBS thigh sunk into the belly) has no outside
+position nearby and is left alone, as the gate leaves it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .config import DrapeConfig
+from .garment import ClothMesh
+
+
+@dataclass
+class ResolveReport:
+    """One world's collision-resolution work: `inside` vertices inside the body before the pass and
+    their `max_depth` (m); `rounds` push-and-settle rounds and `frames` simulated in all; `final_push`
+    vertices still inside after the last round, pushed out without settling."""
+
+    inside: int = 0
+    max_depth: float = 0.0
+    rounds: int = 0
+    frames: int = 0
+    final_push: int = 0
+
+    def metrics(self) -> dict:
+        return {"resolve_inside": self.inside, "resolve_max_depth": self.max_depth, "resolve_rounds": self.rounds,
+                "resolve_frames": self.frames, "resolve_final_push": self.final_push}
+
+
+def inside_body(x: np.ndarray, body_v: np.ndarray, body_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ids (K,), depths (K,) m) of points x (N, 3) inside the closed skin (winding number in
+    (0.5, 1.5], the gate's own test: `quality.penetration`)."""
+    import igl
+
+    bv, bf = np.asarray(body_v, np.float64), np.asarray(body_f, np.int64)
+    x = np.asarray(x, np.float64)
+    w = igl.fast_winding_number(bv, bf, x)
+    ids = np.nonzero((w > 0.5) & (w <= 1.5))[0]
+    if not len(ids):
+        return ids, np.zeros(0)
+    d = igl.signed_distance(x[ids], bv, bf, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)[0]
+    return ids, np.abs(d)
+
+
+def push_out(x: np.ndarray, ids: np.ndarray, body_v: np.ndarray, body_f: np.ndarray, offset: float) -> np.ndarray:
+    """Points x (N, 3) with rows `ids` moved to their closest skin point plus `offset` (m) along
+    that face's outward normal (corners counter-clockwise from outside); the rest unchanged."""
+    import igl
+
+    from .newton_backend import unit_normals  # numpy only
+
+    out = np.array(x, np.float64)
+    if not len(ids):
+        return out
+    bv, bf = np.asarray(body_v, np.float64), np.asarray(body_f, np.int64)
+    _, face, closest = igl.signed_distance(out[ids], bv, bf, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)[:3]
+    out[ids] = closest + offset * unit_normals(bv[bf[face]])
+    return out
+
+
+def _settle_frames(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodies_v, bodies_f, cfg: DrapeConfig,
+                   self_contact: bool, device: str) -> list[np.ndarray]:
+    """The garments (at positions xs[w]) after `cfg.resolve.frames` frames at rest on their static
+    bodies, contact, gravity and the waist's hold on; one model for the group."""
+    from .draping import pin_vertices, skin_attachment
+    from .newton_backend import ClothSim, WorldSpec
+
+    specs = []
+    for g, x, bv, bf in zip(garments, xs, bodies_v, bodies_f):
+        cloth = ClothMesh(x, g.faces, g.face_uv, g.face_panel, g.vertex_label, g.panel_names, g.label_names,
+                          g.weld_map)
+        pins = pin_vertices(g, cfg.pins.hold_labels)
+        skin = skin_attachment(x[pins], bv, bf) if len(pins) else None
+        specs.append(WorldSpec(cloth, bv, bf, None, pins, skin))
+    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device, cfg.self_contact if self_contact else None)
+    sim.set_contact(cfg.contact.ke, cfg.contact.mu)
+    sim.set_pins(cfg.pins.hold_ke)
+    sim.set_gravity(cfg.solver.gravity)
+    sim.air_damping = cfg.solver.air_damping
+    for _ in range(cfg.resolve.frames):
+        sim.step_frame()
+    return sim.positions()
+
+
+def resolve_batch(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodies_v: Sequence[np.ndarray],
+                  bodies_f: Sequence[np.ndarray], cfg: DrapeConfig, self_contact: Sequence[bool],
+                  device: str = "cpu", skip: Sequence[bool] | None = None) -> tuple[list[np.ndarray], list[ResolveReport]]:
+    """Resolve every world w: garment topology garments[w] at positions xs[w] (N_w, 3) on the
+    static body bodies_v[w] (V, 3) / bodies_f[w]; `self_contact[w]` as the world was simulated;
+    `skip[w]` worlds (failed ones) are returned as they are. Worlds that need a round settle
+    together, one model per self-contact setting (a world's result does not depend on its batch
+    mates). Returns (positions per world, ResolveReport per world)."""
+    r = cfg.resolve
+    offset = cfg.cloth.radius + cfg.contact.margin if r.offset is None else r.offset
+    out = [np.array(x, np.float64) for x in xs]
+    reports = [ResolveReport() for _ in xs]
+    skip = skip or [False] * len(xs)
+    live = [w for w in range(len(xs)) if not skip[w]] if r.enabled else []
+    for round_ in range(r.rounds + 1):
+        todo = []
+        for w in live:
+            ids, depth = inside_body(out[w], bodies_v[w], bodies_f[w])
+            if round_ == 0:
+                reports[w].inside, reports[w].max_depth = int(len(ids)), float(depth.max(initial=0.0))
+            if not len(ids):
+                continue
+            out[w] = push_out(out[w], ids, bodies_v[w], bodies_f[w], offset)
+            if round_ == r.rounds:  # the last check: push without settling
+                reports[w].final_push = int(len(ids))
+            else:
+                todo.append(w)
+        if not todo:
+            break
+        for sc in sorted({bool(self_contact[w]) for w in todo}):
+            group = [w for w in todo if bool(self_contact[w]) == sc]
+            settled = _settle_frames([garments[w] for w in group], [out[w] for w in group],
+                                     [bodies_v[w] for w in group], [bodies_f[w] for w in group], cfg, sc, device)
+            for w, x in zip(group, settled):
+                if np.isfinite(x).all():  # a round that blew up keeps the pushed positions (the gate judges)
+                    out[w] = x
+                reports[w].rounds += 1
+                reports[w].frames += r.frames
+        live = todo
+    return out, reports
