@@ -10,8 +10,9 @@ Typical use (a DAG stage):
 
 Modules, one job each: model (data classes, JSON), curves (edge geometry), validate, frames
 (landmarks and part frames), rotations, ops (mirroring), programs/ (garment programs and their
-design dataclasses), sampler, garmentcode + gc_import (interchange), triangulate, placement,
-boxmesh, draw.
+design dataclasses), sampler, garmentcode + gc_import (interchange), gc_fix + gc_frame +
+waistline (imported files onto a body; imported: the whole import in one call), triangulate,
+spacing, placement, boxmesh, draw.
 """
 from core.lazy import lazy_exports
 
@@ -32,4 +33,5 @@ __all__, __getattr__, __dir__ = lazy_exports(__name__, {
     "TriangulationConfig": "triangulate", "TriangulationError": "triangulate",
     "triangulate_polygon": "triangulate",
     "ValidationConfig": "validate", "pattern_issues": "validate", "validate_pattern": "validate",
+    "imported_box_mesh": "imported", "label_waistline": "waistline",
 })

@@ -1,9 +1,10 @@
 """Box mesh: every panel triangulated at a target edge length, placed around the body, with the
 per-vertex panel id, 2-D rest coordinates and the stitched vertex pairs a cloth simulator needs.
 
-Both edges of a stitch get the same vertex count (the longer edge's), so stitch_pairs pairs
-vertex k of one edge with vertex k (or n-k for reversed seams) of the other. Vertices are not
-merged across panels: the simulator closes the seams.
+Both edges of a stitch get the same vertex count (the longer edge's) at the same arc-length
+fractions (spacing.py), so stitch_pairs pairs vertex k of one edge with vertex k (or n-k for
+reversed seams) of the other and a gathered seam's difference is spread evenly along it. Vertices
+are not merged across panels: the simulator closes the seams.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from . import curves
 from .frames import complete_landmarks
 from .model import Pattern, PatternError
 from .placement import PlacementConfig, body_groups, place_panel
+from .spacing import BoundarySpacing
 from .triangulate import TriangulationConfig, TriangulationError, triangle_angles, triangulate_polygon
 
 
@@ -94,23 +96,26 @@ class BoxMesh:
 
 
 def edge_segment_counts(pattern: Pattern, h: float) -> dict[tuple[str, int], int]:
-    """Segments per (panel, edge): ceil(length / h), the same on both sides of each stitch."""
-    n = {}
-    for p in pattern.panels:
-        for i, L in enumerate(curves.panel_edge_lengths(p)):
-            n[(p.name, i)] = max(1, int(np.ceil(L / h - 1e-9)))
-    for st in pattern.stitches:
-        a, b = (st.a.panel, st.a.edge), (st.b.panel, st.b.edge)
-        n[a] = n[b] = max(n[a], n[b])
-    return n
+    """Segments per (panel, edge): ceil(length / h), the same on both sides of each stitch, more
+    on edges graded next to a much shorter neighbour (spacing.BoundarySpacing)."""
+    sp = BoundarySpacing(pattern, h)
+    return {key: sp.count(key) for key in sp.lengths}
 
 
-def _panel_mesh(panel, counts, h, tcfg: TriangulationConfig):
+def _edge_points(panel, i: int, spacing: BoundarySpacing) -> np.ndarray:
+    """The edge's box-mesh vertices (n + 1, 2), start to end."""
+    key = (panel.name, i)
+    if spacing.uniform(key):  # exactly the even spacing the box mesh always had
+        return curves.resample_edge(*panel.edge_endpoints(i), panel.edges[i], spacing.count(key))
+    return curves.resample_edge_at(*panel.edge_endpoints(i), panel.edges[i], spacing.fractions(key))
+
+
+def _panel_mesh(panel, spacing: BoundarySpacing, h, tcfg: TriangulationConfig):
     """(uv (N, 2), tris, boundary index of each edge's points [(n_i + 1,) ...], edge of each
     boundary point) for one panel."""
     pts, edge_pts, owner, start = [], [], [], 0
-    for i, e in enumerate(panel.edges):
-        seg = curves.resample_edge(*panel.edge_endpoints(i), e, counts[(panel.name, i)])[:-1]
+    for i in range(len(panel.edges)):
+        seg = _edge_points(panel, i, spacing)[:-1]
         pts.append(seg)
         owner.append(np.full(len(seg), i))
         edge_pts.append(start + np.arange(len(seg) + 1))
@@ -127,34 +132,30 @@ def _panel_mesh(panel, counts, h, tcfg: TriangulationConfig):
 
 def triangulate_pattern(pattern: Pattern, cfg: BoxMeshConfig = BoxMeshConfig()) -> dict[str, tuple]:
     """Rest meshes of every panel: name -> (uv (N, 2), triangles (T, 3), per edge the indices of
-    its n_i + 1 boundary points, per boundary point its edge). Stitched edges get equal counts;
-    an edge Delaunay cannot recover is split finer (with its stitch partner) and retried."""
+    its n_i + 1 boundary points, per boundary point its edge). Stitched edges get equal counts
+    (spacing.BoundarySpacing, graded where a tiny edge meets a long one); an edge Delaunay cannot
+    recover is split finer (with its stitch partner) and retried."""
     tcfg = TriangulationConfig(clearance=cfg.lattice_clearance, smoothing_iterations=cfg.smoothing_iterations,
                                min_angle=cfg.refine_below)
-    counts = edge_segment_counts(pattern, cfg.edge_length)
-    partner = {}
-    for st in pattern.stitches:
-        partner[(st.a.panel, st.a.edge)] = (st.b.panel, st.b.edge)
-        partner[(st.b.panel, st.b.edge)] = (st.a.panel, st.a.edge)
+    spacing = BoundarySpacing(pattern, cfg.edge_length)
     meshes = {}
     for p in pattern.panels:
         for attempt in range(4):
             try:
-                meshes[p.name] = _panel_mesh(p, counts, cfg.edge_length, tcfg)
+                meshes[p.name] = _panel_mesh(p, spacing, cfg.edge_length, tcfg)
                 break
             except TriangulationError as e:
                 if attempt == 3:
                     raise PatternError(f"panel '{p.name}': could not triangulate its outline ({e})",
                                        [(p.name, None, str(e))]) from e
-                owner = np.concatenate([np.full(counts[(p.name, i)], i) for i in range(len(p.edges))])
+                owner = np.concatenate([np.full(spacing.count((p.name, i)), i) for i in range(len(p.edges))])
                 for i in set(owner[e.segments].tolist()):  # refine the offending edges (and partners)
-                    for key in ((p.name, i), partner.get((p.name, i))):
-                        if key is not None:
-                            counts[key] *= 2
+                    spacing.refine((p.name, i))
         # a refined stitched edge invalidates its partner panel if that was meshed already
-        stale = [q for q in meshes if any(counts[(q, j)] != meshes[q][2][j].size - 1 for j in range(len(meshes[q][2])))]
+        stale = [q for q in meshes
+                 if any(spacing.count((q, j)) != meshes[q][2][j].size - 1 for j in range(len(meshes[q][2])))]
         for q in stale:
-            meshes[q] = _panel_mesh(pattern.panel(q), counts, cfg.edge_length, tcfg)
+            meshes[q] = _panel_mesh(pattern.panel(q), spacing, cfg.edge_length, tcfg)
     return meshes
 
 

@@ -79,6 +79,20 @@ def resample_edge(p0, p1, edge: Edge, segments: int) -> np.ndarray:
     return out
 
 
+def resample_edge_at(p0, p1, edge: Edge, fractions: np.ndarray) -> np.ndarray:
+    """Points at arc-length fractions (k,) in [0, 1] of the edge (endpoints exact): (k, 2)."""
+    f = np.asarray(fractions, float)
+    if edge.kind == "line":
+        out = eval_edge(p0, p1, edge, f)
+    else:
+        t = np.linspace(0.0, 1.0, DENSE * 4 + 1)
+        pts = eval_edge(p0, p1, edge, t)
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        out = eval_edge(p0, p1, edge, np.interp(f * s[-1], s, t))
+    out[f == 0.0], out[f == 1.0] = p0, p1
+    return out
+
+
 def panel_edge_lengths(panel: Panel) -> np.ndarray:
     """Arc length of every edge of `panel`: (n,)."""
     return np.array([edge_length(*panel.edge_endpoints(i), e) for i, e in enumerate(panel.edges)])

@@ -176,13 +176,15 @@ def part_axes(pattern: Pattern, parts: Mapping[str, str]) -> dict[str, tuple[np.
 
 
 def min_corner_angle(pattern: Pattern, n: int = 64) -> float:
-    """Smallest interior corner angle (degrees) between consecutive edges of any panel: no
-    triangulation of that panel can have a smaller largest-minimum angle (dart tips are sharp)."""
+    """Smallest interior angle (degrees) of a convex corner between consecutive edges of any panel
+    (counter-clockwise outlines): no triangulation of that panel can have a smaller largest-minimum
+    angle. Reflex corners (a dart's tip, cut into the outline at ~350 deg) do not limit it: the
+    material around them triangulates as well as anywhere."""
     worst = 180.0
     for p in pattern.panels:
         dense = [curves.dense_edge(*p.edge_endpoints(i), e, n) for i, e in enumerate(p.edges)]
         for i in range(len(dense)):
             t0, t1 = dense[i - 1][-1] - dense[i - 1][-2], dense[i][1] - dense[i][0]
-            c = -t0 @ t1 / max(np.linalg.norm(t0) * np.linalg.norm(t1), 1e-300)
-            worst = min(worst, float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))))
+            turn = float(np.degrees(np.arctan2(t0[0] * t1[1] - t0[1] * t1[0], t0 @ t1)))  # > 0: a left turn
+            worst = min(worst, 180.0 - turn)
     return worst

@@ -12,10 +12,12 @@ Files per sample:
   box_mesh.npz       vertices, faces, panel_id, rest_uv, stitch_pairs, ... (see BoxMesh)
   box_mesh.ply       the placed panels (panel_id and uv as vertex properties)
 
-Imported files are validated with the imported seam tolerance and their panels moved from the
-file's body frame onto this body by estimated landmarks (gc_frame.map_onto_body). Every box mesh,
-drafted or imported, then passes two gates (Rejected with metrics otherwise): no vertex inside the
-body, and every panel wrapped around its body part (wrapgate.wrap_issues).
+Imported files go through imported.imported_box_mesh: validated with the imported seam tolerance
+(gathers up to 60%), their panels moved from the file's body frame onto this body by estimated
+landmarks (gc_frame.map_onto_body), a lower garment's waistline labelled so the simulator holds it
+up (waistline.label_waistline; metric waist_edges). Every box mesh, drafted or imported, then
+passes two gates (Rejected with metrics otherwise): no vertex inside the body, and every panel
+wrapped around its body part (wrapgate.wrap_issues).
 """
 from __future__ import annotations
 
@@ -50,7 +52,8 @@ class PatternsConfig:
     clearance: float = doc_field("gap between the placed panels and the body (m)", 0.02)
     stitch_tolerance: float = doc_field("largest relative length difference of stitched edges (drafted patterns)", 0.01)
     imported_stitch_tolerance: float = doc_field(
-        "the same for imported files (GarmentCode eases and gathers seams by up to ~25%)", 0.3)
+        "the same for imported files (GarmentCode eases seams and gathers them by up to ~55%, a skirt onto its "
+        "waistband; the box mesh spreads the difference evenly along the seam)", 0.6)
 
     def design_block(self) -> dict[str, Any]:
         block: dict[str, Any] = {"types": "all" if self.types == ("all",) else list(self.types), "count": self.count,
@@ -89,23 +92,20 @@ def _design_ids(cfg: PatternsConfig) -> list[tuple[str, dict[str, Any]]]:
 
 
 def _design_and_pattern(cfg: PatternsConfig, params: dict, measurements: dict, shared_rng):
-    from . import build_pattern, design_from_dict, read_garmentcode, sample_designs
+    """(design dict, pattern) of a sampled or listed design."""
+    from . import build_pattern, design_from_dict, sample_designs
 
     if params["source"] == "sampled":
         design = sample_designs(cfg.design_block(), shared_rng("designs"))[params["index"]]
-        return design.to_dict(), build_pattern(design, measurements)
-    if params["source"] == "listed":
+    else:
         design = design_from_dict(cfg.designs[params["index"]])
-        return design.to_dict(), build_pattern(design, measurements)
-    if file_sha256(params["file"]) != params["sha256"]:
-        raise RuntimeError(f"{params['file']} changed since the run was planned; rerun to replan")
-    return {"type": "garmentcode", "file": Path(params["file"]).name}, read_garmentcode(params["file"])
+    return design.to_dict(), build_pattern(design, measurements)
 
 
 @register
 class Patterns(Stage):
     name = "patterns"
-    code_version = "6"  # 6: placement rotations from core.rotations (the last bit of some rotvecs differs)
+    code_version = "7"  # 7: imported lower garments get waist labels, graded spacing at tiny edges, 60% gathers
     Config = PatternsConfig
     inputs = ("bodies",)
     dependencies = ("numpy", "scipy", "libigl")
@@ -129,35 +129,28 @@ class Patterns(Stage):
         from pipeline.bodies import artifact as body_files
         from pipeline.bodies.artifact import BodyArtifact
 
-        from . import (BoxMeshConfig, PatternError, PlacementConfig, ValidationConfig, build_box_mesh,
-                       landmarks_from_joints, validate_pattern)
-        from .gc_frame import map_onto_body
-        from .layout import min_corner_angle
+        from . import (BoxMeshConfig, PlacementConfig, ValidationConfig, build_box_mesh, landmarks_from_joints,
+                       validate_pattern)
+        from .imported import imported_box_mesh
         from .wrapgate import wrap_issues
 
         body = BodyArtifact(inputs["bodies"][0])
-        measurements = body.measurements
-        design, pattern = _design_and_pattern(cfg, ctx.sample.params, measurements, ctx.shared_rng)
-        imported = ctx.sample.params["source"] == "garmentcode"
-        source = ctx.sample.params.get("file")
-        validate_pattern(pattern, ValidationConfig(length_tol=cfg.stitch_tolerance, imported=imported,
-                                                   imported_length_tol=cfg.imported_stitch_tolerance), source=source)
         body_v, body_f, _ = read_ply(body.path(body_files.CANONICAL))
         shell = largest_component_faces(body_f)  # the skin: eyes and tongue are separate shells
         landmarks = landmarks_from_joints(POSE_JOINTS, body.joints())
-        frame_info = {}
-        if imported:  # the file's panels sit on its own body: move them onto this one
-            pattern, frame_info = map_onto_body(pattern, landmarks)
-        min_angle = BoxMeshConfig().min_angle
-        if imported:  # darts end in sharp tips: no triangle there can beat the tip's own angle
-            min_angle = min(min_angle, 0.8 * min_corner_angle(pattern))
-        try:
+        params = ctx.sample.params
+        source = params.get("file")
+        imported, info = params["source"] == "garmentcode", {}
+        if imported:  # the file's panels sit on its own body: imported_box_mesh moves them onto this one
+            if file_sha256(source) != params["sha256"]:
+                raise RuntimeError(f"{source} changed since the run was planned; rerun to replan")
+            design = {"type": "garmentcode", "file": Path(source).name}
+            pattern, box, info = imported_box_mesh(source, body_v, shell, landmarks, cfg)
+        else:
+            design, pattern = _design_and_pattern(cfg, params, body.measurements, ctx.shared_rng)
+            validate_pattern(pattern, ValidationConfig(length_tol=cfg.stitch_tolerance))
             box = build_box_mesh(pattern, body_v, shell, landmarks, BoxMeshConfig(
-                edge_length=cfg.edge_length, placement=PlacementConfig(clearance=cfg.clearance), min_angle=min_angle))
-        except PatternError as exc:
-            if source:
-                raise PatternError(f"GarmentCode file '{source}': {exc}", exc.issues) from None
-            raise
+                edge_length=cfg.edge_length, placement=PlacementConfig(clearance=cfg.clearance)))
         files.write_patterns(ctx.out_dir, design, pattern, box, landmarks)
         wn = igl.winding_number(body_v, shell, box.vertices)
         metrics = {"garment_type": design["type"], "vertices": int(len(box.vertices)), "faces": int(len(box.faces)),
@@ -167,10 +160,11 @@ class Patterns(Stage):
         reasons, wrap_metrics = wrap_issues(pattern, box, landmarks)
         metrics.update(wrap_metrics)
         if imported:
-            metrics["import_fixes"] = len(pattern.meta.get("import_fixes", ()))
-        if frame_info:
-            metrics.update(frame_kind=frame_info["source_kind"], frame_shift=frame_info["frame_shift"],
-                           frame_scale=frame_info["frame_scale"])
+            metrics.update(import_fixes=len(info["import_fixes"]), waist_edges=len(info["waist_edges"]))
+        if info.get("frame"):
+            frame = info["frame"]
+            metrics.update(frame_kind=frame["source_kind"], frame_shift=frame["frame_shift"],
+                           frame_scale=frame["frame_scale"])
         if metrics["inside_body"]:
             raise Rejected(f"{metrics['inside_body']} box-mesh vertices start inside the body", metrics)
         if reasons:

@@ -13,7 +13,9 @@ Method, for a closed boundary polyline already resampled at spacing ~h:
     its triangles' circumcentres, optimal-Delaunay style) on the fixed connectivity, then one
     re-triangulation (Delaunay flips whatever the moves made non-Delaunay);
  5. Delaunay refinement of any triangle still below the minimum angle (circumcentre insertion,
-    as in Ruppert's algorithm but never splitting the boundary, whose points stitches share).
+    as in Ruppert's algorithm but never splitting the boundary, whose points stitches share);
+    where the boundary is graded far below h (spacing.py: a tiny edge), later rounds space the
+    insertions by the triangles' own size and fall back to centroids (_insertion_points).
 Boundary points (the first M output points) never move, so stitched edges keep their vertices.
 """
 from __future__ import annotations
@@ -193,28 +195,97 @@ def _smooth_step(pts, tris, m):
     return new
 
 
-def _refine(pts, tris, m, boundary, dist, h, min_angle, rounds: int = 6):
-    """Delaunay refinement: insert the circumcentres of triangles with an angle below
-    `min_angle` (skipping any that would fall outside or crowd a boundary segment), re-triangulate,
-    repeat. Repairs the slivers that arise where the boundary is much finer than h."""
-    for _ in range(rounds):
-        bad = triangle_angles(pts, tris).min(1) < min_angle
-        if not bad.any():
-            break
-        cc = _circumcentres(pts, tris[bad])
-        cc = cc[points_in_polygon(cc, boundary)]
-        # keep a new point off every boundary segment's diametral circle (it stays recoverable)
-        seg_mid = 0.5 * (boundary + np.roll(boundary, -1, axis=0))
-        seg_rad = 0.5 * np.linalg.norm(np.roll(boundary, -1, axis=0) - boundary, axis=1)
-        if len(cc):
-            d, j = cKDTree(seg_mid).query(cc, k=min(4, len(seg_mid)))
-            cc = cc[(d > 1.05 * seg_rad[j]).all(axis=1)]
+def _spread(cc, r, pts):
+    """Candidate points (K, 2), each with its own scale r (K,): at most one per neighbourhood of
+    that size and none within 0.3 r of an existing point, largest scale first."""
+    near = cKDTree(pts).query(cc)[0]
+    kept: list[int] = []
+    for i in np.argsort(-r, kind="stable"):
+        if near[i] > 0.3 * r[i] and all(np.linalg.norm(cc[i] - cc[j]) > 0.5 * min(r[i], r[j]) for j in kept):
+            kept.append(int(i))
+    return cc[kept]
+
+
+def _off_boundary(p, boundary, exact: bool = False):
+    """Points (K, 2) inside the polygon and off the diametral circles of boundary segments, so the
+    segments stay Delaunay edges once they are inserted: bool (K,). The circles of the 4 nearest
+    segment midpoints, or (`exact`) of every segment: where segment lengths vary a lot, a long
+    segment's circle reaches past the short segments' midpoints."""
+    seg_mid = 0.5 * (boundary + np.roll(boundary, -1, axis=0))
+    seg_rad = 0.5 * np.linalg.norm(np.roll(boundary, -1, axis=0) - boundary, axis=1)
+    ok = points_in_polygon(p, boundary)
+    if not ok.any():
+        return ok
+    tree = cKDTree(seg_mid)
+    if exact:
+        near = tree.query_ball_point(p[ok], 1.05 * seg_rad.max())
+        ok[ok] = [all(np.linalg.norm(q - seg_mid[j]) > 1.05 * seg_rad[j] for j in js) for q, js in zip(p[ok], near)]
+    else:
+        d, j = tree.query(p[ok], k=min(4, len(seg_mid)))
+        ok[ok] = (d > 1.05 * seg_rad[j]).all(axis=1)
+    return ok
+
+
+def _insertion_points(pts, bad_tris, boundary, h, local: bool):
+    """Where to insert points for the bad triangles (K, 3). The first rounds: circumcentres off the
+    boundary, one per 0.25 h cell, none within 0.15 h of a point. `local` (later rounds, left with
+    triangles finer than the lattice next to a boundary graded down to a tiny edge, spacing.py,
+    whose circumcentres those h-sized rules keep out or that crowd a boundary segment nobody may
+    split): circumcentres spaced by their circumradius, and for those that crowd the boundary the
+    triangle's centroid, spaced by its shortest side."""
+    cc = _circumcentres(pts, bad_tris)
+    if not local:
+        cc = cc[_off_boundary(cc, boundary)]
         if len(cc):  # one point per neighbourhood, none on top of an existing point
             cc = cc[np.unique(np.round(cc / (0.25 * h)).astype(np.int64), axis=0, return_index=True)[1]]
             cc = cc[cKDTree(pts).query(cc)[0] > 0.15 * h]
-        if not len(cc):
+        return cc
+    r = np.minimum(np.linalg.norm(cc - pts[bad_tris[:, 0]], axis=1), h)
+    ok = _off_boundary(cc, boundary, exact=True)
+    tri = pts[bad_tris]
+    cen = tri.mean(axis=1)
+    side = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).min(axis=1)
+    use_cen = ~ok & _off_boundary(cen, boundary, exact=True)
+    p = np.concatenate([cc[ok], cen[use_cen]])
+    scale = np.concatenate([r[ok], 0.5 * side[use_cen]])
+    return _spread(p, scale, pts) if len(p) else p
+
+
+def _drop_crowded(pts, bad_tris, m):
+    """pts without, per bad triangle whose shortest side joins two interior points (two points
+    inserted in different rounds too close together), the later of the two; None if none."""
+    tri = pts[bad_tris]
+    side = np.linalg.norm(tri - np.roll(tri, -1, axis=1), axis=2)  # side k joins vertex k and k+1
+    k = side.argmin(axis=1)
+    rows = np.arange(len(bad_tris))
+    a, b = bad_tris[rows, k], bad_tris[rows, (k + 1) % 3]
+    drop = np.maximum(a, b)[(a >= m) & (b >= m)]
+    if not len(drop):
+        return None
+    return np.delete(pts, np.unique(drop), axis=0)
+
+
+def _refine(pts, tris, m, boundary, dist, h, min_angle, rounds: int = 6):
+    """Delaunay refinement: insert the circumcentres of triangles with an angle below
+    `min_angle` (skipping any that would fall outside or crowd a boundary segment), re-triangulate,
+    repeat. Repairs the slivers that arise where the boundary is much finer than h. Triangles still
+    bad after `rounds` rounds, or once the h-sized rules find no point to insert, get up to
+    2 x `rounds` more rounds with local spacing (_insertion_points), or where nothing can be
+    inserted, lose a crowded interior point (_drop_crowded); a mesh that is good by then (every
+    panel of our programs) never reaches them."""
+    local = False
+    for k in range(3 * rounds):
+        bad = triangle_angles(pts, tris).min(1) < min_angle
+        if not bad.any():
             break
-        cand = np.concatenate([pts, cc])
+        local = local or k >= rounds
+        cc = _insertion_points(pts, tris[bad], boundary, h, local)
+        if not len(cc) and not local:  # the h-sized rules found nothing: the local ones may
+            local = True
+            cc = _insertion_points(pts, tris[bad], boundary, h, local)
+        cand = np.concatenate([pts, cc]) if len(cc) else _drop_crowded(pts, tris[bad], m)
+        if cand is None:
+            break
         new_tris = _delaunay_inside(cand, m, boundary)
         if len(_missing_segments(new_tris, m, len(cand))):
             break

@@ -23,10 +23,12 @@ class ValidationConfig:
     (our programs: their seams are solved to be equal)."""
     imported: bool = False
     """The pattern comes from a file (GarmentCode etc.): seams use `imported_length_tol`."""
-    imported_length_tol: float = 0.3
+    imported_length_tol: float = 0.6
     """Largest relative length difference of stitched edges of imported patterns. GarmentCode
-    gathers and eases seams on purpose (up to ~25%); the box mesh gives both edges the same vertex
-    count, so the difference is spread evenly along the seam and the simulator gathers it."""
+    eases seams and gathers them on purpose (a skirt onto its waistband by ~55%, trousers by ~35%
+    in its 2021 templates); the box mesh gives both edges the same vertex count at the same
+    arc-length fractions, so the difference is spread evenly along the seam and the simulator
+    gathers it."""
     min_edge_length: float = 1e-3
     """Edges shorter than this (metres) count as zero-length."""
     curve_samples: int = 32

@@ -17,8 +17,10 @@ MEASUREMENT_KEYS = ("height", "chest", "waist", "hips", "shoulder_width", "arm_l
 # waist's height and the crotch length (total rise) trousers are drafted from. A measurement dict
 # from another tool may lack them; drafting then estimates them (programs.common).
 OPTIONAL_MEASUREMENT_KEYS = ("neck_base", "arm_root", "waist_height", "crotch_length")
-_PLAUSIBLE = {"height": (0.9, 2.3), "chest": (0.5, 1.8), "waist": (0.4, 1.8), "hips": (0.5, 1.8),
-              "shoulder_width": (0.2, 0.7), "arm_length": (0.3, 0.9), "inseam": (0.4, 1.1), "neck": (0.2, 0.6),
+# The bounds catch wrong units (cm, mm), not rare people: Anny's extreme adults reach them (height
+# phenotype 0.9, weight 0.9: 2.34 m tall, a 1.19 m inseam).
+_PLAUSIBLE = {"height": (0.9, 2.6), "chest": (0.5, 1.8), "waist": (0.4, 1.8), "hips": (0.5, 1.8),
+              "shoulder_width": (0.2, 0.7), "arm_length": (0.3, 0.9), "inseam": (0.4, 1.3), "neck": (0.2, 0.6),
               "neck_base": (0.2, 0.8), "arm_root": (0.12, 0.8), "waist_height": (0.5, 1.7),
               "crotch_length": (0.3, 1.3)}
 

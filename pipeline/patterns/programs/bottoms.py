@@ -22,15 +22,17 @@ def trouser_panels(body: Body, *, leg_length: float, hem_ratio: float, ease: flo
     leg_length: inseam-side length below the crotch (m); hem_ratio: hem girth / leg girth at the
     crotch. Returns (panels, stitches, waist edge index per panel)."""
     a = body.hips * (1 + ease) / 8                       # half of a quarter hip: crease in the middle
-    wf = body.waist * (1 + waist_ease) / 4
-    cd = body.crotch_depth
-    ce = _crotch_extension(body, a, cd, back_rise)
-    hip_d = min(body.hip_depth, 0.8 * cd)
-    leg_girth = 4 * a + 2 * ce
+    wf = body.waist * (1 + waist_ease)
+    hip_d = min(body.hip_depth, 0.8 * body.crotch_depth)
+    ce_front, ce_back = _crotch_extensions(body)
+    leg_girth = 4 * a + ce_front + ce_back
     hw = max(hem_ratio * leg_girth / 4, 0.25 * body.leg_girth(leg_length) * (1 + ease), 0.06)
+    hem_depth = body.crotch_depth + leg_length         # the hem's drop below the waist: the leg sets it
+    c = _crotch_depths(body, a, ce_front, ce_back, hw, hem_depth, back_rise)
     panels, idx = {}, {}
-    for name, rise in (("front_l", 0.0), ("back_r", back_rise)):
-        panels[name], idx[name] = _trouser_outline(name, a, wf, ce, cd, hip_d, leg_length, hw, rise, body)
+    for name, rise, ce, cd in (("front_l", 0.0, c["ce_front"], c["front"]), ("back_r", back_rise, c["ce_back"], c["back"])):
+        bottom = -hem_depth
+        panels[name], idx[name] = _trouser_outline(name, a, wf / 4, ce, cd, hip_d, bottom, hw, rise, body)
     panels["front_r"], m = mirror_panel(panels["front_l"], "front_r")
     idx["front_r"] = remap(idx["front_l"], m)
     panels["back_l"], m = mirror_panel(panels["back_r"], "back_l")
@@ -52,24 +54,66 @@ def _crotch_curve(a, ce, cd, rise) -> tuple[tuple, Edge]:
     return (-a, rise), Edge("cubic", ((-a, -0.55 * cd), (-a - 0.45 * ce, -cd)), "crotch")
 
 
-def _crotch_extension(body: Body, a, cd, back_rise) -> float:
-    """Crotch extension ce (m): the drafted hips / 16 (at least 4 cm), or, where the body's crotch
-    length is measured, the ce at which the front and back crotch seams together pass under the
-    body 7 mm off the skin (the measured length plus half a turn at the cloth's offset)."""
-    if body.crotch_length is None:
-        return max(body.hips / 16, 0.04)
-    target = body.crotch_length + np.pi * CLOTH_OFFSET
-
-    def total(ce):
-        return sum(curves.edge_length(p0, (-a - ce, -cd), e)
-                   for p0, e in (_crotch_curve(a, ce, cd, 0.0), _crotch_curve(a, ce, cd, back_rise)))
-
-    return solve_monotone(total, target, 0.04, max(0.3, body.hips / 4))
+def _crotch_length(a, ce, cd, rise) -> float:
+    p0, e = _crotch_curve(a, ce, cd, rise)
+    return curves.edge_length(p0, (-a - ce, -cd), e)
 
 
-def _trouser_outline(name, a, wf, ce, cd, hip_d, leg_length, hw, rise, body: Body):
-    """One panel in the front_l layout: crotch on the -u side, side seam on +u."""
-    bottom = -(cd + leg_length)
+def _back_drop(a, ce_front, ce_back, hw, inseam_drop) -> float:
+    """How much lower (m) the back crotch point sits than the front one so that the two inseams,
+    from the crotch points (-a - ce, -cd) to the hem corners (-hw, hem), have one length (the
+    back's longer extension would otherwise make its inseam the longer); inseam_drop: the front
+    crotch point's height above the hem (m)."""
+    run_f, run_b = a + ce_front - hw, a + ce_back - hw
+    return inseam_drop - np.sqrt(max(inseam_drop ** 2 + run_f ** 2 - run_b ** 2, 1e-12))
+
+
+def _crotch_extensions(body: Body) -> tuple[float, float]:
+    """(front, back) crotch extensions (m), the pattern-making rule GarmentCode follows: together
+    the thigh girth minus half the hips plus 5 cm of ease (what the leg ring needs beyond the four
+    hip quarters), the front's share a sixteenth of the hips, the back the rest."""
+    total = max(body.thigh - body.hips / 2 + 0.05, 0.06)
+    front = min(body.hips / 16, 0.4 * total)
+    return front, total - front
+
+
+MIN_INSEAM = 0.05  # m: the shortest inseam a deeper crotch may leave (shorts)
+
+
+def _crotch_depths(body: Body, a, ce_front, ce_back, hw, hem_depth, back_rise) -> dict[str, float]:
+    """The crotch of a trouser draft: {"front", "back"} depths (m) of the crotch points below the
+    waist and {"ce_front", "ce_back"} extensions (m). The front and back crotch seams together must
+    be the body's measured crotch length plus half a turn at the cloth's offset (they pass under
+    the body 7 mm off the skin). That length is reached by deepening the crotch from the measured
+    waist-to-crotch drop plus 1.5 cm (`Body.crotch_depth`; the hem stays where the leg length puts
+    it), as pattern makers do (the flat rise covers the belly's and the seat's curve); only where
+    the inseam would get shorter than MIN_INSEAM (shorts) are the extensions widened, and only
+    where the shallowest crotch is already too long (a short rise) are they narrowed. Why:
+    solving only the extension for that length (the former draft) gave 19 cm flaps per panel on a
+    short body, legs 1.7x the thigh that ballooned, stretched 25 cm below the feet and tangled at
+    the crotch. The back's crotch point is `_back_drop` lower. Without a measured crotch length
+    the depth is the drop."""
+    def depths(cd: float, scale: float = 1.0) -> tuple[float, float, float, float]:
+        f, b = ce_front * scale, ce_back * scale
+        return f, b, cd, cd + _back_drop(a, f, b, hw, hem_depth - cd)
+
+    def total(cd: float, scale: float = 1.0) -> float:
+        f, b, cd_f, cd_b = depths(cd, scale)
+        return _crotch_length(a, f, cd_f, 0.0) + _crotch_length(a, b, cd_b, back_rise)
+
+    cd, scale = body.crotch_depth, 1.0
+    if body.crotch_length is not None:
+        target = body.crotch_length + np.pi * CLOTH_OFFSET
+        deepest = max(min(cd + 0.3, hem_depth - MIN_INSEAM), cd)
+        cd = solve_monotone(total, target, cd, deepest)
+        if abs(total(cd) - target) > 1e-4:  # short of it at the deepest, or past it at the shallowest
+            scale = solve_monotone(lambda k: total(cd, k), target, 0.3, 4.0)
+    f, b, cd_f, cd_b = depths(cd, scale)
+    return {"front": cd_f, "back": cd_b, "ce_front": f, "ce_back": b}
+
+
+def _trouser_outline(name, a, wf, ce, cd, hip_d, bottom, hw, rise, body: Body):
+    """One panel in the front_l layout: crotch on the -u side, side seam on +u; hem at v = bottom."""
     o = Outline((-hw, bottom))
     e = {"hem": o.line((hw, bottom), "hem")}
     e["side_lo"] = o.line((a, -hip_d), "side")

@@ -80,8 +80,10 @@ def test_writers_roundtrip(dressed, tmp_path):
 @pytest.mark.parametrize("body", ["mean", "heavy"])
 def test_trouser_seams_start_together(anny_bodies, body):
     """Trouser panels wrap the pelvis above the crotch and each leg below it at rest size, so the
-    seams the sewing must close start close: the inseams meet, the crotch seams start within a
-    few centimetres (the gap between the thighs), most of the side seams within 2 cm."""
+    seams the sewing must close start close: the inseams meet (within 1 cm plus the draft's own
+    offset: the back's crotch point sits lower, so its longer extension gives an inseam of the
+    front's length), the crotch seams start within a few centimetres (the gap between the
+    thighs), most of the side seams within 2 cm."""
     v, f, lm, m = anny_bodies[body]
     pattern = build_pattern({"type": "trousers"}, m)
     mesh = build_box_mesh(pattern, v, f, lm)
@@ -92,8 +94,16 @@ def test_trouser_seams_start_together(anny_bodies, body):
         pairs = mesh.stitch_pairs[mesh.stitch_id == k]
         gap = np.linalg.norm(mesh.vertices[pairs[:, 0]] - mesh.vertices[pairs[:, 1]], axis=1)
         label = next(p for p in pattern.panels if p.name == st.a.panel).edges[st.a.edge].label
+        if label == "inseam":  # its top pair is the crotch point, where the crotch seams meet: judged with them
+            top = np.argmax(mesh.vertices[pairs[:, 0], 2])
+            gaps.setdefault("crotch", []).append(gap[top:top + 1])
+            gap = np.delete(gap, top)
         gaps.setdefault(label, []).append(gap)
     gaps = {k: np.concatenate(g) for k, g in gaps.items()}
-    assert gaps["inseam"].max() < 0.01, gaps["inseam"].max()
+    crotch_v = {n: min(y for _, y in pattern.panel(n).vertices if y > min(y for _, y in pattern.panel(n).vertices))
+                for n in ("front_l", "back_r")}
+    offset = crotch_v["front_l"] - crotch_v["back_r"]
+    assert 0 <= offset < 0.02, crotch_v
+    assert gaps["inseam"].max() < 0.01 + offset, (gaps["inseam"].max(), offset)
     assert gaps["crotch"].max() < 0.08, gaps["crotch"].max()
     assert np.median(gaps["side"]) < 0.02, np.median(gaps["side"])

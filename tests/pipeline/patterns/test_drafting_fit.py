@@ -99,16 +99,29 @@ def _crotch_seam_length(pattern) -> float:
 @pytest.mark.parametrize("garment", ["trousers", "shorts"])
 def test_crotch_seams_pass_under_the_body_at_the_extremes(extreme_bodies, garment):
     """The front and back crotch seams together are the body's measured crotch length plus half a
-    turn at the cloth's offset (they must pass under the crotch, 7 mm off the skin), and the crotch
-    lies the measured waist-to-crotch drop below the waist."""
-    from pipeline.patterns import build_pattern
+    turn at the cloth's offset (they must pass under the crotch, 7 mm off the skin); that length
+    comes from a crotch at least the measured waist-to-crotch drop (plus 1.5 cm) deep, with
+    extensions after the pattern-making rule (together the thigh minus half the hips plus 5 cm,
+    the front's the smaller), not from wide flaps; the hem stays where the leg length puts it."""
+    from pipeline.patterns import build_pattern, design_from_dict
     from pipeline.patterns.programs.common import CLOTH_OFFSET
 
     for beta, v, faces, joints, m in extreme_bodies:
         pattern = build_pattern({"type": garment}, m)
         length = _crotch_seam_length(pattern)
         assert length == pytest.approx(m["crotch_length"] + np.pi * CLOTH_OFFSET, abs=2e-3), f"body {beta}"
-        front = next(p for p in pattern.panels if p.name == "front_l")
         depth = m["waist_height"] - m["inseam"] + 0.015      # 1.5 cm of ease below the crotch
-        crotch_v = min(y for _, y in front.vertices if y > -depth - 0.03)  # the crotch point, not the hem
-        assert crotch_v == pytest.approx(-depth, abs=1e-6), f"body {beta}"
+        hem = depth + design_from_dict({"type": garment}).length * m["inseam"]
+        ext = {}
+        for name in ("front_l", "back_r"):
+            p = pattern.panel(name)
+            u = np.array([x for x, _ in p.vertices])
+            crotch_v = min(y for _, y in p.vertices if y > -hem + 1e-6)  # the crotch point, not the hem
+            assert -depth - 0.3 <= crotch_v <= -depth + 1e-6, f"body {beta} {name}"
+            assert min(y for _, y in p.vertices) == pytest.approx(-hem, abs=1e-6), f"body {beta} {name}"
+            a = m["hips"] * (1 + design_from_dict({"type": garment}).ease) / 8
+            ext[name] = -u.min() - a
+        assert 0 < ext["front_l"] < ext["back_r"], (beta, ext)
+        rule = 0.6 * m["hips"] - m["hips"] / 2 + 0.05
+        limit = 1.0 if garment == "trousers" else 1.5   # shorts may widen them where the inseam runs out
+        assert sum(ext.values()) <= limit * rule + 1e-6, (beta, ext, rule)

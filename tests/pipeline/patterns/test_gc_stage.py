@@ -1,5 +1,6 @@
-"""A pure GarmentCode file (cm, Y up, soles at 0, clockwise back, no extension block) through the
-`patterns` stage: mapped onto each body, gated, and reported with the frame and wrap metrics."""
+"""A pure GarmentCode file (cm, Y up, soles at 0, clockwise back, no extension block, no labels)
+through the `patterns` stage: mapped onto each body, its waist labelled, gated, and reported with
+the frame, waist and wrap metrics."""
 from __future__ import annotations
 
 import json
@@ -22,6 +23,9 @@ def test_pure_garmentcode_file_is_mapped_and_gated(tmp_path):
     spec = to_garmentcode(build_pattern({"type": "skirt", "style": "pencil"}, SMALL), nominal_landmarks(SMALL),
                           extension=False)
     mirror_panel(spec, "skirt_back")
+    for panel in spec["pattern"]["panels"].values():  # as GarmentCode's templates come: no waist label
+        for e in panel["edges"]:
+            e.pop("label", None)
     spec["pattern"]["stitches"][0][0]["edge"] = 99
     broken = tmp_path / "broken_skirt.json"
     broken.write_text(json.dumps(spec))
@@ -35,7 +39,7 @@ def test_pure_garmentcode_file_is_mapped_and_gated(tmp_path):
         m = json.loads((art / "manifest.json").read_text())["metrics"]
         assert m["frame_kind"] == "lower" and m["frame_shift"][2] < -0.5   # from soles-at-0 down onto the body
         assert m["wrap_min_inside"] >= 0.9 and m["wrap_min_facing"] >= 0.5 and m["inside_body"] == 0
-        assert m["import_fixes"] == 1                                     # the mirrored back
+        assert m["import_fixes"] == 3 and m["waist_edges"] == 2           # the mirrored back, two waist edges
     from pipeline.patterns import PatternError, read_garmentcode
     try:
         read_garmentcode(broken)
