@@ -125,10 +125,10 @@ def write_sheet(path, row_labels: Sequence[str], col_labels: Sequence[str],
 
 
 def write_coverage_sheets(recs: list[dict], bodies: list[str], poses: list[str], out: Path,
-                          drape_px: int, pose_px: int) -> list[str]:
-    """drape_sheet.png (rows type/design, columns body; the reference cell on top) and
-    pose_sheet.png (rows type/design, columns body x pose) from coverage cell records (recs[0]:
-    the reference; each with "dir" holding drape.png / pose_<name>.png)."""
+                          drape_px: int, pose_px: int, prefix: str = "") -> list[str]:
+    """<prefix>drape_sheet.png (rows type/design, columns body; the reference cell on top) and
+    <prefix>pose_sheet.png (rows type/design, columns body x pose) from coverage cell records
+    (recs[0]: the reference; each with "dir" holding drape.png / pose_<name>.png)."""
     def tile(r, stem, ok_text, entry, prefix=""):
         if entry["ok"] is None:
             return {"image": None, "ok": None, "text": entry["reason"]}
@@ -147,12 +147,12 @@ def write_coverage_sheets(recs: list[dict], bodies: list[str], poses: list[str],
     tiles += [[tile(by_cell[(t, d, b)], "drape", drape_text(by_cell[(t, d, b)]), by_cell[(t, d, b)]["drape"])
                for b in bodies] for t, d in rows]
     labels = ["reference: tshirt default on the mean body"] + [f"{t} {d}" for t, d in rows]
-    files = [str(write_sheet(out / "drape_sheet.png", labels, bodies, tiles, drape_px,
+    files = [str(write_sheet(out / f"{prefix}drape_sheet.png", labels, bodies, tiles, drape_px,
                              "coverage: drapes at the product gates (red border = failed, with the reason)"))]
     if poses:
         cols = [f"{b} / {p}" for b in bodies for p in poses]
         tiles = [[tile(by_cell[(t, d, b)], f"pose_{p}", "ok", by_cell[(t, d, b)]["poses"][p])
                   for b in bodies for p in poses] for t, d in rows]
-        files.append(str(write_sheet(out / "pose_sheet.png", [f"{t} {d}" for t, d in rows], cols, tiles, pose_px,
+        files.append(str(write_sheet(out / f"{prefix}pose_sheet.png", [f"{t} {d}" for t, d in rows], cols, tiles, pose_px,
                                      "coverage: posed drapes (red border = failed the gate, grey = drape failed)")))
     return files

@@ -26,8 +26,20 @@ device, frame budgets, poses, the simulator and pattern sources) are unchanged.
     python benchmarks/coverage.py                                   # CPU default: 9 types x 1 x 4 bodies, walk
     python benchmarks/coverage.py --types tshirt --bodies 1 --poses walk --edge-length 0.03 --quick   # develop
     python benchmarks/coverage.py --full --device cuda --workers 4  # GPU: 9 x 3 designs x 9 bodies x 4 poses
-    options: --designs K --bodies N|name,name --poses walk,sit,arms_up --types tshirt,skirt --seed 0
+    python benchmarks/coverage.py --types none --garmentcode DIR --gc-bodies 2   # imported patterns only
+    bash benchmarks/coverage_device.sh 540 --bodies 2 --poses walk,sit,arms_up --garmentcode DIR   # 16 CPU cores
+    options: --designs K --bodies N|name,name --poses walk,sit,arms_up --types tshirt,skirt|none --seed 0
              --device cpu|cuda --edge-length 0.01 --workers N --out DIR --quick --reuse-stale
+             --garmentcode FILE|DIR ... --gc-bodies N|names --gc-poses none|walk,...
+
+Imported row (--garmentcode): every GarmentCode file given (or every *.json in a folder given),
+through the patterns stage's own import onto each body (`pipeline.patterns.imported`: validation
+with the imported seam tolerance, the frame mapping, the waistline of lower garments, the box
+mesh), then the same drape, retry and gate; drape only unless --gc-poses. Its figures are
+reported apart ("imported" in the JSON, imported_drape_sheet.png) and keyed on the file's
+content, never its path. The project ships no third-party files: fetch GarmentCode's own
+(assets/Patterns/*_specification.json of maria-korosteleva/GarmentCode, and the 2021 dataset's
+templates, data_generation/Patterns/*/*.json of maria-korosteleva/Garment-Pattern-Generator).
 
 Cost (measured on the shared 2-core CPU machine, load ~2): a T-shirt box mesh at 0.01 m has ~7.1k
 vertices and steps at ~0.9 s per frame (0.03 m: ~0.8k vertices, ~0.11 s per frame); a default drape
@@ -177,12 +189,19 @@ def make_body(name: str) -> dict:
 
 
 def make_box(design: dict, body: dict, edge: float):
-    """(pattern, box mesh) as the patterns stage makes them; raises on a pattern error."""
+    """(pattern, box mesh) as the patterns stage makes them; raises on a pattern error. An
+    imported design ({"type": "garmentcode", "path": ...}) goes through the stage's own import
+    onto the body (validation, frame mapping, waistline, box mesh), the others are drafted."""
     from pipeline.patterns import (BoxMeshConfig, PlacementConfig, ValidationConfig, build_box_mesh, build_pattern,
                                    validate_pattern)
     from pipeline.patterns.stage import PatternsConfig
 
-    pc = PatternsConfig()
+    pc = PatternsConfig(edge_length=edge)
+    if design["type"] == "garmentcode":
+        from pipeline.patterns.imported import imported_box_mesh
+
+        pattern, box, _ = imported_box_mesh(design["path"], body["v"], body["shell"], body["landmarks"], pc)
+        return pattern, box
     pattern = build_pattern(design, body["measurements"])
     validate_pattern(pattern, ValidationConfig(length_tol=pc.stitch_tolerance))
     return pattern, build_box_mesh(pattern, body["v"], body["shell"], body["landmarks"],
@@ -235,7 +254,7 @@ def drape_with_retry(box, body: dict, cfg, device: str) -> tuple[dict, object]:
                                           attempt=attempt)
         attempts.append({"settings": ("default", "safer")[attempt], "ok": ok, "reason": reason, "seconds": seconds,
                          "metrics": _jsonable(metrics)})
-        if ok:
+        if ok or metrics.get("broken_start"):  # the stage does not retry a tangled start either
             break
     for a in attempts:
         a["kind"] = "ok" if a["ok"] else failure_kind(a["reason"])
@@ -305,10 +324,10 @@ def run_cell(spec: dict) -> dict:
         rec["poses"].update({p: {"ok": None, "reason": "skipped: drape failed", "kind": "skipped"} for p in todo})
     elif todo:
         garment = garment or ClothMesh.read_npz(cell_dir / "garment.npz")
-        from pipeline.sim.stage import with_drape_contact
+        from pipeline.sim.stage import with_drape_settings
 
         drape_metrics = (rec["drape"].get("attempts") or [{}])[-1].get("metrics", {})
-        results, frames = pose_cells(garment, body, todo, with_drape_contact(pose_cfg, drape_metrics), device,
+        results, frames = pose_cells(garment, body, todo, with_drape_settings(pose_cfg, drape_metrics), device,
                                      spec["seed"])
         for f in frames:
             img = thumbnail(f.body_vertices, body["shell"], f.garment_vertices, garment.faces,
@@ -327,7 +346,8 @@ def parse_args(argv=None):
     ap.add_argument("--designs", type=int, help=f"sampled designs per type (default {DEFAULTS['designs']})")
     ap.add_argument("--bodies", help=f"N (the first N of {list(BODIES)}) or names (default {DEFAULTS['bodies']})")
     ap.add_argument("--poses", help=f"comma-separated named poses, or 'none' (default {DEFAULTS['poses']})")
-    ap.add_argument("--types", default="all", help="comma-separated garment types (default all)")
+    ap.add_argument("--types", default="all", help="comma-separated garment types (default all; none: only the "
+                                                   "--garmentcode rows)")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--edge-length", type=float, default=PatternsConfig().edge_length,
                     help="box-mesh edge length (m); the product default, coarser for a quick run")
@@ -335,6 +355,11 @@ def parse_args(argv=None):
     ap.add_argument("--seed", type=int, default=0, help="root seed of the design draws")
     ap.add_argument("--out", default=str(REPO / "runs" / "coverage"), help="output and cache folder")
     ap.add_argument("--full", action="store_true", help=f"the GPU grid: {FULL}")
+    ap.add_argument("--garmentcode", nargs="*", default=[], metavar="PATH",
+                    help="GarmentCode pattern files or folders of them (*.json): an 'imported' row per file, "
+                         "through the patterns stage's own import onto each body")
+    ap.add_argument("--gc-bodies", help="bodies of the imported rows: N or names (default: --bodies)")
+    ap.add_argument("--gc-poses", default="none", help="poses of the imported rows (default none: drape only)")
     ap.add_argument("--reuse-stale", action="store_true", help="reuse cached cells made by other versions of "
                                                                  "pipeline/sim, pipeline/patterns or model/body")
     ap.add_argument("--quick", action="store_true", help="reduced frame budgets (developing only, not the gates' "
@@ -352,7 +377,7 @@ def plan(args) -> tuple[list[dict], list[str], list[str]]:
     from pipeline.dag.keys import content_key, rng_for
     from pipeline.patterns import GARMENT_TYPES, design_from_dict, sample_designs
 
-    types = list(GARMENT_TYPES) if args.types == "all" else args.types.split(",")
+    types = list(GARMENT_TYPES) if args.types == "all" else [] if args.types == "none" else args.types.split(",")
     bad = [t for t in types if t not in GARMENT_TYPES]
     bodies = list(BODIES)[: int(args.bodies)] if args.bodies.isdigit() else args.bodies.split(",")
     poses = [] if args.poses == "none" else args.poses.split(",")
@@ -364,7 +389,8 @@ def plan(args) -> tuple[list[dict], list[str], list[str]]:
               "reuse_stale": args.reuse_stale}
 
     def cell(t, design_id, design, body, reference=False, cell_poses=poses):
-        inputs = {"version": CELL_VERSION, "design": design, "body": beta_of(body), "edge": args.edge_length,
+        keyed = {k: v for k, v in design.items() if k != "path"}  # a file's content, never its path
+        inputs = {"version": CELL_VERSION, "design": keyed, "body": beta_of(body), "edge": args.edge_length,
                   "device": args.device, "quick": args.quick}
         key = content_key(inputs)
         return {**common, "key": key, "code": fp, "type": t, "design_id": design_id, "design": design, "body": body,
@@ -375,7 +401,36 @@ def plan(args) -> tuple[list[dict], list[str], list[str]]:
     for t in types:
         designs = sample_designs({"types": [t], "count": args.designs}, rng_for(args.seed, "coverage#designs", t))
         specs += [cell(t, f"d{i:03d}", d.to_dict(), b) for i, d in enumerate(designs) for b in bodies]
+    gc_bodies = bodies if args.gc_bodies is None else (
+        list(BODIES)[: int(args.gc_bodies)] if args.gc_bodies.isdigit() else args.gc_bodies.split(","))
+    gc_poses = [] if args.gc_poses == "none" else args.gc_poses.split(",")
+    if any(b not in BODIES for b in gc_bodies) or any(p not in POSE_NAMES for p in gc_poses):
+        sys.exit(f"unknown --gc-bodies/--gc-poses; bodies {list(BODIES)}, poses {list(POSE_NAMES)}")
+    for path in garmentcode_files(args.garmentcode):
+        # the key follows the file's content (sha256), the cell folder its name
+        design = {"type": "garmentcode", "file": path.name, "sha256": file_sha256(path), "path": str(path)}
+        specs += [cell(IMPORTED, path.stem, design, b, cell_poses=gc_poses) for b in gc_bodies]
     return specs, bodies, poses
+
+
+IMPORTED = "imported"  # the type column of cells made from third-party pattern files
+
+
+def garmentcode_files(paths: list[str]) -> list[Path]:
+    """The .json files named by --garmentcode (files, or folders: their *.json), sorted, unique."""
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            out += sorted(p.glob("*.json"))
+        elif p.is_file():
+            out.append(p)
+        else:
+            sys.exit(f"--garmentcode: no such file or folder {str(p)!r}")
+    return list(dict.fromkeys(q.resolve() for q in out))
+
+
+def file_sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def view_bounds(poses: list[str]) -> tuple[list, dict]:
@@ -452,8 +507,30 @@ def _median(xs) -> float | None:
     return round(statistics.median(xs), 3) if xs else None
 
 
+def resolve_work(entries: list[dict]) -> dict:
+    """How much the collision-resolution pass had to do over drape attempts or poses (their metrics)."""
+    inside = [m.get("resolve_inside", 0) for m in entries]
+    needed = [m for m in entries if m.get("resolve_inside", 0) > 0]
+    return {"samples": len(entries), "needed": len(needed),
+            "vertices_median": _median(m["resolve_inside"] for m in needed) if needed else 0,
+            "vertices_max": max(inside, default=0),
+            "depth_max_mm": round(1000 * max((m.get("resolve_max_depth", 0.0) for m in entries), default=0.0), 2),
+            "final_push": sum(m.get("resolve_final_push", 0) > 0 for m in entries)}
+
+
+def imported_summary(cells: list[dict], gc_poses: list[str]) -> dict:
+    """The imported rows: drape and pose pass rates, failures by kind, per file its verdicts."""
+    tried = [e for r in cells for p in gc_poses if (e := r["poses"].get(p)) and e["ok"] is not None]
+    return {"files": len({r["design_id"] for r in cells}), "cells": len(cells), "poses": gc_poses,
+            "drape_pass_rate": _rate(r["drape"]["ok"] for r in cells),
+            "pose_pass_rate": _rate(e["ok"] for e in tried),
+            "failures": dict(Counter(r["drape"]["kind"] for r in cells if not r["drape"]["ok"])),
+            "by_file": {r["design_id"] + "/" + r["body"]: r["drape"]["kind"] for r in cells}}
+
+
 def summarise(recs: list[dict], bodies: list[str], poses: list[str], args, wall: float) -> dict:
-    ref, grid = recs[0], recs[1:]
+    ref, grid = recs[0], [r for r in recs[1:] if r["type"] != IMPORTED]
+    imported = [r for r in recs[1:] if r["type"] == IMPORTED]
     types = list(dict.fromkeys(r["type"] for r in grid))
     ref_s = ref["drape"]["attempts"][0]["seconds"] if ref["drape"]["attempts"] else None
     for r in recs:
@@ -491,7 +568,12 @@ def summarise(recs: list[dict], bodies: list[str], poses: list[str], args, wall:
                         "drape_s_vs_reference_median": _median(r["drape_s_vs_reference"] for r in grid),
                         "by_type_drape_s_vs_reference": {t: _median(r["drape_s_vs_reference"] for r in grid
                                                                     if r["type"] == t) for t in types}},
+           "resolve": {"drapes": resolve_work([a["metrics"] for r in grid for a in r["drape"]["attempts"][-1:]
+                                               if "metrics" in a]),
+                       "poses": resolve_work([e["metrics"] for _, _, e in tried if "metrics" in e])},
            "wall_s": round(wall, 1)}
+    if imported:
+        out["imported"] = imported_summary(imported, [] if args.gc_poses == "none" else args.gc_poses.split(","))
     return out
 
 
@@ -512,7 +594,14 @@ def main(argv=None) -> None:
     try:
         from contact_sheet import write_coverage_sheets
 
-        files = write_coverage_sheets(recs, bodies, poses, out, DRAPE_PX, POSE_PX)
+        ours = [r for r in recs if r["type"] != IMPORTED]
+        files = write_coverage_sheets(ours, bodies, poses, out, DRAPE_PX, POSE_PX) if len(ours) > 1 else []
+        imported = [r for r in recs[1:] if r["type"] == IMPORTED]
+        if imported:
+            gc_bodies = list(dict.fromkeys(r["body"] for r in imported))
+            gc_poses = [] if args.gc_poses == "none" else args.gc_poses.split(",")
+            files += write_coverage_sheets([recs[0]] + imported, gc_bodies, gc_poses, out, DRAPE_PX, POSE_PX,
+                                           prefix="imported_")
     except ImportError as exc:  # no Pillow here: thumbnails are .npy, draw the sheets elsewhere
         files, summary["sheets"] = [], f"skipped ({exc.name} missing)"
     (out / "coverage.json").write_text(json.dumps({"summary": summary, "cells": recs}, indent=1, default=float) + "\n")

@@ -82,6 +82,13 @@ class SolverConfig:
                               "slowly on the global modes of a large mesh: at 2 a skirt of 1.5 cm edges released at "
                               "the waist slides over the hips, at 4 it holds, at twice the cost (so the waistband "
                               "stays attached instead: PinConfig.hold_labels)", 2)
+    long_substeps: int = doc_field("substeps for a garment held at the waist (pinned labels) whose cloth hangs more "
+                                   "than `long_drop` below the hold: at 2 a trouser's legs sag under gravity (VBD "
+                                   "converges slowly on a long hanging mesh: 6 cm below the hold, the hem pooled on "
+                                   "the feet into 0.13 intersecting pairs per triangle), at 4 they hang true (0.012, "
+                                   "mean stretch 1.008)", 4)
+    long_drop: float = doc_field("how far (m) below its waist hold a garment's cloth must reach to get "
+                                 "`long_substeps` (trousers reach 0.8-1.5 m, shorts and most skirts 0.3-0.6 m)", 0.7)
     iterations: int = doc_field("VBD Gauss-Seidel iterations per step", 10)
     gravity: float = doc_field("gravity (m/s^2, along -Z) after the seams are closed", 9.81)
     air_damping: float = doc_field("velocity damping (1/s) after the seams are closed: v *= exp(-c dt) per step; "
@@ -135,6 +142,10 @@ class PinConfig:
                                              "(a waistband's grip); empty: every pin lets go", ("waist", "waistband"))
     hold_ke: float = doc_field("stiffness (N/m) of the attachments that stay: soft enough that the band "
                                "settles into its own shape, firm enough that it does not slide", 1.0e3)
+    tethers: bool = doc_field("long-range tethers from the hold for a garment that hangs long below it "
+                              "(`solver.long_drop`): no vertex gets farther from the held edge than its rest "
+                              "geodesic distance plus `tether_slack` (pipeline.sim.tethers: the solver's sag)", True)
+    tether_slack: float = doc_field("stretch a tether allows before it acts (fraction of the rest distance)", 0.02)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -187,8 +198,9 @@ class DrapeConfig:
 
     def __post_init__(self) -> None:
         s = self.solver
-        if s.frame_dt <= 0 or s.substeps < 1 or s.iterations < 1:
-            raise ValueError("solver: frame_dt > 0, substeps >= 1 and iterations >= 1 are required")
+        if s.frame_dt <= 0 or s.substeps < 1 or s.iterations < 1 or s.long_substeps < 1 or s.long_drop < 0:
+            raise ValueError("solver: frame_dt > 0, substeps >= 1, long_substeps >= 1, long_drop >= 0 and "
+                             "iterations >= 1 are required")
         if (self.sew.close_frames < 1 or self.sew.max_frames < self.sew.close_frames or self.sew.damping < 0
                 or self.sew.max_tangle < 0):
             raise ValueError("sew: 1 <= close_frames <= max_frames, damping >= 0 and max_tangle >= 0 are required")

@@ -29,7 +29,7 @@ reported with a reason (DrapeResult.failure) instead of raising.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -273,6 +273,7 @@ def _settle(garments, bodies_v, faces, motions, cfg: DrapeConfig, run: RunState,
     sim.set_pins(cfg.pins.ke)
     sim.set_gravity(cfg.solver.gravity)
     sim.air_damping = cfg.solver.air_damping
+    sim.set_tethers([tethers_for(g, cfg) for g in garments])
 
     held = [held_stiffness(g, spec.pins, cfg) for g, spec in zip(garments, specs)]
 
@@ -306,19 +307,62 @@ def _settle_groups(garments, bodies_v, faces, motions, self_contact: list[bool],
     return final, ends
 
 
+def hangs_long(cloth: ClothMesh, cfg: DrapeConfig) -> bool:
+    """Whether the garment is held at the waist (vertices on `pins.hold_labels`) and its cloth
+    reaches more than `solver.long_drop` below that hold (trousers, long skirts): such a garment
+    is simulated with `solver.long_substeps` (see there)."""
+    held = pin_vertices(cloth, cfg.pins.hold_labels)
+    if not len(held):
+        return False
+    return float(cloth.vertices[held, 2].mean() - cloth.vertices[:, 2].min()) > cfg.solver.long_drop
+
+
+def tethers_for(cloth: ClothMesh, cfg: DrapeConfig):
+    """The long-range tethers (`pipeline.sim.tethers`) of a garment that hangs long from its waist
+    hold, anchored on the held vertices; None for any other garment or with `pins.tethers` off."""
+    from .tethers import geodesic_tethers
+
+    if not cfg.pins.tethers or not hangs_long(cloth, cfg):
+        return None
+    return geodesic_tethers(cloth, pin_vertices(cloth, cfg.pins.hold_labels), cfg.pins.tether_slack)
+
+
+def solver_for(cloth: ClothMesh, cfg: DrapeConfig) -> DrapeConfig:
+    """`cfg` with the substeps this garment needs: at least `solver.long_substeps` if it hangs long."""
+    s = cfg.solver
+    if not hangs_long(cloth, cfg) or s.substeps >= s.long_substeps:
+        return cfg
+    return replace(cfg, solver=replace(s, substeps=s.long_substeps))
+
+
 def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), device: str = "cpu",
                 progress: Progress | None = None) -> list[DrapeResult]:
-    """Drape several garment-body pairs as separate worlds of one Newton model (on a GPU they run
-    in parallel; on the CPU the same code steps them one after another). Every world's result is
-    the one it gets alone: the checks and stopping decisions are per world (`pipeline.sim.monitor`)
-    and worlds that need another model (self-contact, a static body) settle in their own.
-    Raises ValueError for bad inputs (NaN vertices, stitch index out of range, empty meshes);
-    simulation failures are reported in each result."""
+    """Drape several garment-body pairs as separate worlds of Newton models (on a GPU they run in
+    parallel; on the CPU the same code steps them one after another). Every world's result is the
+    one it gets alone: the checks and stopping decisions are per world (`pipeline.sim.monitor`),
+    worlds whose garments need other solver settings (`solver_for`: long-hanging ones) drape in a
+    model of their own, and worlds that need another settling model (self-contact, a static body)
+    settle in their own. Raises ValueError for bad inputs (NaN vertices, stitch index out of
+    range, empty meshes); simulation failures are reported in each result."""
     if not len(items):
         raise ValueError("drape_batch needs at least one item")
     for it in items:
         validate_body(it.body.rest_vertices, it.body.faces)
     parsed = [from_box_mesh(it.box) for it in items]
+    groups: dict[DrapeConfig, list[int]] = {}
+    for k, (cloth, _) in enumerate(parsed):
+        groups.setdefault(solver_for(cloth, cfg), []).append(k)
+    out: list = [None] * len(items)
+    for group_cfg, ids in groups.items():
+        for k, res in zip(ids, _drape_group([items[k] for k in ids], [parsed[k] for k in ids], group_cfg, device,
+                                            progress)):
+            out[k] = res
+    return out
+
+
+def _drape_group(items: Sequence[DrapeItem], parsed, cfg: DrapeConfig, device: str,
+                 progress: Progress | None) -> list[DrapeResult]:
+    """`drape_batch` of items that share their settings (one model per phase)."""
     starts = [_start(it, c, cfg) for it, (c, _) in zip(items, parsed)]
     clothes, stitches = [s[0] for s in starts], [p[1] for p in parsed]
     faces = [it.body.faces for it in items]
@@ -344,7 +388,8 @@ def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), de
                    "settled": at is not None and run.failure[w] is None, "moving_fraction": moving,
                    "seconds": seconds / len(items), "batch_seconds": seconds, "worlds": len(items),
                    "box_vertices": len(parsed[w][0].vertices), "garment_vertices": garment.n_vertices,
-                   "device": device, "self_contact": self_contact[w], "start_tangle": tangles[w],
+                   "device": device, "self_contact": self_contact[w], "substeps": cfg.solver.substeps,
+                   "start_tangle": tangles[w],
                    "broken_start": tangles[w] > cfg.sew.max_tangle, "failure": run.failure[w],
                    **resolved[w].metrics()}
         metrics["frames"] = metrics["sew_frames"] + metrics["settle_frames"] + resolved[w].frames

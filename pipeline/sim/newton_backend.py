@@ -213,6 +213,7 @@ class ClothSim:
         self.graph = None  # the captured substeps (`step_frame`); None until the first frame
         self._stitch_rest, self._stitch_base = 0.0, None  # `scale_stitch_rest`
         self._motion = None  # `load_motions`
+        self._tethers = None  # `set_tethers`
 
     # --- parameters -----------------------------------------------------------------------
     def set_contact(self, ke: float, mu: float) -> None:
@@ -370,6 +371,27 @@ class ClothSim:
             if self.air_damping > 0:  # drag on absolute velocity: free hems stop swinging sooner
                 self.wp.launch(_damp_kernel(), dim=self.model.particle_count, device=self.model.device,
                                inputs=[self.state0.particle_qd, float(np.exp(-self.air_damping * dt))])
+            if self._tethers is not None:  # after the damping: the limit is what the step ends with
+                from .tethers import tether_kernel
+
+                ids, anchors, lengths = self._tethers
+                self.wp.launch(tether_kernel(), dim=ids.shape[0], device=self.model.device,
+                               inputs=[ids, anchors, lengths, 1.0 / dt, self.state0.particle_q,
+                                       self.state0.particle_qd])
+
+    def set_tethers(self, per_world: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None]) -> None:
+        """Long-range tethers (`pipeline.sim.tethers`) per world: (cloth vertices (T,), their anchor
+        vertices (T,), max lengths (T,) m), local ids; None: none. Set before the first frame (the
+        substeps are captured with them)."""
+        rows = [(o + np.asarray(t[0]), o + np.asarray(t[1]), np.asarray(t[2])) for o, t in zip(self.offsets, per_world)
+                if t is not None and len(t[0])]
+        if not rows:
+            self._tethers = None
+            return
+        wp, dev = self.wp, self.model.device
+        self._tethers = (wp.array(np.concatenate([r[0] for r in rows]).astype(np.int32), dtype=wp.int32, device=dev),
+                         wp.array(np.concatenate([r[1] for r in rows]).astype(np.int32), dtype=wp.int32, device=dev),
+                         wp.array(np.concatenate([r[2] for r in rows]).astype(np.float32), dtype=float, device=dev))
 
     def step_frame(self) -> None:
         """Advance one frame: `substeps` x (contacts against the body, one VBD step).

@@ -19,7 +19,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .config import PoseConfig, QualityThresholds, with_self_contact
-from .draping import Progress, RunState, pin_vertices, skin_attachment
+from .draping import Progress, RunState, pin_vertices, skin_attachment, tethers_for
 from .garment import ClothMesh, validate_cloth
 from .motion import SimBody, interpolate_poses, play_and_settle
 from .quality import judge_pose
@@ -86,6 +86,7 @@ def _sim(worlds: Sequence[tuple[ClothMesh, SimBody]], cfg: PoseConfig, device: s
     sim.set_pins(d.pins.hold_ke)
     sim.set_gravity(d.solver.gravity)
     sim.air_damping = d.solver.air_damping
+    sim.set_tethers([tethers_for(g, d) for g, _ in worlds])
     return sim
 
 

@@ -77,7 +77,7 @@ def _settle_frames(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodi
                    self_contact: bool, device: str) -> list[np.ndarray]:
     """The garments (at positions xs[w]) after `cfg.resolve.frames` frames at rest on their static
     bodies, contact, gravity and the waist's hold on; one model for the group."""
-    from .draping import pin_vertices, skin_attachment
+    from .draping import pin_vertices, skin_attachment, tethers_for
     from .newton_backend import ClothSim, WorldSpec
 
     specs = []
@@ -92,6 +92,7 @@ def _settle_frames(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodi
     sim.set_pins(cfg.pins.hold_ke)
     sim.set_gravity(cfg.solver.gravity)
     sim.air_damping = cfg.solver.air_damping
+    sim.set_tethers([tethers_for(g, cfg) for g in garments])
     for _ in range(cfg.resolve.frames):
         sim.step_frame()
     return sim.positions()

@@ -17,6 +17,7 @@ without the retry (`Rejected(final=True)`): its placement is broken, no setting 
   strip.png        one front view per pose
 Poses that fail the gate are marked not ok in poses.json (downstream skips them); a sample whose
 every pose fails is rejected. A garment that needed self-contact to drape keeps it while posed;
+a long-hanging garment keeps the drape's substeps (`with_drape_settings`);
 otherwise a pose that fails is posed once more with what its failure calls for (`pose_and_judge`:
 self-contact for interpenetrating folds, 1.5x the settling budget for an unsettled pose).
 """
@@ -187,12 +188,17 @@ def _targets(cfg: PoseStageConfig, shared_rng) -> dict[str, np.ndarray]:
     return targets
 
 
-def with_drape_contact(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
-    """The pose settings with cloth self-contact on where the drape needed it (its `safer` retry):
-    folds that had to be kept apart while settling must stay apart while the body moves."""
-    if not drape_metrics.get("self_contact") or cfg.drape.self_contact.enabled:
-        return cfg
-    return dataclasses.replace(cfg, drape=with_self_contact(cfg.drape))
+def with_drape_settings(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
+    """The pose settings with what the drape needed: cloth self-contact on where its `safer` retry
+    turned it on (folds that had to be kept apart while settling must stay apart while the body
+    moves), and at least the drape's substeps (a long-hanging garment, `draping.solver_for`)."""
+    d = cfg.drape
+    if drape_metrics.get("self_contact") and not d.self_contact.enabled:
+        d = with_self_contact(d)
+    substeps = int(drape_metrics.get("substeps", 0))
+    if substeps > d.solver.substeps:
+        d = dataclasses.replace(d, solver=dataclasses.replace(d.solver, substeps=substeps))
+    return cfg if d == cfg.drape else dataclasses.replace(cfg, drape=d)
 
 
 @register
@@ -232,7 +238,7 @@ class Pose(Stage):
                 body, model = _posable_body(inp["bodies"][0], ctx)
                 drape = inp["drape"][0]
                 job = PoseJob(files.read_garment(drape), body, _targets(cfg, ctx.shared_rng),
-                              with_drape_contact(cfg.sim, drape.metrics))
+                              with_drape_settings(cfg.sim, drape.metrics))
                 check_job(job)  # a bad garment fails its member, not the batch
                 jobs.append(job)
                 members.append((k, model))

@@ -36,7 +36,8 @@ class JumpsuitDesign(Design):
     """Jumpsuit: front/back bodice to the waist sewn to four trouser panels, optional sleeves."""
 
     garment_type = "jumpsuit"
-    leg_length: float = param(0.95, 0.2, 1.0, "leg length below the crotch, fraction of the inseam")
+    leg_length: float = param(0.88, 0.2, 0.9, "leg length below the crotch, fraction of the inseam (at most "
+                                              "0.9, as trousers: the hem clears the instep)")
     leg_width: float = param(0.8, 0.4, 1.3, "hem girth / leg girth at the crotch")
     ease: float = param(0.1, 0.02, 0.3, "fractional ease on chest, hip and leg girths")
     waist_ease: float = param(0.08, 0.0, 0.2, "fractional ease on the waist girth")

@@ -17,7 +17,10 @@ class TrousersDesign(Design):
     """Full-length trousers: four leg panels and an optional waistband."""
 
     garment_type = "trousers"
-    length: float = param(0.95, 0.6, 1.0, "leg length below the crotch, fraction of the inseam")
+    # At most 0.9: a longer leg rests on the instep, where its break fold pooled into 0.08-0.13
+    # intersecting pairs per triangle (cloth self-contact is off on the first attempt).
+    length: float = param(0.88, 0.6, 0.9, "leg length below the crotch, fraction of the inseam (0.9: the hem "
+                                          "just clears the instep)")
     leg_width: float = param(0.75, 0.4, 1.3, "hem girth / leg girth at the crotch (<1 tapered, >1 flared); "
                                             "never narrower than the body at the hem")
     ease: float = param(0.08, 0.02, 0.3, "fractional ease on hip and leg girths")

@@ -85,3 +85,24 @@ def test_trousers_sew_without_crumpling(body_model, small_body):
     assert result.failure is None
     assert result.metrics["start_tangle"] <= cfg.self_contact.max_start_tangle, result.metrics
     assert result.metrics["seam_gap"] < 0.03, result.metrics
+
+
+def test_long_hanging_garments_get_more_substeps(body_model, small_body, boxes):
+    """Trousers hang from the waist hold far below it: they drape (and pose) with
+    solver.long_substeps; a T-shirt (no hold) and a knee-length skirt (held, short) keep the default."""
+    from pipeline.sim import from_box_mesh
+    from pipeline.sim.draping import hangs_long, solver_for
+    from pipeline.sim.stage import PoseStageConfig, with_drape_settings
+
+    from .conftest import make_box
+
+    cfg = DrapeConfig()
+    trousers = from_box_mesh(make_box(body_model, small_body, {"type": "trousers"}, 0.03))[0]
+    assert hangs_long(trousers, cfg) and solver_for(trousers, cfg).solver.substeps == cfg.solver.long_substeps
+    for name in ("tshirt", "skirt"):
+        cloth = from_box_mesh(boxes[name])[0]
+        assert not hangs_long(cloth, cfg) and solver_for(cloth, cfg) == cfg
+    pose = PoseStageConfig().sim
+    posed = with_drape_settings(pose, {"substeps": cfg.solver.long_substeps, "self_contact": False})
+    assert posed.drape.solver.substeps == cfg.solver.long_substeps and not posed.drape.self_contact.enabled
+    assert with_drape_settings(pose, {"substeps": cfg.solver.substeps}) == pose
