@@ -14,6 +14,8 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 budget=${1:?seconds to run}; shift
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 ANNY_CACHE_DIR=/tmp/anny WARP_CACHE_PATH=/tmp/warp
+# one thread per worker process: libigl, BLAS and OpenMP would each start one per core (oversubscribed)
+export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
 out=runs/coverage_device
 mkdir -p "$out" "${OUT:-/tmp/out}"
 # Build the body model's cache and compile the simulator's kernels once, before the workers start
@@ -32,7 +34,7 @@ body = c.make_body("mean")
 drape(c.make_box({"type": "trousers"}, body, 0.04)[1], body["sim"], tiny, "cpu")
 print("warm-up done")
 PY
-workers=$(( $(nproc) - 1 ))
+workers=$(( $(getconf _NPROCESSORS_ONLN) - 1 ))
 timeout --signal=INT "$budget" python benchmarks/coverage.py --out "$out" --workers "$workers" "$@" \
   2>&1 | tee -a "${OUT:-/tmp/out}/coverage.log" | grep -v "CUDA driver" | tail -n 60
 pkill -f "multiprocessing.spawn" 2>/dev/null || true  # workers a timeout left behind

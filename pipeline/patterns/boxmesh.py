@@ -237,8 +237,11 @@ def build_box_mesh(pattern: Pattern, body_vertices: np.ndarray, body_faces: np.n
         oa, ea = first[st.a.panel]
         ob, eb = first[st.b.panel]
         a, b = oa + ea[st.a.edge], ob + eb[st.b.edge]
-        pairs.append(np.stack([a, b[::-1] if st.reversed else b], axis=1))
-        ids.append(np.full(len(a), k))
+        pair = np.stack([a, b[::-1] if st.reversed else b], axis=1)
+        # a dart's two legs share its tip: the tip is its own partner, nothing to sew there
+        pair = pair[pair[:, 0] != pair[:, 1]]
+        pairs.append(pair)
+        ids.append(np.full(len(pair), k))
     X = np.concatenate(V)
     pushed = _push_out(X, body_v, body_f, config)
     info = {"min_angle_deg": min_angles, "pushed_vertices": pushed, "edge_length": config.edge_length}

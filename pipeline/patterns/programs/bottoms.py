@@ -28,11 +28,14 @@ def trouser_panels(body: Body, *, leg_length: float, hem_ratio: float, ease: flo
     leg_girth = 4 * a + ce_front + ce_back
     hw = max(hem_ratio * leg_girth / 4, 0.25 * body.leg_girth(leg_length) * (1 + ease), 0.06)
     hem_depth = body.crotch_depth + leg_length         # the hem's drop below the waist: the leg sets it
-    c = _crotch_depths(body, a, ce_front, ce_back, hw, hem_depth, back_rise)
+    c = _crotch_depths(body, a, ce_front, ce_back, hem_depth, back_rise)
     panels, idx = {}, {}
-    for name, rise, ce, cd in (("front_l", 0.0, c["ce_front"], c["front"]), ("back_r", back_rise, c["ce_back"], c["back"])):
-        bottom = -hem_depth
-        panels[name], idx[name] = _trouser_outline(name, a, wf / 4, ce, cd, hip_d, bottom, hw, rise, body)
+    # the back's inner hem corner sits farther out by its longer extension, so both inseams run the
+    # same width (and have one length) from crotch points at one depth: the back leg is the wider
+    for name, rise, ce, inner in (("front_l", 0.0, c["ce_front"], hw),
+                                  ("back_r", back_rise, c["ce_back"], hw + c["ce_back"] - c["ce_front"])):
+        panels[name], idx[name] = _trouser_outline(name, a, wf / 4, ce, c["depth"], hip_d, -hem_depth, (inner, hw),
+                                                   rise, body)
     panels["front_r"], m = mirror_panel(panels["front_l"], "front_r")
     idx["front_r"] = remap(idx["front_l"], m)
     panels["back_l"], m = mirror_panel(panels["back_r"], "back_l")
@@ -59,15 +62,6 @@ def _crotch_length(a, ce, cd, rise) -> float:
     return curves.edge_length(p0, (-a - ce, -cd), e)
 
 
-def _back_drop(a, ce_front, ce_back, hw, inseam_drop) -> float:
-    """How much lower (m) the back crotch point sits than the front one so that the two inseams,
-    from the crotch points (-a - ce, -cd) to the hem corners (-hw, hem), have one length (the
-    back's longer extension would otherwise make its inseam the longer); inseam_drop: the front
-    crotch point's height above the hem (m)."""
-    run_f, run_b = a + ce_front - hw, a + ce_back - hw
-    return inseam_drop - np.sqrt(max(inseam_drop ** 2 + run_f ** 2 - run_b ** 2, 1e-12))
-
-
 def _crotch_extensions(body: Body) -> tuple[float, float]:
     """(front, back) crotch extensions (m), the pattern-making rule GarmentCode follows: together
     the thigh girth minus half the hips plus 5 cm of ease (what the leg ring needs beyond the four
@@ -80,26 +74,20 @@ def _crotch_extensions(body: Body) -> tuple[float, float]:
 MIN_INSEAM = 0.05  # m: the shortest inseam a deeper crotch may leave (shorts)
 
 
-def _crotch_depths(body: Body, a, ce_front, ce_back, hw, hem_depth, back_rise) -> dict[str, float]:
-    """The crotch of a trouser draft: {"front", "back"} depths (m) of the crotch points below the
-    waist and {"ce_front", "ce_back"} extensions (m). The front and back crotch seams together must
-    be the body's measured crotch length plus half a turn at the cloth's offset (they pass under
-    the body 7 mm off the skin). That length is reached by deepening the crotch from the measured
+def _crotch_depths(body: Body, a, ce_front, ce_back, hem_depth, back_rise) -> dict[str, float]:
+    """The crotch of a trouser draft: {"depth"} (m) of the crotch points below the waist and
+    {"ce_front", "ce_back"} extensions (m). The front and back crotch seams together must be the
+    body's measured crotch length plus half a turn at the cloth's offset (they pass under the body
+    7 mm off the skin). That length is reached by deepening the crotch from the measured
     waist-to-crotch drop plus 1.5 cm (`Body.crotch_depth`; the hem stays where the leg length puts
     it), as pattern makers do (the flat rise covers the belly's and the seat's curve); only where
-    the inseam would get shorter than MIN_INSEAM (shorts) are the extensions widened, and only
-    where the shallowest crotch is already too long (a short rise) are they narrowed. Why:
+    the inseam would get shorter than MIN_INSEAM (shorts, rompers) are the extensions widened, and
+    only where the shallowest crotch is already too long (a short rise) are they narrowed. Why:
     solving only the extension for that length (the former draft) gave 19 cm flaps per panel on a
     short body, legs 1.7x the thigh that ballooned, stretched 25 cm below the feet and tangled at
-    the crotch. The back's crotch point is `_back_drop` lower. Without a measured crotch length
-    the depth is the drop."""
-    def depths(cd: float, scale: float = 1.0) -> tuple[float, float, float, float]:
-        f, b = ce_front * scale, ce_back * scale
-        return f, b, cd, cd + _back_drop(a, f, b, hw, hem_depth - cd)
-
+    the crotch. Without a measured crotch length the depth is the drop."""
     def total(cd: float, scale: float = 1.0) -> float:
-        f, b, cd_f, cd_b = depths(cd, scale)
-        return _crotch_length(a, f, cd_f, 0.0) + _crotch_length(a, b, cd_b, back_rise)
+        return _crotch_length(a, ce_front * scale, cd, 0.0) + _crotch_length(a, ce_back * scale, cd, back_rise)
 
     cd, scale = body.crotch_depth, 1.0
     if body.crotch_length is not None:
@@ -108,14 +96,14 @@ def _crotch_depths(body: Body, a, ce_front, ce_back, hw, hem_depth, back_rise) -
         cd = solve_monotone(total, target, cd, deepest)
         if abs(total(cd) - target) > 1e-4:  # short of it at the deepest, or past it at the shallowest
             scale = solve_monotone(lambda k: total(cd, k), target, 0.3, 4.0)
-    f, b, cd_f, cd_b = depths(cd, scale)
-    return {"front": cd_f, "back": cd_b, "ce_front": f, "ce_back": b}
+    return {"depth": cd, "ce_front": ce_front * scale, "ce_back": ce_back * scale}
 
 
 def _trouser_outline(name, a, wf, ce, cd, hip_d, bottom, hw, rise, body: Body):
-    """One panel in the front_l layout: crotch on the -u side, side seam on +u; hem at v = bottom."""
-    o = Outline((-hw, bottom))
-    e = {"hem": o.line((hw, bottom), "hem")}
+    """One panel in the front_l layout: crotch on the -u side, side seam on +u; hem at v = bottom
+    from u = -hw[0] (inseam) to hw[1] (side seam)."""
+    o = Outline((-hw[0], bottom))
+    e = {"hem": o.line((hw[1], bottom), "hem")}
     e["side_lo"] = o.line((a, -hip_d), "side")
     e["side_up"] = o.quad((a, -0.35 * hip_d), (wf - a, 0.0), "side")
     e["waist"] = o.line((-a, rise), "waist")

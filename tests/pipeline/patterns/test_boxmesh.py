@@ -80,10 +80,9 @@ def test_writers_roundtrip(dressed, tmp_path):
 @pytest.mark.parametrize("body", ["mean", "heavy"])
 def test_trouser_seams_start_together(anny_bodies, body):
     """Trouser panels wrap the pelvis above the crotch and each leg below it at rest size, so the
-    seams the sewing must close start close: the inseams meet (within 1 cm plus the draft's own
-    offset: the back's crotch point sits lower, so its longer extension gives an inseam of the
-    front's length), the crotch seams start within a few centimetres (the gap between the
-    thighs), most of the side seams within 2 cm."""
+    seams the sewing must close start close: the inseams meet (within 1.5 cm below the knee, where
+    the back's wider hem sets them apart), the crotch seams start within a few centimetres (the gap
+    between the thighs), most of the side seams within 2 cm."""
     v, f, lm, m = anny_bodies[body]
     pattern = build_pattern({"type": "trousers"}, m)
     mesh = build_box_mesh(pattern, v, f, lm)
@@ -100,10 +99,8 @@ def test_trouser_seams_start_together(anny_bodies, body):
             gap = np.delete(gap, top)
         gaps.setdefault(label, []).append(gap)
     gaps = {k: np.concatenate(g) for k, g in gaps.items()}
-    crotch_v = {n: min(y for _, y in pattern.panel(n).vertices if y > min(y for _, y in pattern.panel(n).vertices))
-                for n in ("front_l", "back_r")}
-    offset = crotch_v["front_l"] - crotch_v["back_r"]
-    assert 0 <= offset < 0.02, crotch_v
-    assert gaps["inseam"].max() < 0.01 + offset, (gaps["inseam"].max(), offset)
+    # the back's hem is the wider (its inner corner is set out by its longer crotch extension, so
+    # both inseams have one length): below the knee the inseams start up to ~1 cm apart
+    assert gaps["inseam"].max() < 0.015, gaps["inseam"].max()
     assert gaps["crotch"].max() < 0.08, gaps["crotch"].max()
     assert np.median(gaps["side"]) < 0.02, np.median(gaps["side"])
