@@ -10,7 +10,7 @@ sharp tip can beat the tip's own angle). Every error names the file.
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -23,33 +23,31 @@ from .placement import PlacementConfig
 from .validate import ValidationConfig, validate_pattern
 from .waistline import label_waistline
 
-if TYPE_CHECKING:
-    from .stage import PatternsConfig
-
 
 def imported_box_mesh(path, body_vertices: np.ndarray, body_faces: np.ndarray, landmarks: Mapping[str, Any],
-                      cfg: "PatternsConfig | None" = None) -> tuple[Pattern, BoxMesh, dict[str, Any]]:
+                      cfg=None) -> tuple[Pattern, BoxMesh, dict[str, Any]]:
     """(pattern on the body, its box mesh, info) of the GarmentCode file at `path`.
 
     body_vertices (V, 3) metres, body_faces (F, 3): the body's closed skin (Z up, -Y forward);
     landmarks: name -> (3,) (frames.REQUIRED_LANDMARKS); cfg: the `patterns` stage's settings
-    (edge_length, clearance, imported_stitch_tolerance; defaults if None). info: "frame" (the
-    fitted frame map, gc_frame.map_onto_body), "waist_edges" ([panel, edge, label] labelled here),
+    (a PatternsConfig, or anything with its edge_length, clearance and imported_stitch_tolerance;
+    None: the box mesh's, placement's and validation's defaults). info: "frame" (the fitted frame
+    map, gc_frame.map_onto_body), "waist_edges" ([panel, edge, label] labelled here),
     "min_angle" (the quality bar used, deg), "import_fixes" (every change made to the file's
     pattern, also in pattern.meta). Raises PatternError naming the file."""
-    if cfg is None:
-        from .stage import PatternsConfig
-        cfg = PatternsConfig()
+    edge = BoxMeshConfig().edge_length if cfg is None else cfg.edge_length
+    clearance = PlacementConfig().clearance if cfg is None else cfg.clearance
+    tol = ValidationConfig().imported_length_tol if cfg is None else cfg.imported_stitch_tolerance
     source = str(path)
     pattern = read_garmentcode(source)
-    validate_pattern(pattern, ValidationConfig(imported=True, imported_length_tol=cfg.imported_stitch_tolerance),
+    validate_pattern(pattern, ValidationConfig(imported=True, imported_length_tol=tol),
                      source=source)
     pattern, frame = map_onto_body(pattern, landmarks)
     pattern, waist = label_waistline(pattern, landmarks)
     min_angle = min(BoxMeshConfig().min_angle, 0.8 * min_corner_angle(pattern))
     try:
         box = build_box_mesh(pattern, body_vertices, body_faces, landmarks, BoxMeshConfig(
-            edge_length=cfg.edge_length, placement=PlacementConfig(clearance=cfg.clearance), min_angle=min_angle))
+            edge_length=edge, placement=PlacementConfig(clearance=clearance), min_angle=min_angle))
     except PatternError as exc:
         raise PatternError(f"GarmentCode file '{source}': {exc}", exc.issues) from None
     info = {"frame": frame, "waist_edges": [list(w) for w in waist], "min_angle": round(float(min_angle), 3),

@@ -37,6 +37,7 @@ import numpy as np
 from .config import DrapeConfig, GuardConfig
 from .garment import ClothMesh, from_box_mesh, validate_body, weld
 from .motion import SimBody, interpolate_poses, play_and_settle, run_phase, skin_points, smooth_weights
+from .holds import gravity_sim, held_stiffness, pin_vertices, skin_attachment, solver_for, tethers_for  # noqa: F401
 from .resolve import resolve_batch
 
 Progress = Callable[[str, int, dict], None]
@@ -173,29 +174,6 @@ def _start(item: DrapeItem, cloth: ClothMesh, cfg: DrapeConfig) -> tuple[ClothMe
     return c, verts[0], verts[1:]
 
 
-def pin_vertices(cloth: ClothMesh, labels: Sequence[str]) -> np.ndarray:
-    """Sorted cloth vertex ids (P,) on the edges labelled `labels` (labels the cloth lacks: none)."""
-    ids = [cloth.label_vertices(lab) for lab in labels]
-    return np.unique(np.concatenate(ids)) if ids else np.zeros(0, np.int64)
-
-
-def skin_attachment(x: np.ndarray, body_v: np.ndarray, body_f: np.ndarray, offset: float | None = None):
-    """Where points x (P, 3) attach to the body (V, 3) / (F, 3): (faces (P,), barycentric
-    coordinates (P, 3), offsets (P,) m along the face normal). The anchor is the closest skin
-    point moved `offset` out (the contact distance: a loosely placed waistband is drawn onto the
-    skin), or with None as far out as the point is now, at least 0 (a draped garment held as it is)."""
-    from model.body.mesh import closest_points
-
-    from .newton_backend import unit_normals  # numpy only: newton itself is imported lazily there
-
-    face, bary, _ = closest_points(x, body_v, body_f)
-    if offset is not None:
-        return face, bary, np.full(len(x), float(offset))
-    tri = body_v[body_f[face]]
-    depth = np.einsum("nd,nd->n", x - np.einsum("nc,ncd->nd", bary, tri), unit_normals(tri))
-    return face, bary, np.maximum(depth, 0.0)
-
-
 def _pins(cloth: ClothMesh, body_v: np.ndarray, body_f: np.ndarray, cfg: DrapeConfig,
           stitches: np.ndarray | None = None):
     """(pinned vertices (P,), their skin attachment) for `pins.labels` (see `skin_attachment`).
@@ -219,11 +197,6 @@ def _pins(cloth: ClothMesh, body_v: np.ndarray, body_f: np.ndarray, cfg: DrapeCo
         mid = 0.5 * (x[stitches[:, 0]] + x[stitches[:, 1]])
         x[stitches[:, 0]], x[stitches[:, 1]] = mid, mid
     return pins, skin_attachment(x[pins], body_v, body_f, cfg.cloth.radius + cfg.contact.margin)
-
-
-def held_stiffness(cloth: ClothMesh, pins: np.ndarray, cfg: DrapeConfig) -> np.ndarray:
-    """(P,) spring stiffness of each pin after the release: `hold_ke` on `hold_labels`, else 0."""
-    return np.where(np.isin(pins, pin_vertices(cloth, cfg.pins.hold_labels)), cfg.pins.hold_ke, 0.0)
 
 
 def _sew(clothes, stitches, bodies_v, faces, cfg: DrapeConfig, run: RunState, device: str):
@@ -265,15 +238,10 @@ def start_tangles(garments: Sequence[ClothMesh]) -> list[float]:
 def _settle(garments, bodies_v, faces, motions, cfg: DrapeConfig, run: RunState, device: str, self_contact: bool):
     """Phase 4 on the welded garments (cloth self-contact if `self_contact`); returns (positions
     per world, PhaseEnd)."""
-    from .newton_backend import ClothSim, WorldSpec
+    from .newton_backend import WorldSpec
 
     specs = [WorldSpec(g, bv, f, None, *_pins(g, bv, f, cfg)) for g, bv, f in zip(garments, bodies_v, faces)]
-    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device, cfg.self_contact if self_contact else None)
-    sim.set_contact(cfg.contact.ke, cfg.contact.mu)
-    sim.set_pins(cfg.pins.ke)
-    sim.set_gravity(cfg.solver.gravity)
-    sim.air_damping = cfg.solver.air_damping
-    sim.set_tethers([tethers_for(g, cfg) for g in garments])
+    sim = gravity_sim(specs, cfg, device, self_contact, cfg.pins.ke)
 
     held = [held_stiffness(g, spec.pins, cfg) for g, spec in zip(garments, specs)]
 
@@ -305,34 +273,6 @@ def _settle_groups(garments, bodies_v, faces, motions, self_contact: list[bool],
             final[w] = xs[k]
             ends[w] = (end.settled[k], end.frames[k], float(end.moving[k]))
     return final, ends
-
-
-def hangs_long(cloth: ClothMesh, cfg: DrapeConfig) -> bool:
-    """Whether the garment is held at the waist (vertices on `pins.hold_labels`) and its cloth
-    reaches more than `solver.long_drop` below that hold (trousers, long skirts): such a garment
-    is simulated with `solver.long_substeps` (see there)."""
-    held = pin_vertices(cloth, cfg.pins.hold_labels)
-    if not len(held):
-        return False
-    return float(cloth.vertices[held, 2].mean() - cloth.vertices[:, 2].min()) > cfg.solver.long_drop
-
-
-def tethers_for(cloth: ClothMesh, cfg: DrapeConfig):
-    """The long-range tethers (`pipeline.sim.tethers`) of a garment that hangs long from its waist
-    hold, anchored on the held vertices; None for any other garment or with `pins.tethers` off."""
-    from .tethers import geodesic_tethers
-
-    if not cfg.pins.tethers or not hangs_long(cloth, cfg):
-        return None
-    return geodesic_tethers(cloth, pin_vertices(cloth, cfg.pins.hold_labels), cfg.pins.tether_slack)
-
-
-def solver_for(cloth: ClothMesh, cfg: DrapeConfig) -> DrapeConfig:
-    """`cfg` with the substeps this garment needs: at least `solver.long_substeps` if it hangs long."""
-    s = cfg.solver
-    if not hangs_long(cloth, cfg) or s.substeps >= s.long_substeps:
-        return cfg
-    return replace(cfg, solver=replace(s, substeps=s.long_substeps))
 
 
 def drape_batch(items: Sequence[DrapeItem], cfg: DrapeConfig = DrapeConfig(), device: str = "cpu",

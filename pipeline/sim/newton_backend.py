@@ -372,10 +372,8 @@ class ClothSim:
                 self.wp.launch(_damp_kernel(), dim=self.model.particle_count, device=self.model.device,
                                inputs=[self.state0.particle_qd, float(np.exp(-self.air_damping * dt))])
             if self._tethers is not None:  # after the damping: the limit is what the step ends with
-                from .tethers import tether_kernel
-
                 ids, anchors, lengths = self._tethers
-                self.wp.launch(tether_kernel(), dim=ids.shape[0], device=self.model.device,
+                self.wp.launch(_motion_kernels()["tethers"], dim=ids.shape[0], device=self.model.device,
                                inputs=[ids, anchors, lengths, 1.0 / dt, self.state0.particle_q,
                                        self.state0.particle_qd])
 
@@ -421,7 +419,8 @@ class ClothSim:
 
 
 def _motion_kernels():
-    """Kernels that move bodies, anchors and stitch lengths on the device, compiled once."""
+    """Kernels that move bodies, anchors and stitch lengths and apply the tethers on the device,
+    compiled once."""
     if hasattr(_motion_kernels, "k"):
         return _motion_kernels.k
     wp = _warp()
@@ -451,5 +450,21 @@ def _motion_kernels():
         i = wp.tid()
         rest[ids[i]] = wp.float32(base[i] * scale)
 
-    _motion_kernels.k = {"body": body_to_frame, "anchors": place_anchors, "scale": scale_rest}
+    @wp.kernel
+    def apply_tethers(particle: wp.array(dtype=wp.int32), anchor: wp.array(dtype=wp.int32),
+                      max_len: wp.array(dtype=float), inv_dt: float, q: wp.array(dtype=wp.vec3),
+                      qd: wp.array(dtype=wp.vec3)):
+        # pipeline.sim.tethers: a particle farther than its max length from its anchor goes back onto
+        # that sphere, and the move is taken off its velocity (as the step that overshot would have)
+        i = wp.tid()
+        p = particle[i]
+        d = q[p] - q[anchor[i]]
+        length = wp.length(d)
+        if length > max_len[i]:
+            move = d * (1.0 - max_len[i] / length)
+            q[p] = q[p] - move
+            qd[p] = qd[p] - move * inv_dt
+
+    _motion_kernels.k = {"body": body_to_frame, "anchors": place_anchors, "scale": scale_rest,
+                         "tethers": apply_tethers}
     return _motion_kernels.k

@@ -19,7 +19,8 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .config import PoseConfig, QualityThresholds, with_self_contact
-from .draping import Progress, RunState, pin_vertices, skin_attachment, tethers_for
+from .draping import Progress, RunState
+from .holds import gravity_sim, pin_vertices, skin_attachment
 from .garment import ClothMesh, validate_cloth
 from .motion import SimBody, interpolate_poses, play_and_settle
 from .quality import judge_pose
@@ -68,7 +69,7 @@ class PoseJob:
 
 def _sim(worlds: Sequence[tuple[ClothMesh, SimBody]], cfg: PoseConfig, device: str):
     """One model of worlds (garment, body) (several worlds may share a garment)."""
-    from .newton_backend import ClothSim, WorldSpec
+    from .newton_backend import WorldSpec
 
     d = cfg.drape
     specs, attachments = [], {}
@@ -81,13 +82,7 @@ def _sim(worlds: Sequence[tuple[ClothMesh, SimBody]], cfg: PoseConfig, device: s
             attachments[key] = pins, (skin_attachment(garment.vertices[pins], body.rest_vertices, body.faces)
                                       if len(pins) else None)
         specs.append(WorldSpec(garment, body.rest_vertices, body.faces, None, *attachments[key]))
-    sim = ClothSim(specs, d.cloth, d.contact, d.solver, device, d.self_contact)
-    sim.set_contact(d.contact.ke, d.contact.mu)
-    sim.set_pins(d.pins.hold_ke)
-    sim.set_gravity(d.solver.gravity)
-    sim.air_damping = d.solver.air_damping
-    sim.set_tethers([tethers_for(g, d) for g, _ in worlds])
-    return sim
+    return gravity_sim(specs, d, device, d.self_contact.enabled, d.pins.hold_ke)
 
 
 def _frame(name, theta, x, body_v, end, w, run: RunState, seconds: float, resolved: ResolveReport) -> PoseFrame:

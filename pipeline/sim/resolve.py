@@ -77,8 +77,8 @@ def _settle_frames(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodi
                    self_contact: bool, device: str) -> list[np.ndarray]:
     """The garments (at positions xs[w]) after `cfg.resolve.frames` frames at rest on their static
     bodies, contact, gravity and the waist's hold on; one model for the group."""
-    from .draping import pin_vertices, skin_attachment, tethers_for
-    from .newton_backend import ClothSim, WorldSpec
+    from .holds import gravity_sim, pin_vertices, skin_attachment
+    from .newton_backend import WorldSpec
 
     specs = []
     for g, x, bv, bf in zip(garments, xs, bodies_v, bodies_f):
@@ -87,12 +87,7 @@ def _settle_frames(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodi
         pins = pin_vertices(g, cfg.pins.hold_labels)
         skin = skin_attachment(x[pins], bv, bf) if len(pins) else None
         specs.append(WorldSpec(cloth, bv, bf, None, pins, skin))
-    sim = ClothSim(specs, cfg.cloth, cfg.contact, cfg.solver, device, cfg.self_contact if self_contact else None)
-    sim.set_contact(cfg.contact.ke, cfg.contact.mu)
-    sim.set_pins(cfg.pins.hold_ke)
-    sim.set_gravity(cfg.solver.gravity)
-    sim.air_damping = cfg.solver.air_damping
-    sim.set_tethers([tethers_for(g, cfg) for g in garments])
+    sim = gravity_sim(specs, cfg, device, self_contact, cfg.pins.hold_ke)
     for _ in range(cfg.resolve.frames):
         sim.step_frame()
     return sim.positions()

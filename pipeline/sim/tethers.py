@@ -37,30 +37,3 @@ def geodesic_tethers(cloth: ClothMesh, anchors: np.ndarray, slack: float) -> tup
     keep[anchors] = False
     ids = np.nonzero(keep)[0]
     return ids, source[ids].astype(np.int64), dist[ids] * (1.0 + slack)
-
-
-def tether_kernel():
-    """The warp kernel applying the tethers, one thread per tethered particle, compiled once: a
-    particle farther than its max length from its anchor is moved back onto that sphere, and the
-    move is taken off its velocity (as the step that overshot would have)."""
-    if hasattr(tether_kernel, "k"):
-        return tether_kernel.k
-    from .newton_backend import _warp
-
-    wp = _warp()
-
-    @wp.kernel
-    def apply_tethers(particle: wp.array(dtype=wp.int32), anchor: wp.array(dtype=wp.int32),
-                      max_len: wp.array(dtype=float), inv_dt: float, q: wp.array(dtype=wp.vec3),
-                      qd: wp.array(dtype=wp.vec3)):
-        i = wp.tid()
-        p = particle[i]
-        d = q[p] - q[anchor[i]]
-        length = wp.length(d)
-        if length > max_len[i]:
-            move = d * (1.0 - max_len[i] / length)
-            q[p] = q[p] - move
-            qd[p] = qd[p] - move * inv_dt
-
-    tether_kernel.k = apply_tethers
-    return apply_tethers
