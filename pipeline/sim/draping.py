@@ -37,7 +37,7 @@ import numpy as np
 from .config import DrapeConfig, GuardConfig
 from .garment import ClothMesh, from_box_mesh, validate_body, weld
 from .motion import SimBody, interpolate_poses, play_and_settle, run_phase, skin_points, smooth_weights
-from .holds import gravity_sim, held_stiffness, pin_vertices, skin_attachment, solver_for, tethers_for  # noqa: F401
+from .holds import gravity_sim, held_stiffness, pin_vertices, skin_attachment, solver_for
 from .resolve import resolve_batch
 
 Progress = Callable[[str, int, dict], None]

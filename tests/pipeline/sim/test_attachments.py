@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.sim import DrapeConfig
-from pipeline.sim.draping import held_stiffness, pin_vertices, skin_attachment
+from pipeline.sim.holds import held_stiffness, pin_vertices, skin_attachment
 
 
 def _rotation(deg: float) -> np.ndarray:

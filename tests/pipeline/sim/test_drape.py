@@ -91,7 +91,7 @@ def test_long_hanging_garments_get_more_substeps(body_model, small_body, boxes):
     """Trousers hang from the waist hold far below it: they drape (and pose) with
     solver.long_substeps; a T-shirt (no hold) and a knee-length skirt (held, short) keep the default."""
     from pipeline.sim import from_box_mesh
-    from pipeline.sim.draping import hangs_long, solver_for
+    from pipeline.sim.holds import hangs_long, solver_for
     from pipeline.sim.stage import PoseStageConfig, with_drape_settings
 
     from .conftest import make_box
