@@ -13,7 +13,9 @@ Typical use (DAG stages `drape` and `pose`):
 
 Modules, one job each: config (settings dataclasses), garment (cloth meshes, validation,
 welding; numpy), motion (posable bodies, pose interpolation, the play-and-settle loop), draping,
-posing (`pose_batch`: several garments' poses as one model), quality (metrics; libigl), render
+posing (`pose_batch`: several garments' poses as one model), holds (held edges, skin attachments,
+the long-hanging rule and the gravity-phase model), tethers (long-range limits from the hold),
+resolve (the collision-resolution pass before the gate), quality (metrics; libigl), render
 (PNG pictures), newton_backend (the only module importing newton: the model, device-side body
 motion, graph-captured steps) and monitor (the per-world checks as warp kernels); both are loaded
 lazily, so `import pipeline.sim` stays light.
