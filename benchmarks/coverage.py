@@ -380,7 +380,7 @@ def plan(args) -> tuple[list[dict], list[str], list[str]]:
     types = list(GARMENT_TYPES) if args.types == "all" else [] if args.types == "none" else args.types.split(",")
     bad = [t for t in types if t not in GARMENT_TYPES]
     bodies = list(BODIES)[: int(args.bodies)] if args.bodies.isdigit() else args.bodies.split(",")
-    poses = [] if args.poses == "none" else args.poses.split(",")
+    poses = pose_list(args.poses)
     if bad or any(b not in BODIES for b in bodies) or any(p not in POSE_NAMES for p in poses):
         sys.exit(f"unknown types/bodies/poses; types {list(GARMENT_TYPES)}, bodies {list(BODIES)}, "
                  f"poses {list(POSE_NAMES)}")
@@ -403,7 +403,7 @@ def plan(args) -> tuple[list[dict], list[str], list[str]]:
         specs += [cell(t, f"d{i:03d}", d.to_dict(), b) for i, d in enumerate(designs) for b in bodies]
     gc_bodies = bodies if args.gc_bodies is None else (
         list(BODIES)[: int(args.gc_bodies)] if args.gc_bodies.isdigit() else args.gc_bodies.split(","))
-    gc_poses = [] if args.gc_poses == "none" else args.gc_poses.split(",")
+    gc_poses = pose_list(args.gc_poses)
     if any(b not in BODIES for b in gc_bodies) or any(p not in POSE_NAMES for p in gc_poses):
         sys.exit(f"unknown --gc-bodies/--gc-poses; bodies {list(BODIES)}, poses {list(POSE_NAMES)}")
     for path in garmentcode_files(args.garmentcode):
@@ -414,6 +414,11 @@ def plan(args) -> tuple[list[dict], list[str], list[str]]:
 
 
 IMPORTED = "imported"  # the type column of cells made from third-party pattern files
+
+
+def pose_list(text: str) -> list[str]:
+    """Pose names from a --poses / --gc-poses value ('none': no poses)."""
+    return [] if text == "none" else text.split(",")
 
 
 def garmentcode_files(paths: list[str]) -> list[Path]:
@@ -573,7 +578,7 @@ def summarise(recs: list[dict], bodies: list[str], poses: list[str], args, wall:
                        "poses": resolve_work([e["metrics"] for _, _, e in tried if "metrics" in e])},
            "wall_s": round(wall, 1)}
     if imported:
-        out["imported"] = imported_summary(imported, [] if args.gc_poses == "none" else args.gc_poses.split(","))
+        out["imported"] = imported_summary(imported, pose_list(args.gc_poses))
     return out
 
 
@@ -599,7 +604,7 @@ def main(argv=None) -> None:
         imported = [r for r in recs[1:] if r["type"] == IMPORTED]
         if imported:
             gc_bodies = list(dict.fromkeys(r["body"] for r in imported))
-            gc_poses = [] if args.gc_poses == "none" else args.gc_poses.split(",")
+            gc_poses = pose_list(args.gc_poses)
             files += write_coverage_sheets([recs[0]] + imported, gc_bodies, gc_poses, out, DRAPE_PX, POSE_PX,
                                            prefix="imported_")
     except ImportError as exc:  # no Pillow here: thumbnails are .npy, draw the sheets elsewhere

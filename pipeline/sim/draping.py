@@ -29,7 +29,7 @@ reported with a reason (DrapeResult.failure) instead of raising.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -310,8 +310,9 @@ def _drape_group(items: Sequence[DrapeItem], parsed, cfg: DrapeConfig, device: s
     xs, sewn = _sew(clothes, stitches, [s[1] for s in starts], faces, cfg, run, device)
     garments = [weld(c, s, x) for c, s, x in zip(clothes, stitches, xs)]
     tangles = start_tangles(garments)
+    broken = [t > cfg.sew.max_tangle for t in tangles]
     for w, t in enumerate(tangles):
-        if run.failure[w] is None and t > cfg.sew.max_tangle:
+        if run.failure[w] is None and broken[w]:
             run.failure[w] = tangled_start_reason(t, cfg)
     self_contact = [cfg.self_contact.enabled and t <= cfg.self_contact.max_start_tangle for t in tangles]
     final, ends = _settle_groups(garments, [s[1] for s in starts], faces, [s[2] for s in starts], self_contact, cfg,
@@ -330,7 +331,7 @@ def _drape_group(items: Sequence[DrapeItem], parsed, cfg: DrapeConfig, device: s
                    "box_vertices": len(parsed[w][0].vertices), "garment_vertices": garment.n_vertices,
                    "device": device, "self_contact": self_contact[w], "substeps": cfg.solver.substeps,
                    "start_tangle": tangles[w],
-                   "broken_start": tangles[w] > cfg.sew.max_tangle, "failure": run.failure[w],
+                   "broken_start": broken[w], "failure": run.failure[w],
                    **resolved[w].metrics()}
         metrics["frames"] = metrics["sew_frames"] + metrics["settle_frames"] + resolved[w].frames
         metrics["drop"] = top_drop(parsed[w][0].vertices, x[g.weld_map])

@@ -27,23 +27,32 @@ from .config import QualityThresholds
 from .garment import ClothMesh
 
 
-def penetration(body_v: np.ndarray, body_f: np.ndarray, x: np.ndarray,
-                winding: np.ndarray | None = None) -> tuple[int, float, int]:
-    """(count, max depth m, in_overlap) of points x (N, 3) inside the closed mesh (body_v,
-    body_f). A point whose winding number exceeds 1.5 lies where two parts of the body occupy the
-    same space (an LBS-posed body's thigh sunk into its belly when sitting): no position there is
-    outside the body, so such points are counted apart (in_overlap) and not in count or depth.
-    `winding` (N,): the points' winding numbers if already computed."""
+def inside_points(body_v: np.ndarray, body_f: np.ndarray, x: np.ndarray,
+                  winding: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+    """(ids (K,), depths (K,) m, in_overlap) of points x (N, 3) inside the closed mesh (body_v,
+    body_f): winding number in (0.5, 1.5]. A point whose winding number exceeds 1.5 lies where two
+    parts of the body occupy the same space (an LBS-posed body's thigh sunk into its belly when
+    sitting): no position there is outside the body, so such points are only counted (in_overlap).
+    `winding` (N,): the points' winding numbers if already computed. The gate (`penetration`) and
+    the collision-resolution pass (`pipeline.sim.resolve`) both use it."""
     import igl
 
     bv, bf = np.asarray(body_v, np.float64), np.asarray(body_f, np.int64)
     x = np.asarray(x, np.float64)
     w = igl.fast_winding_number(bv, bf, x) if winding is None else winding
-    inside, overlap = (w > 0.5) & (w <= 1.5), int((w > 1.5).sum())
-    if not inside.any():
-        return 0, 0.0, overlap
-    d = igl.signed_distance(x[inside], bv, bf, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)[0]
-    return int(inside.sum()), float(np.abs(d).max()), overlap
+    ids, overlap = np.nonzero((w > 0.5) & (w <= 1.5))[0], int((w > 1.5).sum())
+    if not len(ids):
+        return ids, np.zeros(0), overlap
+    d = igl.signed_distance(x[ids], bv, bf, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)[0]
+    return ids, np.abs(d), overlap
+
+
+def penetration(body_v: np.ndarray, body_f: np.ndarray, x: np.ndarray,
+                winding: np.ndarray | None = None) -> tuple[int, float, int]:
+    """(count, max depth m, in_overlap) of points x (N, 3) inside the closed mesh (see
+    `inside_points`: points in two overlapping body parts are counted apart, not in count or depth)."""
+    ids, depth, overlap = inside_points(body_v, body_f, x, winding)
+    return int(len(ids)), float(depth.max(initial=0.0)), overlap
 
 
 def crossing_edges(body_v: np.ndarray, body_f: np.ndarray, x: np.ndarray, edges: np.ndarray,

@@ -43,18 +43,11 @@ class ResolveReport:
 
 
 def inside_body(x: np.ndarray, body_v: np.ndarray, body_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(ids (K,), depths (K,) m) of points x (N, 3) inside the closed skin (winding number in
-    (0.5, 1.5], the gate's own test: `quality.penetration`)."""
-    import igl
+    """(ids (K,), depths (K,) m) of points x (N, 3) inside the closed skin: the gate's own test
+    (`quality.inside_points`)."""
+    from .quality import inside_points
 
-    bv, bf = np.asarray(body_v, np.float64), np.asarray(body_f, np.int64)
-    x = np.asarray(x, np.float64)
-    w = igl.fast_winding_number(bv, bf, x)
-    ids = np.nonzero((w > 0.5) & (w <= 1.5))[0]
-    if not len(ids):
-        return ids, np.zeros(0)
-    d = igl.signed_distance(x[ids], bv, bf, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)[0]
-    return ids, np.abs(d)
+    return inside_points(body_v, body_f, x)[:2]
 
 
 def push_out(x: np.ndarray, ids: np.ndarray, body_v: np.ndarray, body_f: np.ndarray, offset: float) -> np.ndarray:

@@ -71,10 +71,15 @@ def test_resolve_without_rounds_is_a_pure_push_and_skips_failed_worlds(drapes, s
 
 
 def test_drape_metrics_report_the_pass(drapes):
-    result, _ = drapes["skirt"]
-    m = result.metrics
-    assert m["resolve_inside"] >= 0 and m["resolve_rounds"] <= DrapeConfig().resolve.rounds
-    assert m["broken_start"] is False and m["start_tangle"] <= DrapeConfig().sew.max_tangle
+    """A drape's metrics say what the pass did, consistently: a round of frames per push, none
+    where nothing was inside, and its frames counted in the drape's."""
+    r = DrapeConfig().resolve
+    for name in ("tshirt", "skirt"):
+        m = drapes[name][0].metrics
+        assert (m["resolve_rounds"] == 0) == (m["resolve_inside"] == 0), m
+        assert m["resolve_frames"] == r.frames * m["resolve_rounds"] <= r.frames * r.rounds
+        assert m["frames"] == m["sew_frames"] + m["settle_frames"] + m["resolve_frames"]
+        assert m["broken_start"] is False and m["start_tangle"] <= DrapeConfig().sew.max_tangle
 
 
 def test_a_tangled_start_fails_fast_with_its_reason(boxes, small_body):
