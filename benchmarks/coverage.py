@@ -30,7 +30,7 @@ device, frame budgets, poses, the simulator and pattern sources) are unchanged.
     bash benchmarks/coverage_device.sh 540 --bodies 2 --poses walk,sit,arms_up --garmentcode DIR   # 16 CPU cores
     options: --designs K --bodies N|name,name --poses walk,sit,arms_up --types tshirt,skirt|none --seed 0
              --device cpu|cuda --edge-length 0.01 --workers N --out DIR --quick --reuse-stale
-             --garmentcode FILE|DIR ... --gc-bodies N|names --gc-poses none|walk,...
+             --garmentcode FILE|DIR ... --gc-bodies N|names --gc-poses none|walk,... --cached-only
 
 Imported row (--garmentcode): every GarmentCode file given (or every *.json in a folder given),
 through the patterns stage's own import onto each body (`pipeline.patterns.imported`: validation
@@ -205,7 +205,8 @@ def make_box(design: dict, body: dict, edge: float):
     pattern = build_pattern(design, body["measurements"])
     validate_pattern(pattern, ValidationConfig(length_tol=pc.stitch_tolerance))
     return pattern, build_box_mesh(pattern, body["v"], body["shell"], body["landmarks"],
-                                   BoxMeshConfig(edge_length=edge, placement=PlacementConfig(clearance=pc.clearance)))
+                                   BoxMeshConfig(edge_length=edge, max_vertices=pc.max_vertices,
+                                                 placement=PlacementConfig(clearance=pc.clearance)))
 
 
 def pattern_box(design: dict, body: dict, edge: float) -> tuple[object, dict | None]:
@@ -327,8 +328,16 @@ def run_cell(spec: dict) -> dict:
         from pipeline.sim.stage import with_drape_settings
 
         drape_metrics = (rec["drape"].get("attempts") or [{}])[-1].get("metrics", {})
-        results, frames = pose_cells(garment, body, todo, with_drape_settings(pose_cfg, drape_metrics), device,
-                                     spec["seed"])
+        settings = with_drape_settings(pose_cfg, drape_metrics)
+        # On the CPU a pose's world is bit-exact whatever its batch (tests/pipeline/sim), so a cell
+        # poses all at once as the stage does; on the GPU a batched world's result still depends on
+        # its batch (issue [3/7]), so there each pose is its own model, as the CPU would pose it.
+        groups = [todo] if device == "cpu" else [[p] for p in todo]
+        results, frames = {}, []
+        for names in groups:
+            r, f = pose_cells(garment, body, names, settings, device, spec["seed"])
+            results.update(r)
+            frames += f
         for f in frames:
             img = thumbnail(f.body_vertices, body["shell"], f.garment_vertices, garment.faces,
                             spec["pose_bounds"][f.name], POSE_PX)
@@ -362,6 +371,9 @@ def parse_args(argv=None):
     ap.add_argument("--gc-poses", default="none", help="poses of the imported rows (default none: drape only)")
     ap.add_argument("--reuse-stale", action="store_true", help="reuse cached cells made by other versions of "
                                                                  "pipeline/sim, pipeline/patterns or model/body")
+    ap.add_argument("--cached-only", action="store_true",
+                    help="run nothing: summarise and draw the finished cells of the cache (after a stopped run, "
+                         "or on a machine other than the one that ran them); the others count as not run")
     ap.add_argument("--quick", action="store_true", help="reduced frame budgets (developing only, not the gates' "
                                                          "real conditions)")
     args = ap.parse_args(argv)
@@ -470,6 +482,8 @@ def execute(specs: list[dict], args) -> list[dict]:
         else:
             todo.append(s)
     print(f"coverage: {len(specs)} cells, {len(specs) - len(todo)} cached, {len(todo)} to run", file=sys.stderr)
+    if args.cached_only:  # summarise what a stopped run finished; the rest is counted as not run
+        return [results.get(s["key"]) for s in specs]
     threads = max(1, (os.cpu_count() or 1) // max(1, args.workers))
     breaks: Counter = Counter()
     done = 0
@@ -592,10 +606,15 @@ def main(argv=None) -> None:
     for s in specs:
         s.update(drape_bounds=drape_bounds, pose_bounds=pose_bounds)
     recs = execute(specs, args)
+    not_run = sum(r is None for r in recs)
+    if recs[0] is None:
+        sys.exit("coverage --cached-only: the reference cell has not run yet; nothing to compare against")
+    specs, recs = zip(*[(s, r) for s, r in zip(specs, recs) if r is not None])
     for r, s in zip(recs, specs):
         r["dir"], r["stale"] = s["dir"], r.get("code") != s["code"]
     summary = summarise(recs, bodies, poses, args, time.perf_counter() - t0)
     summary["code_fingerprint"] = specs[0]["code"][:12]
+    summary["cells_not_run"] = not_run
     try:
         from contact_sheet import write_coverage_sheets
 

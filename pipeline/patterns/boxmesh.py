@@ -8,7 +8,7 @@ are not merged across panels: the simulator closes the seams.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -28,6 +28,11 @@ class BoxMeshConfig:
 
     edge_length: float = 0.01
     """Target triangle edge length h (m)."""
+    max_vertices: int = 0
+    """Vertex budget (0 = none): a pattern whose mesh at `edge_length` has more vertices is
+    meshed again at a longer edge, so that a garment's simulation cost is bounded whatever the
+    body's size (a jumpsuit on a tall heavy body has 2.5x the vertices of one on a short thin
+    body at the same edge length)."""
     smoothing_iterations: int = 4
     """Interior smoothing rounds of the triangulation (0 = raw lattice, the naive baseline)."""
     lattice_clearance: float = 0.6
@@ -159,6 +164,21 @@ def triangulate_pattern(pattern: Pattern, cfg: BoxMeshConfig = BoxMeshConfig()) 
     return meshes
 
 
+def _within_budget(pattern: Pattern, cfg: BoxMeshConfig) -> tuple[dict[str, tuple], BoxMeshConfig]:
+    """(triangulate_pattern's meshes, the config they were made with): at cfg.edge_length, or,
+    where that gives more than cfg.max_vertices vertices, at the edge length that fits the budget.
+    Vertex count goes as 1 / h^2, so h grows by sqrt(count / budget) (3% more, to land under it);
+    a few tries absorb the boundary's share, which goes as 1 / h."""
+    meshes = triangulate_pattern(pattern, cfg)
+    for _ in range(4):
+        count = sum(len(m[0]) for m in meshes.values())
+        if not cfg.max_vertices or count <= cfg.max_vertices:
+            break
+        cfg = replace(cfg, edge_length=round(cfg.edge_length * 1.03 * np.sqrt(count / cfg.max_vertices), 5))
+        meshes = triangulate_pattern(pattern, cfg)
+    return meshes, cfg
+
+
 def _check_quality(pattern, meshes, cfg: BoxMeshConfig) -> dict[str, float]:
     worst = {}
     for name, (uv, tris, _, _) in meshes.items():
@@ -216,7 +236,8 @@ def build_box_mesh(pattern: Pattern, body_vertices: np.ndarray, body_faces: np.n
     body_v = np.ascontiguousarray(body_vertices, float)
     body_f = np.ascontiguousarray(body_faces, np.int64)
     lm = complete_landmarks(landmarks, measured_waist_z(pattern, body_v))
-    meshes = triangulate_pattern(pattern, config)
+    requested = config.edge_length
+    meshes, config = _within_budget(pattern, config)
     min_angles = _check_quality(pattern, meshes, config)
     groups = body_groups(body_v, lm)
     labels = sorted({e.label for p in pattern.panels for e in p.edges})
@@ -244,7 +265,8 @@ def build_box_mesh(pattern: Pattern, body_vertices: np.ndarray, body_faces: np.n
         ids.append(np.full(len(pair), k))
     X = np.concatenate(V)
     pushed = _push_out(X, body_v, body_f, config)
-    info = {"min_angle_deg": min_angles, "pushed_vertices": pushed, "edge_length": config.edge_length}
+    info = {"min_angle_deg": min_angles, "pushed_vertices": pushed, "edge_length": config.edge_length,
+            "requested_edge_length": requested}
     return BoxMesh(vertices=X, faces=np.concatenate(Fs), panel_id=np.concatenate(pid), rest_uv=np.concatenate(UV),
                    stitch_pairs=np.concatenate(pairs) if pairs else np.zeros((0, 2), np.int64),
                    stitch_id=np.concatenate(ids) if ids else np.zeros(0, np.int64),

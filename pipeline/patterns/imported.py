@@ -30,12 +30,13 @@ def imported_box_mesh(path, body_vertices: np.ndarray, body_faces: np.ndarray, l
 
     body_vertices (V, 3) metres, body_faces (F, 3): the body's closed skin (Z up, -Y forward);
     landmarks: name -> (3,) (frames.REQUIRED_LANDMARKS); cfg: the `patterns` stage's settings
-    (a PatternsConfig, or anything with its edge_length, clearance and imported_stitch_tolerance;
+    (a PatternsConfig, or anything with its edge_length, max_vertices, clearance and imported_stitch_tolerance;
     None: the box mesh's, placement's and validation's defaults). info: "frame" (the fitted frame
     map, gc_frame.map_onto_body), "waist_edges" ([panel, edge, label] labelled here),
     "min_angle" (the quality bar used, deg), "import_fixes" (every change made to the file's
     pattern, also in pattern.meta). Raises PatternError naming the file."""
     edge = BoxMeshConfig().edge_length if cfg is None else cfg.edge_length
+    budget = BoxMeshConfig().max_vertices if cfg is None else cfg.max_vertices
     clearance = PlacementConfig().clearance if cfg is None else cfg.clearance
     tol = ValidationConfig().imported_length_tol if cfg is None else cfg.imported_stitch_tolerance
     source = str(path)
@@ -47,7 +48,8 @@ def imported_box_mesh(path, body_vertices: np.ndarray, body_faces: np.ndarray, l
     min_angle = min(BoxMeshConfig().min_angle, 0.8 * min_corner_angle(pattern))
     try:
         box = build_box_mesh(pattern, body_vertices, body_faces, landmarks, BoxMeshConfig(
-            edge_length=edge, placement=PlacementConfig(clearance=clearance), min_angle=min_angle))
+            edge_length=edge, max_vertices=budget, placement=PlacementConfig(clearance=clearance),
+            min_angle=min_angle))
     except PatternError as exc:
         raise PatternError(f"GarmentCode file '{source}': {exc}", exc.issues) from None
     info = {"frame": frame, "waist_edges": [list(w) for w in waist], "min_angle": round(float(min_angle), 3),

@@ -49,6 +49,9 @@ class PatternsConfig:
     garmentcode: tuple[str, ...] = doc_field("GarmentCode pattern JSON files to import as designs", ())
     bodies_per_design: int = doc_field("0: every design on every body; N: each design on N bodies, spread", 0)
     edge_length: float = doc_field("target box-mesh edge length (m)", 0.01)
+    max_vertices: int = doc_field(
+        "box-mesh vertex budget (0: none): a garment over it is meshed at the longer edge that fits, so a "
+        "sample's simulation cost does not grow with the body's size", 12000)
     clearance: float = doc_field("gap between the placed panels and the body (m)", 0.02)
     stitch_tolerance: float = doc_field("largest relative length difference of stitched edges (drafted patterns)", 0.01)
     imported_stitch_tolerance: float = doc_field(
@@ -67,8 +70,9 @@ class PatternsConfig:
     def __post_init__(self) -> None:
         from . import design_from_dict, sample_designs
 
-        if self.bodies_per_design < 0 or self.edge_length <= 0 or self.clearance < 0:
-            raise ValueError("bodies_per_design >= 0, edge_length > 0 and clearance >= 0 are required")
+        if self.bodies_per_design < 0 or self.edge_length <= 0 or self.clearance < 0 or self.max_vertices < 0:
+            raise ValueError("bodies_per_design >= 0, edge_length > 0, clearance >= 0 and max_vertices >= 0 "
+                             "are required")
         sample_designs(self.design_block(), np.random.default_rng(0))  # checks types, ranges, weights now
         for i, d in enumerate(self.designs):
             try:
@@ -105,7 +109,7 @@ def _design_and_pattern(cfg: PatternsConfig, params: dict, measurements: dict, s
 @register
 class Patterns(Stage):
     name = "patterns"
-    code_version = "7"  # 7: imported lower garments get waist labels, graded spacing at tiny edges, 60% gathers
+    code_version = "8"  # 8: a vertex budget; 7: imported lower garments get waist labels, graded spacing, 60% gathers
     Config = PatternsConfig
     inputs = ("bodies",)
     dependencies = ("numpy", "scipy", "libigl")
@@ -150,11 +154,13 @@ class Patterns(Stage):
             design, pattern = _design_and_pattern(cfg, params, body.measurements, ctx.shared_rng)
             validate_pattern(pattern, ValidationConfig(length_tol=cfg.stitch_tolerance))
             box = build_box_mesh(pattern, body_v, shell, landmarks, BoxMeshConfig(
-                edge_length=cfg.edge_length, placement=PlacementConfig(clearance=cfg.clearance)))
+                edge_length=cfg.edge_length, max_vertices=cfg.max_vertices,
+                placement=PlacementConfig(clearance=cfg.clearance)))
         files.write_patterns(ctx.out_dir, design, pattern, box, landmarks)
         wn = igl.winding_number(body_v, shell, box.vertices)
         metrics = {"garment_type": design["type"], "vertices": int(len(box.vertices)), "faces": int(len(box.faces)),
                    "panels": len(box.panel_names), "stitch_pairs": int(len(box.stitch_pairs)),
+                   "edge_length": float(box.info["edge_length"]),
                    "min_angle_deg": round(float(min(box.info["min_angle_deg"].values())), 3),
                    "pushed_vertices": int(box.info["pushed_vertices"]), "inside_body": int((wn > 0.5).sum())}
         reasons, wrap_metrics = wrap_issues(pattern, box, landmarks)

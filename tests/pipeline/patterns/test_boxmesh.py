@@ -104,3 +104,22 @@ def test_trouser_seams_start_together(anny_bodies, body):
     assert gaps["inseam"].max() < 0.015, gaps["inseam"].max()
     assert gaps["crotch"].max() < 0.08, gaps["crotch"].max()
     assert np.median(gaps["side"]) < 0.02, np.median(gaps["side"])
+
+
+def test_a_vertex_budget_meshes_a_large_garment_coarser(anny_bodies):
+    """Over the budget, the whole garment is meshed again at one longer edge: under the budget,
+    every stitch still pairs equal counts, the edge it used is reported; under it, nothing changes."""
+    from pipeline.patterns import BoxMeshConfig
+
+    v, f, lm, m = anny_bodies["heavy"]
+    pattern = build_pattern({"type": "jumpsuit"}, m)
+    free = build_box_mesh(pattern, v, f, lm, BoxMeshConfig(edge_length=0.02))
+    budget = len(free.vertices) // 2
+    capped = build_box_mesh(pattern, v, f, lm, BoxMeshConfig(edge_length=0.02, max_vertices=budget))
+    assert 0.8 * budget < len(capped.vertices) <= budget
+    assert capped.info["edge_length"] > 0.02 and capped.info["requested_edge_length"] == 0.02
+    for k in range(len(pattern.stitches)):
+        pairs = capped.stitch_pairs[capped.stitch_id == k]
+        assert len(pairs) > 0 and len(np.unique(pairs[:, 0])) == len(pairs)
+    roomy = build_box_mesh(pattern, v, f, lm, BoxMeshConfig(edge_length=0.02, max_vertices=len(free.vertices)))
+    assert np.array_equal(roomy.vertices, free.vertices) and roomy.info["edge_length"] == 0.02
