@@ -47,6 +47,49 @@ def boundary_loops(faces: np.ndarray) -> int:
     return int(graph_components(inverse.reshape(-1, 2), len(nodes)).max() + 1)
 
 
+def boundary_loop_sizes(vertices: np.ndarray, faces: np.ndarray) -> list[tuple[float, float]]:
+    """(perimeter m, area m^2) of every boundary loop (component of edges used by one face),
+    largest perimeter first. Area: of the fan from the loop's centroid over its edges (a hole's
+    patch; exact for a planar loop that is star-shaped from its centroid)."""
+    if len(faces) == 0:
+        return []
+    edges, counts = unique_edges(faces)
+    border = edges[counts == 1]
+    if len(border) == 0:
+        return []
+    nodes, inverse = np.unique(border, return_inverse=True)
+    label = graph_components(inverse.reshape(-1, 2), len(nodes))[inverse.reshape(-1, 2)[:, 0]]
+    a, b = vertices[border[:, 0]].astype(np.float64), vertices[border[:, 1]].astype(np.float64)
+    length = np.linalg.norm(b - a, axis=1)
+    k = int(label.max()) + 1
+    perimeter = np.bincount(label, length, k)
+    centre = np.stack([np.bincount(label, (a + b)[:, i] / 2 * length, k) for i in range(3)], 1)
+    centre /= np.maximum(perimeter, 1e-12)[:, None]
+    fan = 0.5 * np.linalg.norm(np.cross(a - centre[label], b - centre[label]), axis=1)
+    area = np.bincount(label, fan, k)
+    order = np.argsort(-perimeter)
+    return [(float(perimeter[i]), float(area[i])) for i in order]
+
+
+#: A garment is whole when its boundary loops exceed its design's openings by at most
+#: EXTRA_LOOPS and no loop beyond the openings encloses more than MAX_HOLE_M2.
+EXTRA_LOOPS, MAX_HOLE_M2 = 2, 1e-4
+
+
+def hole_report(vertices: np.ndarray, faces: np.ndarray, openings: int) -> dict[str, float | int | bool]:
+    """Holes of an extracted garment whose design has `openings` openings (neck, sleeves, hem...;
+    the boundary loops of its sewn drape): the `openings` longest boundary loops are taken as
+    those, every other loop is a hole. Returns boundary_loops, openings, holes, the largest
+    hole's area (cm^2) and perimeter (cm), and whole (EXTRA_LOOPS, MAX_HOLE_M2)."""
+    loops = boundary_loop_sizes(vertices, faces)
+    holes = loops[openings:]
+    area = max((a for _, a in holes), default=0.0)
+    perimeter = max((p for p, _ in holes), default=0.0)
+    return {"boundary_loops": len(loops), "openings": int(openings), "holes": len(holes),
+            "largest_hole_cm2": round(area * 1e4, 3), "largest_hole_perimeter_cm": round(perimeter * 100, 2),
+            "whole": len(faces) > 0 and len(holes) <= EXTRA_LOOPS and area <= MAX_HOLE_M2}
+
+
 def nearest_distance(a: np.ndarray, b: np.ndarray, chunk: int = 4096) -> np.ndarray:
     """(len(a),) distance from each point of a (N, 3) to its nearest point of b (M, 3)."""
     ta = torch.as_tensor(a, dtype=torch.float32)

@@ -27,6 +27,7 @@ from model.extract.band import evaluate_banded
 from model.extract.grid import Field, GridConfig, evaluate, gradients
 from model.extract.marching import edge_endpoints, edge_vertices, triangulate_cases
 from model.extract.meshops import compact, drop_degenerate, drop_small_components
+from model.extract.shell import Outward, offset_shell, outer_sheet
 from model.extract.tables import CORNERS
 
 
@@ -44,6 +45,9 @@ class UDFExtractConfig:
     band_coarse: int = 4
     """Narrow-band evaluation (`model.extract.band`): a first pass this many times coarser, then
     full resolution only near the surface. 1: evaluate every grid point (dense)."""
+    shell_voxels: float = 1.0
+    """With an outward field (`extract_udf(..., outward=...)`): the offset shell's distance from the
+    sheet, in voxels (`model.extract.shell`; below ~0.8 the shell pinches between grid planes)."""
 
 
 def _active_cubes(u: torch.Tensor, threshold: float) -> torch.Tensor:
@@ -70,19 +74,30 @@ def _pseudo_cases(cubes: torch.Tensor, shape, u_flat: torch.Tensor, grad_of) -> 
 
 
 def extract_udf(field: Field, grid: GridConfig, cfg: UDFExtractConfig = UDFExtractConfig(),
-                device: torch.device | str = "cpu") -> tuple[np.ndarray, np.ndarray]:
+                device: torch.device | str = "cpu", outward: Outward | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Open mesh of the zero set of an unsigned distance field.
 
     Args:
-        field: points (P, 3) m -> unsigned distances (P,) m; must be differentiable in the points.
+        field: points (P, 3) m -> unsigned distances (P,) m; must be differentiable in the points
+            (MeshUDF's gradient votes; the shell needs no gradients).
         grid: the sampling box and resolution; device: where the field runs.
+        outward: points (P, 3) numpy -> directions (P, 3) to the outside of the sheet (for a
+            garment: away from its body). Given, the sheet comes from the closed offset shell
+            (`model.extract.shell`), which leaves no holes where the field's gradients are poor;
+            None: MeshUDF's gradient votes (a field with no notion of outside).
     Returns:
-        vertices (V, 3) float32 m and faces (F, 3) int64 (orientation arbitrary per region).
+        vertices (V, 3) float32 m and faces (F, 3) int64 (orientation arbitrary per region for
+        MeshUDF; outward for the shell).
     """
     h = grid.spacing
     shape = grid.shape
     # 1. Distances (no autograd; exact near the surface, coarse far from it), then the cubes near it.
     u = evaluate(field, grid, device) if cfg.band_coarse <= 1 else evaluate_banded(field, grid, device, cfg.band_coarse)[0]
+    if outward is not None:
+        eps = cfg.shell_voxels * h
+        v, f = outer_sheet(offset_shell(u, grid.lo, h, eps), outward, eps, field, device=device)
+        v = v.astype(np.float32)
+        return drop_small_components(*compact(v, drop_degenerate(v, f)), cfg.min_component_fraction)
     cubes = _active_cubes(u, cfg.active_voxels * h)
     empty = (np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int64))
     if len(cubes) == 0:

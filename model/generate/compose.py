@@ -11,6 +11,7 @@ import torch
 
 from model.extract.grid import GridConfig
 from model.extract.sdf import SDFExtractConfig, extract_sdf
+from model.extract.shell import away_from_mass
 from model.extract.udf import UDFExtractConfig, extract_udf
 from model.nets.model import FourSpaceModel
 
@@ -49,10 +50,14 @@ def body_mesh(model: FourSpaceModel, z_i: torch.Tensor, grid: GridConfig,
 
 def garment_mesh(model: FourSpaceModel, z_c: torch.Tensor, grid: GridConfig, z_i: torch.Tensor | None = None,
                  cfg: UDFExtractConfig = UDFExtractConfig()) -> Mesh:
-    """Canonical garment of clothing code z_c (1, Dc): MeshUDF extraction of f_c."""
+    """Canonical garment of clothing code z_c (1, Dc): the open sheet of f_c, told inside from
+    outside by the body it is worn on (identity z_i (1, Di); None: the mean identity code)."""
     zc = z_c.to(model.device)
     zi = None if z_i is None else z_i.to(model.device)
-    return extract_udf(lambda p: model.garment_udf(p[None], zc, zi)[0], grid, cfg, model.device)
+    z_body = zi if zi is not None else model.identity_codes.codes.detach().mean(0, keepdim=True).to(model.device)
+    outward = away_from_mass(lambda p: (model.body_sdf(p[None], z_body)[0] < 0).float(), grid.lo, grid.hi,
+                             device=model.device)
+    return extract_udf(lambda p: model.garment_udf(p[None], zc, zi)[0], grid, cfg, model.device, outward=outward)
 
 
 def unified_mesh(model: FourSpaceModel, z_i: torch.Tensor, z_c: torch.Tensor, grid: GridConfig,

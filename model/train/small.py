@@ -68,7 +68,7 @@ def _evaluate(model, data, meshes: dict, out: Path, resolution: int) -> dict[str
     from core.meshio import write_ply
     from model.extract.grid import GridConfig
     from model.eval.metrics import largest_component_share, mesh_samples, surface_metrics
-    from model.extract.meshops import boundary_loops, chamfer
+    from model.extract.meshops import boundary_loops, chamfer, hole_report
     from model.generate import compose, render
 
     grid = GridConfig(resolution=resolution)
@@ -89,8 +89,8 @@ def _evaluate(model, data, meshes: dict, out: Path, resolution: int) -> dict[str
             entry.update(chamfer(v, f, *meshes[key], n=10000))
             ref, ref_normals = mesh_samples(*meshes[key], n=20000)
             entry["f_score"] = surface_metrics(v, f, ref, ref_normals)["f_score"]
-            if name.startswith("garment_"):  # issue 16's bar: one piece, F@1cm >= 0.8
-                entry["whole"] = entry["largest_component"] >= 0.95 and entry["f_score"] >= 0.8
+            if name.startswith("garment_"):  # whole: its design's openings (its drape's loops), no holes
+                entry.update(hole_report(v, f, boundary_loops(meshes[key][1])))
         metrics[name] = entry
     for g, garment in enumerate(garments):
         render.render_sample_png(bodies[0], garment, out / f"preview_{data.garments[g]}.png")

@@ -10,7 +10,10 @@ Files (one sample, `model`; see model.train.checkpoint and model.train.small):
   model/preview_<garment>.png                 identity 0 wearing each garment
   model/summary.json                          times, final losses; per extracted mesh against its
                                               training mesh: chamfer, F@1cm, the largest component's
-                                              area share ("whole" garments: >= 95% and F >= 0.8)
+                                              area share; per garment its boundary loops, its
+                                              design's openings (its drape's loops), holes and the
+                                              largest hole's area ("whole": at most 2 extra loops,
+                                              none over 1 cm^2; model.extract.meshops.hole_report)
 The reference meshes for the chamfer figures come from the `bodies` (mean-shape identity) and
 `canon` (garment on the mean shape) samples the dataset was made of.
 A space the config `require`s but the shard dataset has no records for is a rejection naming the
@@ -101,7 +104,7 @@ class Train(Stage):
     # 5: on CUDA the batches are drawn from the records held on the GPU (model.train.resident);
     # 4: FiLM folded into per-object weights, analytic SDF/UDF gradients (same math, other rounding);
     # 3: the batch stream restarts at checkpoint steps (resumes are exact); 2: a step budget
-    code_version = "5"
+    code_version = "6"  # 6: garments from the offset shell (model.extract.shell), the hole report
     Config = TrainStageConfig
     inputs = ("shards", "canon", "bodies")
     allow_missing_inputs = True  # rejected canon samples are simply not in the dataset
@@ -131,7 +134,8 @@ class Train(Stage):
         out = {"train_seconds": summary["train_seconds"], "extract_seconds": summary["extract_seconds"],
                "skipped_spaces": sorted(s for s, v in summary["stages"].items() if "skipped" in v)}
         for name, m in summary["meshes"].items():
-            for k in ("chamfer", "boundary_loops", "largest_component", "f_score", "whole"):
+            for k in ("chamfer", "boundary_loops", "openings", "holes", "largest_hole_cm2", "largest_component",
+                      "f_score", "whole"):
                 if k in m:
                     out[f"{name}_{k}"] = m[k]
         return out

@@ -9,7 +9,7 @@ import torch
 from core.mesh import is_consistently_oriented, is_watertight, unique_edges
 from model.extract.grid import GridConfig
 from model.extract.marching import marching_cubes
-from model.extract.meshops import boundary_loops
+from model.extract.meshops import boundary_loops, hole_report
 from model.extract.sdf import extract_sdf
 from model.extract.tables import triangle_table
 from model.extract.udf import extract_udf
@@ -123,3 +123,47 @@ def test_narrow_band_extraction_is_the_dense_mesh_for_a_fraction_of_the_points(k
     assert stats["dense"] == dense_points and stats["fine"] + stats["coarse"] < 0.35 * dense_points
     assert bool(((values > 0) == (exact > 0)).all())
     assert float((values - exact).abs().max()) < 4 * grid.spacing
+
+
+def _noisy_cylinder_udf(p: torch.Tensor) -> torch.Tensor:
+    """The open cylinder's distance with a learned UDF's faults near the sheet: a 2 mm floor and
+    3 mm ripples (period ~3 voxels)."""
+    ripple = 0.003 * torch.sin(97.0 * p[:, 0]) * torch.sin(89.0 * p[:, 1]) * torch.sin(83.0 * p[:, 2])
+    return (_cylinder_udf(p) + 0.002 + ripple).clamp_min(0.0)
+
+
+def _radial(points: np.ndarray) -> np.ndarray:
+    out = points.copy()
+    out[:, 2] = 0.0
+    return out
+
+
+def test_the_offset_shell_keeps_a_noisy_sheet_whole_and_its_openings_open():
+    """Through the closed offset shell and an outward field, a UDF with a floor and ripples near
+    its sheet comes out with exactly its two openings, on the cylinder, as a manifold sheet."""
+    grid = GridConfig(resolution=48, lo=(-0.5, -0.5, -0.5), hi=(0.5, 0.5, 0.5), chunk=20000)
+    h = grid.spacing
+    v, f = extract_udf(_noisy_cylinder_udf, grid, outward=_radial)
+    report = hole_report(v, f, openings=2)
+    assert report["boundary_loops"] == 2 and report["whole"], report
+    r = np.hypot(v[:, 0], v[:, 1])
+    assert np.median(np.abs(r - 0.3)) < 0.05 * h and np.abs(r - 0.3).max() < h  # the worst: at the rims
+    assert abs(v[:, 2].max() - 0.3) < h and abs(v[:, 2].min() + 0.3) < h
+    _, counts = unique_edges(f)
+    assert (counts <= 2).all()
+
+
+def test_hole_report_finds_a_punched_hole_and_its_size():
+    """A flat 5 x 5 cm sheet of 1 cm squares with one square removed: its outline is the one
+    opening, the square a hole of 1 cm^2 and 4 cm perimeter."""
+    n = 6
+    ij = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2)
+    v = np.c_[ij * 0.01, np.zeros(len(ij))]  # 1 cm squares
+    quads = [(i * n + j, (i + 1) * n + j, (i + 1) * n + j + 1, i * n + j + 1) for i in range(n - 1) for j in range(n - 1)]
+    faces = [(a, b, c) for k, (a, b, c, d) in enumerate(quads) if k != 12] + \
+            [(a, c, d) for k, (a, b, c, d) in enumerate(quads) if k != 12]
+    report = hole_report(v, np.array(faces), openings=1)
+    assert report["boundary_loops"] == 2 and report["holes"] == 1
+    assert abs(report["largest_hole_cm2"] - 1.0) < 1e-6 and abs(report["largest_hole_perimeter_cm"] - 4.0) < 1e-6
+    assert report["whole"]  # 1 cm^2 is the bar's limit, one extra loop allowed
+    assert not hole_report(v, np.array(faces), openings=0)["whole"]  # then the outline is a 25 cm^2 hole
