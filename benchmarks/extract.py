@@ -1,5 +1,7 @@
-"""Mesh extraction time: marching cubes of an SDF and MeshUDF of a UDF on cubic grids (256^3
-and a smaller one), with the field evaluated through a default-size network in chunks.
+"""Mesh extraction time: marching cubes of an SDF, and of a UDF both MeshUDF and the closed offset
+shell's outer sheet (the garment path since issue 31, `model.extract.shell`), on cubic grids
+(256^3 and a smaller one), with the field evaluated through a default-size network in chunks.
+The UDF rows also count each mesh's boundary loops (the open cylinder has 2).
 
 Fields: a sphere SDF and an open-cylinder UDF, each computed as ``analytic(x) + 0 * net(x)`` so
 that the timing includes evaluating the default 5x512 identity SIREN / clothing network (and,
@@ -26,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from core.mesh import boundary_loops  # noqa: E402
 from model.extract.band import evaluate_banded  # noqa: E402
 from model.extract.grid import GridConfig, evaluate  # noqa: E402
 from model.extract.marching import marching_cubes  # noqa: E402
@@ -52,6 +55,13 @@ def fields(device, size: str):
         dz = (p[:, 2].abs() - 0.5).clamp_min(0)
         return ((r - 0.5) ** 2 + dz ** 2 + 1e-12).sqrt() + 0.0 * udf_net(p[None], z_c)[0]
     return sdf, udf
+
+
+def _away_from_axis(p: np.ndarray) -> np.ndarray:
+    """(P, 3) unit directions away from the z axis: the cylinder's outside."""
+    d = np.array(p, np.float64)
+    d[:, 2] = 0.0
+    return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
 
 
 def timed(fn, repeats: int, device) -> tuple[float, object]:
@@ -133,6 +143,10 @@ def main() -> None:
         t_clean, _ = timed(lambda: drop_small_components(*compact(raw[0], drop_degenerate(*raw)), 0.01),
                            args.repeats, torch.device("cpu"))
         t_udf, (vu, fu) = timed(lambda: extract_udf(udf, grid, device=device), args.repeats, device)
+        # the garment path (compose.garment_mesh): the closed offset shell's outer sheet, outward
+        # away from the cylinder's axis (a body's blurred mass does this for a garment)
+        t_shell, (vs, fs) = timed(lambda: extract_udf(udf, grid, device=device, outward=_away_from_axis),
+                                  args.repeats, device)
         # the named baseline: the dense evaluation (every grid point through the network)
         t_sdf_d, (vd, fd) = timed(lambda: extract_sdf(sdf, grid, SDFExtractConfig(band_coarse=1), device), args.repeats, device)
         t_udf_d, (vud, fud) = timed(lambda: extract_udf(udf, grid, UDFExtractConfig(band_coarse=1), device),
@@ -142,7 +156,9 @@ def main() -> None:
                           "udf_dense_s": round(t_udf_d, 3), "udf_speedup": round(t_udf_d / t_udf, 2),
                           "sdf_field_eval_dense_s": round(t_eval, 3), "sdf_field_eval_banded_s": round(t_band, 3),
                           "marching_cubes_s": round(t_mc, 4), "host_cleanup_s": round(t_clean, 4),
-                          "sdf_faces": int(len(f)), "udf_faces": int(len(fu)),
+                          "udf_shell_s": round(t_shell, 3), "udf_shell_over_meshudf": round(t_shell / t_udf, 2),
+                          "udf_boundary_loops": boundary_loops(fu), "udf_shell_boundary_loops": boundary_loops(fs),
+                          "sdf_faces": int(len(f)), "udf_faces": int(len(fu)), "udf_shell_faces": int(len(fs)),
                           "sdf_same_mesh_as_dense": _same(v, f, vd, fd), "udf_same_mesh_as_dense": _same(vu, fu, vud, fud)}
     row["baseline_r24"] = baselines(args.repeats)
     print(json.dumps(row), flush=True)

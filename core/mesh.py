@@ -1,6 +1,6 @@
 """Triangle-mesh operations in numpy, the one implementation the project uses: edges and their
 face counts, topology checks, connected components, welding stitched vertex pairs, face and
-vertex normals, area-uniform surface sampling. Vertices (V, 3) float, faces (F, 3) int; float64
+vertex normals, boundary loops, area-uniform surface sampling. Vertices (V, 3) float, faces (F, 3) int; float64
 results.
 """
 from __future__ import annotations
@@ -69,6 +69,18 @@ def connected_components(faces: np.ndarray, n_vertices: int | None = None) -> np
     faces = np.asarray(faces, dtype=np.int64)
     n = int(faces.max()) + 1 if n_vertices is None else int(n_vertices)
     return graph_components(unique_edges(faces)[0], n)
+
+
+def boundary_loops(faces: np.ndarray) -> int:
+    """Number of boundary loops (chains of edges used by one face); 0 for a closed mesh."""
+    if len(faces) == 0:
+        return 0
+    edges, counts = unique_edges(faces)
+    border = edges[counts == 1]
+    if len(border) == 0:
+        return 0
+    nodes, inverse = np.unique(border, return_inverse=True)
+    return int(graph_components(inverse.reshape(-1, 2), len(nodes)).max() + 1)
 
 
 def largest_component_faces(faces: np.ndarray) -> np.ndarray:

@@ -137,6 +137,8 @@ def test_canon_fields_shards_and_train_follow(run):
     assert set(index.kinds) == {"identity_sdf", "clothing_udf", "shape_pairs", "skinning", "pose"}
     assert index.vocabulary["pose"] == ["walk"] and index.vocabulary["garment"] == ["x000"]
     assert index.vocabulary["identity"] == ["id000", "id001"]
+    # The design's openings, the hole bar of `nabc model eval`: a skirt has its waist and its hem.
+    assert index.kinds["clothing_udf"].params["openings"] == {"x000": 2}
     # The trained model loads back with one code per identity and one per garment design: both
     # bodies wear design x000, so they share its clothing code (the fit on each body is left to
     # the shape space).

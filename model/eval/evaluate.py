@@ -7,7 +7,8 @@ For each held-out object (model.eval.heldout) the networks stay frozen and only 
 code to its UDF samples; objects seen in training keep their trained codes. Then, per space:
 - identity: the fitted body on the mean shape against the record's surface;
 - shape: that body moved to each of its shapes by the shape field, against the shaped surface;
-- clothing: the fitted garment on the mean shape against its surface (and whether it is whole);
+- clothing: the fitted garment on the mean shape against its surface, and its holes: boundary
+  loops against the design's openings, the largest hole, whole or not (meshops.hole_report);
 - pose: body and garment at the record's shape and pose (deformation fields, collision fix)
   against the posed surface points.
 Reference surfaces are the records' own samples: distance samples moved to their closest points
@@ -29,6 +30,7 @@ import numpy as np
 import torch
 
 from core.config import config_to_data
+from core.mesh import boundary_loops
 from core.files import write_json_atomic, write_text_atomic
 from model.eval.fit import FitConfig, fit_code
 from model.eval.heldout import HeldOutSplit, read_held_out
@@ -40,15 +42,17 @@ from model.eval.metrics import (
     surface_metrics,
 )
 from model.extract.grid import GridConfig
+from model.extract.meshops import EXTRA_LOOPS, MAX_HOLE_M2, hole_report
 from model.generate import compose
 from model.nets.model import FourSpaceModel
 
 SPACES = ("identity", "shape", "clothing", "pose")
 
 #: The issue's targets (mean chamfer, cm) per space, and the "whole garment" bar of the clothing
-#: space (largest connected component's area share, F-score at 1 cm).
+#: space: no more boundary loops than the design's openings + EXTRA_LOOPS, none of the extra ones
+#: larger than MAX_HOLE_M2 (hole_report; the F-score is its own column).
 CHAMFER_TARGET_CM = {"identity": 0.5, "shape": 0.5, "clothing": 1.0, "pose": 1.5}
-WHOLE_GARMENT = {"largest_component": 0.95, "f_score": 0.8}
+WHOLE_GARMENT = {"extra_loops": EXTRA_LOOPS, "max_hole_cm2": MAX_HOLE_M2 * 1e4}
 
 #: Summary columns: metric -> format.
 COLUMNS = {"chamfer_cm": "{:.3f}", "pred_to_ref_cm": "{:.3f}", "ref_to_pred_cm": "{:.3f}",
@@ -194,8 +198,13 @@ class _Evaluator:
             keep = rec.arrays["udf"] < 0.999 * self.split.clip  # clipped samples are not exact distances
             ref, normals = surface_from_distance_samples(rec.arrays["points"][keep], rec.arrays["udf"][keep],
                                                          rec.arrays["gradient"][keep], below=self.split.clip)
-            row = self.measure("clothing", design, [self.garment(design, rec.labels["identity"])], ref, normals)
-            row["whole"] = all(row[k] >= v for k, v in WHOLE_GARMENT.items())
+            garment = self.garment(design, rec.labels["identity"])
+            row = self.measure("clothing", design, [garment], ref, normals)
+            openings = self.split.openings.get(design)
+            if openings is None:  # a dataset made before the index listed openings: loops only
+                row.update(boundary_loops=boundary_loops(garment[1]), openings=None, whole=None)
+            else:
+                row.update(hole_report(*garment, openings))
             rows.append(row)
         return rows
 
@@ -233,7 +242,10 @@ def summarise(rows: list[dict]) -> dict[str, dict[str, Any]]:
         s["chamfer_target_cm"] = CHAMFER_TARGET_CM[space]
         s["meets_chamfer_target"] = s["chamfer_cm"] is not None and s["chamfer_cm"] <= CHAMFER_TARGET_CM[space]
         if space == "clothing":
-            s["whole"] = sum(bool(r["whole"]) for r in mine)
+            judged = [r for r in mine if r.get("whole") is not None]
+            s["whole"] = sum(bool(r["whole"]) for r in judged)
+            s["judged"] = len(judged)
+            s["largest_hole_cm2"] = max((r.get("largest_hole_cm2", 0.0) for r in judged), default=None)
         out[space] = s
     return out
 
@@ -247,7 +259,8 @@ def summary_table(summary: dict[str, dict[str, Any]]) -> str:
         cells += ["-" if s[k] is None else fmt.format(s[k]) for k, fmt in COLUMNS.items()]
         meets = "yes" if s["meets_chamfer_target"] else "no"
         if space == "clothing":
-            meets += f" (whole {s['whole']}/{s['samples']})"
+            meets += (f" (whole {s['whole']}/{s['judged']})" if s["judged"] else
+                      " (holes not judged: the dataset's index lists no openings; rebuild its shards)")
         lines.append(cells + [f"{s['chamfer_target_cm']:.1f}", meets])
     widths = [max(len(row[k]) for row in lines) for k in range(len(head))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in lines) + "\n"

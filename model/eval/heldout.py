@@ -43,6 +43,8 @@ class HeldOutSplit:
     root: Path
     held_out: dict[str, list[str]]
     clip: float
+    #: design -> the openings of its sewn garment (index params; empty for datasets made before them)
+    openings: dict[str, int] = field(default_factory=dict)
     identities: dict[str, HeldOutRecord] = field(default_factory=dict)
     designs: dict[str, HeldOutRecord] = field(default_factory=dict)
     shapes: dict[tuple[str, str | None], HeldOutRecord] = field(default_factory=dict)
@@ -75,8 +77,10 @@ def read_held_out(root: Path | str, verify_sha: bool = True) -> HeldOutSplit:
                         "{ identities = 0.2, designs = 0.2, poses = 0.2 } and train on the result")
     held = {label: set(names) for label, names in index.held_out.items()}
     is_held = lambda label, name: name is not None and name in held.get(label, ())  # noqa: E731
-    clip = float(index.kinds["clothing_udf"].params.get("clip", 0.1)) if "clothing_udf" in index.kinds else 0.1
-    split = HeldOutSplit(root=root, held_out={k: list(v) for k, v in index.held_out.items()}, clip=clip)
+    udf_params = index.kinds["clothing_udf"].params if "clothing_udf" in index.kinds else {}
+    split = HeldOutSplit(root=root, held_out={k: list(v) for k, v in index.held_out.items()},
+                         clip=float(udf_params.get("clip", 0.1)),
+                         openings={str(k): int(v) for k, v in udf_params.get("openings", {}).items()})
     for rec in _records(root, index, "identity_sdf", verify_sha, lambda _, n: is_held("identity", n["identity"])):
         split.identities.setdefault(rec.labels["identity"], rec)
     # a held-out design, or a design's record held out by its identity (a design made only for

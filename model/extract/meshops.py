@@ -35,18 +35,6 @@ def drop_small_components(vertices: np.ndarray, faces: np.ndarray, min_fraction:
     return compact(vertices, faces[keep])
 
 
-def boundary_loops(faces: np.ndarray) -> int:
-    """Number of boundary loops (chains of edges used by one face); 0 for a closed mesh."""
-    if len(faces) == 0:
-        return 0
-    edges, counts = unique_edges(faces)
-    border = edges[counts == 1]
-    if len(border) == 0:
-        return 0
-    nodes, inverse = np.unique(border, return_inverse=True)
-    return int(graph_components(inverse.reshape(-1, 2), len(nodes)).max() + 1)
-
-
 def boundary_loop_sizes(vertices: np.ndarray, faces: np.ndarray) -> list[tuple[float, float]]:
     """(perimeter m, area m^2) of every boundary loop (component of edges used by one face),
     largest perimeter first. Area: of the fan from the loop's centroid over its edges (a hole's

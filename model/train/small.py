@@ -65,10 +65,11 @@ def small_train_config(scale: float = 1.0) -> TrainConfig:
 
 def _evaluate(model, data, meshes: dict, out: Path, resolution: int) -> dict[str, Any]:
     """Extract every training identity's body and garment; write PLYs, pictures and metrics."""
+    from core.mesh import boundary_loops
     from core.meshio import write_ply
     from model.extract.grid import GridConfig
     from model.eval.metrics import largest_component_share, mesh_samples, surface_metrics
-    from model.extract.meshops import boundary_loops, chamfer, hole_report
+    from model.extract.meshops import chamfer, hole_report
     from model.generate import compose, render
 
     grid = GridConfig(resolution=resolution)

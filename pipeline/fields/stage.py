@@ -25,6 +25,7 @@ import dataclasses
 import numpy as np
 
 from core.config import doc_field
+from core.mesh import boundary_loops
 from pipeline import ids
 from pipeline.dag.stage import Sample, Stage, register
 
@@ -63,8 +64,9 @@ class Fields(Stage):
     name = "fields"
     # 2: every record draws from its own stream (ctx.rng), not one shared by all samples; 3: skinning
     # samples at the mean shape (where the field is evaluated), not on the shaped body and garment,
-    # and pose records carry the canonicalised posed drape (schema 3)
-    code_version = "3"
+    # and pose records carry the canonicalised posed drape (schema 3); 4: a garment's record lists
+    # its design's openings (the sewn garment's boundary loops: the hole bar of the extraction)
+    code_version = "4"
     Config = FieldsStageConfig
     inputs = ("canon", "bodies")
     dependencies = ("numpy", "torch", "warp-lang", "libigl")
@@ -133,7 +135,8 @@ class Fields(Stage):
         bf = mean.faces
         udf = clothing_udf_samples(c["mean_garment"], gf, ctx.rng("clothing_udf"), cfg.udf,
                                    body=(mean.vertices, bf), on_device=cfg.points_on_device, **query)
-        write_record(ctx.out_dir, "clothing_udf", "clothing_udf", udf, labels, table, clip=cfg.udf.clip)
+        write_record(ctx.out_dir, "clothing_udf", "clothing_udf", udf, labels, table, clip=cfg.udf.clip,
+                     openings=boundary_loops(gf))
         pair_cfg = dataclasses.replace(cfg.shape, body_surface_count=0, body_near_count=0)
         pairs = shape_pairs(mean.vertices, c["body"], bf, ctx.rng("shape_pairs"), pair_cfg,
                             garment_mean=c["mean_garment"], garment_shaped=c["garment"], garment_faces=gf)

@@ -4,7 +4,9 @@ Files (one sample, `dataset`):
   dataset/          the shard dataset (index.json, <kind>/<n>.safetensors); see pipeline.shards
   verify.json       the verification report of the written dataset
 With `held_out` shares, some identities, garment designs and poses are marked held out in the
-index (training skips their records, evaluation reads them). The dataset is written from the fields samples that exist (rejected upstream samples are
+index (training skips their records, evaluation reads them). The clothing_udf kind's params list
+each design's openings (`{"openings": {design: boundary loops of its sewn garment}}`, the first
+body's), the bar the evaluation's hole report counts against. The dataset is written from the fields samples that exist (rejected upstream samples are
 listed as missing inputs and left out); identities seen on several bodies (grid runs) keep
 their first identity-SDF record only, so one identity is one object of the identity space.
 Rerunning after more fields samples complete rebuilds the dataset (an aggregate is current only
@@ -62,7 +64,7 @@ def held_out_names(names: list[str], share: float, rng) -> list[str]:
 @register
 class Shards(Stage):
     name = "shards"
-    code_version = "1"
+    code_version = "2"  # 2: clothing_udf params list the designs' openings
     Config = ShardsStageConfig
     inputs = ("fields",)
     allow_missing_inputs = True
@@ -86,7 +88,9 @@ class Shards(Stage):
         held = {label: held_out_names([lab[label] for lab in labels if lab.get(label)], share, rng)
                 for label, share in (("identity", cfg.held_out.identities), ("garment", cfg.held_out.designs),
                                      ("pose", cfg.held_out.poses))}
-        with DatasetWriter(ctx.out_dir / "dataset", cfg.shard, params={k: {"clip": clip} for k in CLIPPED}) as w:
+        params = {k: {"clip": clip} for k in CLIPPED}
+        params["clothing_udf"]["openings"] = self._openings(tables)
+        with DatasetWriter(ctx.out_dir / "dataset", cfg.shard, params=params) as w:
             w.index.held_out = {k: v for k, v in held.items() if v}
             for art, table in zip(arts, tables):
                 for name in sorted(table):
@@ -107,6 +111,17 @@ class Shards(Stage):
                 **{f"held_out_{label}": len(v) for label, v in held.items()},
                 "bytes": sum(s.bytes for k in kinds.values() for s in k.shards),
                 **{f"records_{name}": sum(s.records for s in k.shards) for name, k in kinds.items()}}
+
+    @staticmethod
+    def _openings(tables: list[dict]) -> dict[str, int]:
+        """Design -> its openings (the first clothing_udf record's that lists them, in sample order)."""
+        out: dict[str, int] = {}
+        for table in tables:
+            for name in sorted(table):
+                e = table[name]
+                if e["kind"] == "clothing_udf" and "openings" in e and e["labels"].get("garment"):
+                    out.setdefault(e["labels"]["garment"], int(e["openings"]))
+        return dict(sorted(out.items()))
 
     @staticmethod
     def _clip(tables: list[dict]) -> float:

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from core.mesh import is_consistently_oriented, is_watertight, unique_edges
+from core.mesh import boundary_loops, is_consistently_oriented, is_watertight, unique_edges
 from model.extract.grid import GridConfig
 from model.extract.marching import marching_cubes
-from model.extract.meshops import boundary_loops, hole_report
+from model.extract.meshops import hole_report
 from model.extract.sdf import extract_sdf
 from model.extract.tables import triangle_table
 from model.extract.udf import extract_udf

@@ -97,7 +97,8 @@ def test_pose_stage(demo, tmp_path):
 
 def _garment_check(model, demo, k: int, resolution: int):
     from model.extract.grid import GridConfig
-    from model.extract.meshops import boundary_loops, chamfer
+    from core.mesh import boundary_loops
+    from model.extract.meshops import chamfer
     from model.generate.compose import garment_mesh
 
     v, f = garment_mesh(model, model.garment_codes.codes[k:k + 1].detach(), GridConfig(resolution=resolution))
