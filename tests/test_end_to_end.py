@@ -65,6 +65,10 @@ def _one(root: Path, stage: str) -> Path:
     return folder
 
 
+def _sample_ids(root: Path, stage: str) -> list[str]:
+    return [json.loads((d / "manifest.json").read_text())["sample_id"] for d in _all(root, stage)]
+
+
 def _records(root: Path, name: str) -> list[dict]:
     """Every fields artifact's record `name` (e.g. identity_sdf), as arrays, in sample order."""
     out = []
@@ -129,8 +133,9 @@ def test_canon_fields_shards_and_train_follow(run):
 
     res = CliRunner().invoke(app, ["data", "verify", str(wf), "--json"])
     assert res.exit_code == 0, res.output
-    # per body: identity_sdf, skinning, shape_pairs; per garment: clothing_udf, skinning, shape_pairs, pose
-    assert json.loads(res.output)["records"] == 14
+    # per body: identity_sdf, skinning, shape_pairs; per garment: skinning, shape_pairs, pose, and one
+    # clothing_udf for the design both bodies wear (its first body's: one design, one sheet)
+    assert json.loads(res.output)["records"] == 13
     from core.shards import read_index
 
     index = read_index(_one(root, "shards") / "dataset")
@@ -139,6 +144,8 @@ def test_canon_fields_shards_and_train_follow(run):
     assert index.vocabulary["identity"] == ["id000", "id001"]
     # The design's openings, the hole bar of `nabc model eval`: a skirt has its waist and its hem.
     assert index.kinds["clothing_udf"].params["openings"] == {"x000": 2}
+    (udf_shard,) = index.kinds["clothing_udf"].shards
+    assert udf_shard.samples == [f"{sorted(_sample_ids(root, 'canon'))[0]}/clothing_udf"]
     # The trained model loads back with one code per identity and one per garment design: both
     # bodies wear design x000, so they share its clothing code (the fit on each body is left to
     # the shape space).

@@ -35,16 +35,18 @@ def drop_small_components(vertices: np.ndarray, faces: np.ndarray, min_fraction:
     return compact(vertices, faces[keep])
 
 
-def boundary_loop_sizes(vertices: np.ndarray, faces: np.ndarray) -> list[tuple[float, float]]:
-    """(perimeter m, area m^2) of every boundary loop (component of edges used by one face),
-    largest perimeter first. Area: of the fan from the loop's centroid over its edges (a hole's
-    patch; exact for a planar loop that is star-shaped from its centroid)."""
+def boundary_loop_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The boundary edges (B, 2) of a mesh (edges used by one face), the loop of each (B,) (a
+    component of those edges), numbered by decreasing perimeter, and per loop (perimeter m,
+    area m^2) (L, 2). Area: of the fan from the loop's centroid over its edges (a hole's patch;
+    exact for a planar loop that is star-shaped from its centroid)."""
+    none = (np.zeros((0, 2), np.int64), np.zeros(0, np.int64), np.zeros((0, 2)))
     if len(faces) == 0:
-        return []
+        return none
     edges, counts = unique_edges(faces)
     border = edges[counts == 1]
     if len(border) == 0:
-        return []
+        return none
     nodes, inverse = np.unique(border, return_inverse=True)
     label = graph_components(inverse.reshape(-1, 2), len(nodes))[inverse.reshape(-1, 2)[:, 0]]
     a, b = vertices[border[:, 0]].astype(np.float64), vertices[border[:, 1]].astype(np.float64)
@@ -55,8 +57,16 @@ def boundary_loop_sizes(vertices: np.ndarray, faces: np.ndarray) -> list[tuple[f
     centre /= np.maximum(perimeter, 1e-12)[:, None]
     fan = 0.5 * np.linalg.norm(np.cross(a - centre[label], b - centre[label]), axis=1)
     area = np.bincount(label, fan, k)
-    order = np.argsort(-perimeter)
-    return [(float(perimeter[i]), float(area[i])) for i in order]
+    order = np.argsort(-perimeter, kind="stable")
+    rank = np.empty(k, np.int64)
+    rank[order] = np.arange(k)
+    return border, rank[label], np.stack([perimeter[order], area[order]], 1)
+
+
+def boundary_loop_sizes(vertices: np.ndarray, faces: np.ndarray) -> list[tuple[float, float]]:
+    """(perimeter m, area m^2) of every boundary loop, largest perimeter first
+    (`boundary_loop_edges`)."""
+    return [(float(p), float(a)) for p, a in boundary_loop_edges(vertices, faces)[2]]
 
 
 #: A garment is whole when its boundary loops exceed its design's openings by at most

@@ -52,11 +52,46 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
 
 
+def layer_scores(shell: tuple[np.ndarray, np.ndarray], outward: Outward, rounds: int = 0) -> np.ndarray:
+    """(F,) how much each shell face's unit normal agrees with the unit `outward` at its centroid
+    (in [-1, 1]; > 0 on the outer layer), averaged `rounds` times with the faces that share its
+    edges. The two layers meet only round the openings, so averaging keeps each layer's sign and
+    overrules the faces where the sheet turns across the outward direction (a skirt drawn in
+    between the legs: there the normal is sideways and the raw sign flips face by face)."""
+    v, f = shell
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    out = np.asarray(outward(v[f].mean(1)), np.float64)
+    score = (n * out).sum(1) / np.maximum(np.linalg.norm(n, axis=1) * np.linalg.norm(out, axis=1), 1e-20)
+    if rounds <= 0:
+        return score
+    pairs = _edge_face_pairs(f)
+    degree = np.bincount(pairs.ravel(), minlength=len(f)) + 1.0
+    for _ in range(rounds):
+        total = score.copy()
+        np.add.at(total, pairs[:, 0], score[pairs[:, 1]])
+        np.add.at(total, pairs[:, 1], score[pairs[:, 0]])
+        score = total / degree
+    return score
+
+
+def _edge_face_pairs(faces: np.ndarray) -> np.ndarray:
+    """(P, 2) pairs of faces that share an edge (consecutive faces on each sorted edge)."""
+    from core.mesh import face_edges
+
+    e = np.sort(face_edges(faces), axis=1)
+    owner = np.tile(np.arange(len(faces)), 3)
+    order = np.lexsort((e[:, 1], e[:, 0]))
+    e, owner = e[order], owner[order]
+    same = (e[1:] == e[:-1]).all(1)
+    return np.stack([owner[:-1][same], owner[1:][same]], 1)
+
+
 def outer_sheet(shell: tuple[np.ndarray, np.ndarray], outward: Outward, eps: float,
                 field: Callable[[torch.Tensor], torch.Tensor] | None = None, samples: int = 9,
-                device: torch.device | str = "cpu") -> tuple[np.ndarray, np.ndarray]:
+                device: torch.device | str = "cpu", smoothing: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """The sheet inside an offset shell: the shell's faces whose normal agrees with `outward` at
-    their centroid, each vertex moved along the whole shell's vertex normal n down to the sheet.
+    their centroid (`layer_scores`, averaged over `smoothing` rounds of neighbours), each vertex
+    moved along the whole shell's vertex normal n down to the sheet.
     With the field, to the lowest of `samples` values of u on the segment v - t n, t in [0, 2 eps]
     (refined by a parabola through it and its neighbours): a learned UDF's eps level set is not
     exactly eps from its zero set; without, by eps (exact for a true distance field).
@@ -64,9 +99,7 @@ def outer_sheet(shell: tuple[np.ndarray, np.ndarray], outward: Outward, eps: flo
     v, f = shell
     if len(f) == 0:
         return v, f
-    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    out = np.asarray(outward(v[f].mean(1)), np.float64)
-    keep = (n * out).sum(1) > 0
+    keep = layer_scores(shell, outward, smoothing) > 0
     normals = vertex_normals(v, f)
     used = np.unique(f[keep])
     depth = np.full(len(v), eps)

@@ -48,6 +48,10 @@ class UDFExtractConfig:
     shell_voxels: float = 1.0
     """With an outward field (`extract_udf(..., outward=...)`): the offset shell's distance from the
     sheet, in voxels (`model.extract.shell`; below ~0.8 the shell pinches between grid planes)."""
+    shell_smoothing: int = 5
+    """Rounds of neighbour averaging of the shell faces' outer-layer scores (`shell.layer_scores`;
+    on the demo model at 128^3, 0 left the skirt 2 and the dress 4 holes at the front between the
+    legs, 5 none)."""
 
 
 def _active_cubes(u: torch.Tensor, threshold: float) -> torch.Tensor:
@@ -95,7 +99,8 @@ def extract_udf(field: Field, grid: GridConfig, cfg: UDFExtractConfig = UDFExtra
     u = evaluate(field, grid, device) if cfg.band_coarse <= 1 else evaluate_banded(field, grid, device, cfg.band_coarse)[0]
     if outward is not None:
         eps = cfg.shell_voxels * h
-        v, f = outer_sheet(offset_shell(u, grid.lo, h, eps), outward, eps, field, device=device)
+        v, f = outer_sheet(offset_shell(u, grid.lo, h, eps), outward, eps, field, device=device,
+                           smoothing=cfg.shell_smoothing)
         v = v.astype(np.float32)
         return drop_small_components(*compact(v, drop_degenerate(v, f)), cfg.min_component_fraction)
     cubes = _active_cubes(u, cfg.active_voxels * h)

@@ -8,7 +8,9 @@ index (training skips their records, evaluation reads them). The clothing_udf ki
 each design's openings (`{"openings": {design: boundary loops of its sewn garment}}`, the first
 body's), the bar the evaluation's hole report counts against. The dataset is written from the fields samples that exist (rejected upstream samples are
 listed as missing inputs and left out); identities seen on several bodies (grid runs) keep
-their first identity-SDF record only, so one identity is one object of the identity space.
+their first identity-SDF record only, so one identity is one object of the identity space, and
+each garment design its first body's clothing-UDF record (`one_record_per_design`), so one
+design is one sheet of the clothing space.
 Rerunning after more fields samples complete rebuilds the dataset (an aggregate is current only
 while its inputs are unchanged).
 """
@@ -48,6 +50,11 @@ class HeldOutConfig:
 class ShardsStageConfig:
     shard: ShardConfig = doc_field("shard sizes", default_factory=ShardConfig)
     one_record_per_identity: bool = doc_field("keep one identity-SDF record per identity label", True)
+    one_record_per_design: bool = doc_field(
+        "keep one clothing-UDF record per garment design: its first body's (in sample order) that is not held out. "
+        "A design's drapes on other bodies differ at the mean shape (the demo's T-shirt by 9 mm median, 2 cm on a "
+        "quarter of it); fitted with one code, the UDF learns their union, a slab of near-zero values where "
+        "extraction must guess. The other bodies reach the model through their shape and pose records", True)
     held_out: HeldOutConfig = doc_field("the held-out split (none by default)", default_factory=HeldOutConfig)
 
 
@@ -64,7 +71,8 @@ def held_out_names(names: list[str], share: float, rng) -> list[str]:
 @register
 class Shards(Stage):
     name = "shards"
-    code_version = "2"  # 2: clothing_udf params list the designs' openings
+    # 2: clothing_udf params list the designs' openings; 3: one clothing-UDF record per design
+    code_version = "3"
     Config = ShardsStageConfig
     inputs = ("fields",)
     allow_missing_inputs = True
@@ -90,6 +98,7 @@ class Shards(Stage):
                                      ("pose", cfg.held_out.poses))}
         params = {k: {"clip": clip} for k in CLIPPED}
         params["clothing_udf"]["openings"] = self._openings(tables)
+        design_record = self._design_records(arts, tables, set(held["identity"])) if cfg.one_record_per_design else None
         with DatasetWriter(ctx.out_dir / "dataset", cfg.shard, params=params) as w:
             w.index.held_out = {k: v for k, v in held.items() if v}
             for art, table in zip(arts, tables):
@@ -99,6 +108,9 @@ class Shards(Stage):
                         if entry["labels"]["identity"] in seen_identities:
                             continue
                         seen_identities.add(entry["labels"]["identity"])
+                    if entry["kind"] == "clothing_udf" and design_record is not None:
+                        if design_record.get(entry["labels"].get("garment")) != (art.sample_id, name):
+                            continue
                     w.add(entry["kind"], Record(arrays=read_record(art, name), sample_id=f"{art.sample_id}/{name}",
                                                 labels=entry["labels"]))
         report = verify_dataset(ctx.out_dir / "dataset")
@@ -111,6 +123,24 @@ class Shards(Stage):
                 **{f"held_out_{label}": len(v) for label, v in held.items()},
                 "bytes": sum(s.bytes for k in kinds.values() for s in k.shards),
                 **{f"records_{name}": sum(s.records for s in k.shards) for name, k in kinds.items()}}
+
+    @staticmethod
+    def _design_records(arts, tables: list[dict], held_identities: set[str]) -> dict[str, tuple[str, str]]:
+        """Design -> (fields sample id, record name) of the clothing-UDF record it keeps: the first,
+        in sample order, whose body is not held out (else the first: a design made only for held-out
+        bodies is evaluated from it)."""
+        first: dict[str, tuple[str, str]] = {}
+        trained: dict[str, tuple[str, str]] = {}
+        for art, table in zip(arts, tables):
+            for name in sorted(table):
+                e = table[name]
+                design = e["labels"].get("garment")
+                if e["kind"] != "clothing_udf" or not design:
+                    continue
+                first.setdefault(design, (art.sample_id, name))
+                if e["labels"].get("identity") not in held_identities:
+                    trained.setdefault(design, (art.sample_id, name))
+        return {**first, **trained}
 
     @staticmethod
     def _openings(tables: list[dict]) -> dict[str, int]:
