@@ -4,21 +4,24 @@ one JSON line and writes a before/after picture per garment.
 For every garment design of a workflow's trained model (its `train` artifact) and that design's
 training drape (the `canon` stage's mean-shape garment of its first body):
 - the field on the drape: the learned UDF at 20,000 area samples of the drape surface
-  (percentiles in mm, and the share above the MeshUDF face filter, 0.35 voxels);
+  (percentiles in mm, and the share above the MeshUDF face filter, 0.35 voxels), and how often
+  its gradient points the wrong way (towards the drape) 0-2 voxels off it, by band;
 - the named baseline, MeshUDF (gradient votes, `extract_udf(..., outward=None)`), against the
   product's path, the closed offset shell's outer sheet (`compose.garment_mesh`): per mesh the
   hole report against the design's openings (the drape's own boundary loops), F@1cm and
   chamfer against the drape, the share of the drape farther than one voxel from the mesh
-  (uncovered: where a hole or a missing patch is) and the seconds it took.
+  (uncovered: where a hole or a missing patch is) and the median seconds it took.
 Pictures (`--out`, default runs/garment_holes): holes_<design>.png, MeshUDF | shell, front and
-side, faces on a hole's rim in red, on an opening's rim in blue.
+side, faces on a hole's rim in red, on an opening's rim in blue; holes_sheet.png, all of them.
 
-    python benchmarks/garment_holes.py [WORKFLOW] [--resolution 128] [--out runs/garment_holes] [--any-version]
+    python benchmarks/garment_holes.py [WORKFLOW] [--resolution 128] [--out runs/garment_holes] [--repeats 3]
+        [--any-version]
 """
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -56,6 +59,29 @@ def rim_colours(vertices: np.ndarray, faces: np.ndarray, openings: int) -> np.nd
     return colours
 
 
+#: Distance bands off the drape (voxels) where the learned gradient's direction is checked.
+GRADIENT_BANDS = ((0.0, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 2.0))
+
+
+def wrong_gradients(field, ref: np.ndarray, ref_normals: np.ndarray, h: float, device, seed: int = 0) -> dict:
+    """Per distance band off the drape (GRADIENT_BANDS, voxels of h m): the share of points whose
+    learned UDF gradient points towards the drape instead of away from it, the side MeshUDF's
+    votes read. Points: the drape samples ref (N, 3) moved a uniform distance in the band along
+    +-their normals (N, 3), the side drawn at random."""
+    import torch
+
+    rng = np.random.default_rng(seed)
+    out = {}
+    for lo, hi in GRADIENT_BANDS:
+        side = rng.choice([-1.0, 1.0], len(ref))[:, None]
+        away = side * ref_normals
+        p = torch.as_tensor(ref + away * rng.uniform(lo * h, hi * h, (len(ref), 1)), dtype=torch.float32,
+                            device=device).requires_grad_(True)
+        (grad,) = torch.autograd.grad(field(p).sum(), p)
+        out[f"{lo}-{hi}"] = round(float(((grad.cpu().numpy() * away).sum(1) < 0).mean()), 4)
+    return out
+
+
 def measure(v, f, ref, ref_normals, openings: int, spacing: float, seconds: float) -> dict:
     from model.eval.metrics import surface_metrics
     from model.extract.meshops import hole_report, nearest_distance
@@ -66,6 +92,16 @@ def measure(v, f, ref, ref_normals, openings: int, spacing: float, seconds: floa
         row.update(f_score=round(m["f_score"], 4), chamfer_cm=round(m["chamfer_cm"], 3))
         row["uncovered_share"] = round(float((nearest_distance(ref, v) > spacing).mean()), 4)
     return row
+
+
+def _timed(fn, repeats: int):
+    """(median seconds, the last result) of `repeats` calls."""
+    times, out = [], None
+    for _ in range(max(1, repeats)):
+        started = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - started)
+    return statistics.median(times), out
 
 
 def _any_version(root: Path, stage: str) -> list:
@@ -84,6 +120,7 @@ def main() -> None:
     ap.add_argument("--resolution", type=int, default=128)
     ap.add_argument("--out", type=Path, default=Path("runs/garment_holes"))
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--repeats", type=int, default=3, help="extractions timed per mesh (the median is reported)")
     ap.add_argument("--any-version", action="store_true",
                     help="the store's newest train artifact and its canon ones, made by whichever code version")
     args = ap.parse_args()
@@ -120,6 +157,7 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     row: dict = {"benchmark": "garment_holes", "workflow": args.workflow, "resolution": args.resolution,
                  "voxel_mm": round(1000 * h, 2), "torch": torch.__version__, "device": args.device}
+    sheet = []
     for g, design in enumerate(model.garment_codes.names):
         if design not in drapes:
             continue
@@ -132,19 +170,22 @@ def main() -> None:
             u = field(torch.as_tensor(ref, dtype=torch.float32, device=model.device)).cpu().numpy()
         entry = {"openings": openings, "drape_vertices": int(len(dv)),
                  "udf_on_drape_mm": {f"p{q}": round(float(np.percentile(u, q)) * 1000, 2) for q in (10, 50, 90, 99)},
-                 "udf_above_face_filter_share": round(float((u > FACE_FILTER_VOXELS * h).mean()), 4)}
-        started = time.perf_counter()
-        before = extract_udf(field, grid, device=model.device)
-        entry["meshudf"] = measure(*before, ref, ref_normals, openings, h, time.perf_counter() - started)
-        started = time.perf_counter()
-        after = compose.garment_mesh(model, z_c, grid, z_i)
-        entry["shell"] = measure(*after, ref, ref_normals, openings, h, time.perf_counter() - started)
+                 "udf_above_face_filter_share": round(float((u > FACE_FILTER_VOXELS * h).mean()), 4),
+                 "wrong_gradient_share_by_voxels": wrong_gradients(field, ref, ref_normals, h, model.device)}
+        t_before, before = _timed(lambda: extract_udf(field, grid, device=model.device), args.repeats)
+        entry["meshudf"] = measure(*before, ref, ref_normals, openings, h, t_before)
+        t_after, after = _timed(lambda: compose.garment_mesh(model, z_c, grid, z_i), args.repeats)
+        entry["shell"] = measure(*after, ref, ref_normals, openings, h, t_after)
         row[design] = entry
         allv = np.concatenate([m[0] for m in (before, after) if len(m[1])] + [dv])
         bounds = (allv.min(0), allv.max(0))
         panels = [render_meshes([m], [rim_colours(*m, openings)], 320, bounds) for m in (before, after)]
         gap = np.full((panels[0].shape[0], 12, 3), 255, np.uint8)
-        Image.fromarray(np.concatenate([panels[0], gap, panels[1]], axis=1)).save(args.out / f"holes_{design}.png")
+        pair = np.concatenate([panels[0], gap, panels[1]], axis=1)
+        Image.fromarray(pair).save(args.out / f"holes_{design}.png")
+        sheet.append(pair)
+    if sheet:  # every garment, one row each: MeshUDF front | side, then the shell's
+        Image.fromarray(np.concatenate(sheet, axis=0)).save(args.out / "holes_sheet.png")
     print(json.dumps(row), flush=True)
 
 

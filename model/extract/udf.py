@@ -18,6 +18,8 @@ gradients are computed only at their corners (a narrow band), in chunks, on the 
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,10 +50,11 @@ class UDFExtractConfig:
     shell_voxels: float = 1.0
     """With an outward field (`extract_udf(..., outward=...)`): the offset shell's distance from the
     sheet, in voxels (`model.extract.shell`; below ~0.8 the shell pinches between grid planes)."""
-    shell_smoothing: int = 5
-    """Rounds of neighbour averaging of the shell faces' outer-layer scores (`shell.layer_scores`;
-    on the demo model at 128^3, 0 left the skirt 2 and the dress 4 holes at the front between the
-    legs, 5 none)."""
+    shell_smoothing_m: float = 0.047
+    """How far (m) the shell faces' outer-layer scores are averaged over their neighbours
+    (`shell.layer_scores`: (this / voxel)^2 rounds, a diffusion's reach; 10 rounds at 128^3 on
+    the demo's 1.9 m box, where 0 left the skirt 2 and the dress 8 holes between the legs and 10
+    none)."""
 
 
 def _active_cubes(u: torch.Tensor, threshold: float) -> torch.Tensor:
@@ -99,8 +102,8 @@ def extract_udf(field: Field, grid: GridConfig, cfg: UDFExtractConfig = UDFExtra
     u = evaluate(field, grid, device) if cfg.band_coarse <= 1 else evaluate_banded(field, grid, device, cfg.band_coarse)[0]
     if outward is not None:
         eps = cfg.shell_voxels * h
-        v, f = outer_sheet(offset_shell(u, grid.lo, h, eps), outward, eps, field, device=device,
-                           smoothing=cfg.shell_smoothing)
+        rounds = math.ceil((cfg.shell_smoothing_m / h) ** 2 - 1e-6)
+        v, f = outer_sheet(offset_shell(u, grid.lo, h, eps), outward, eps, field, device=device, smoothing=rounds)
         v = v.astype(np.float32)
         return drop_small_components(*compact(v, drop_degenerate(v, f)), cfg.min_component_fraction)
     cubes = _active_cubes(u, cfg.active_voxels * h)

@@ -104,8 +104,9 @@ class Train(Stage):
     # 5: on CUDA the batches are drawn from the records held on the GPU (model.train.resident);
     # 4: FiLM folded into per-object weights, analytic SDF/UDF gradients (same math, other rounding);
     # 3: the batch stream restarts at checkpoint steps (resumes are exact); 2: a step budget
-    # 6: garments from the offset shell (model.extract.shell), the hole report; 7: its layer scores smoothed
-    code_version = "7"
+    # 6: garments from the offset shell (model.extract.shell), the hole report; 7: its layer scores
+    # smoothed; 8: smoothed over a distance, the outward field on a 3 cm grid, 5 valley samples
+    code_version = "8"
     Config = TrainStageConfig
     inputs = ("shards", "canon", "bodies")
     allow_missing_inputs = True  # rejected canon samples are simply not in the dataset

@@ -167,3 +167,23 @@ def test_hole_report_finds_a_punched_hole_and_its_size():
     assert abs(report["largest_hole_cm2"] - 1.0) < 1e-6 and abs(report["largest_hole_perimeter_cm"] - 4.0) < 1e-6
     assert report["whole"]  # 1 cm^2 is the bar's limit, one extra loop allowed
     assert not hole_report(v, np.array(faces), openings=0)["whole"]  # then the outline is a 25 cm^2 hole
+
+
+def test_smoothed_layer_scores_overrule_a_sideways_outward_field():
+    """Where the outward field turns across the sheet (a skirt drawn in between the legs), the raw
+    per-face choice of the outer layer flips face by face and punches holes; averaged over
+    neighbours (UDFExtractConfig.shell_smoothing_m) each layer keeps its side."""
+    from model.extract.udf import UDFExtractConfig
+
+    def sideways(points: np.ndarray) -> np.ndarray:  # radial, but tangential in a band round the front
+        out = _radial(points)
+        band = (points[:, 1] < -0.2) & (np.abs(points[:, 2]) < 0.1)
+        out[band] = np.c_[np.sign(points[band, 0]) + 0.3 * np.sin(200 * points[band, 2]), 0.0 * points[band, 1],
+                          np.zeros(band.sum())]
+        return out
+
+    grid = GridConfig(resolution=48, lo=(-0.5, -0.5, -0.5), hi=(0.5, 0.5, 0.5), chunk=20000)
+    raw = hole_report(*extract_udf(_noisy_cylinder_udf, grid, UDFExtractConfig(shell_smoothing_m=0.0), outward=sideways), 2)
+    smoothed = hole_report(*extract_udf(_noisy_cylinder_udf, grid, outward=sideways), 2)
+    assert raw["holes"] > 0, raw
+    assert smoothed["boundary_loops"] == 2 and smoothed["whole"], smoothed
