@@ -534,7 +534,8 @@ def resolve_work(entries: list[dict]) -> dict:
             "vertices_median": _median(m["resolve_inside"] for m in needed) if needed else 0,
             "vertices_max": max(inside, default=0),
             "depth_max_mm": round(1000 * max((m.get("resolve_max_depth", 0.0) for m in entries), default=0.0), 2),
-            "final_push": sum(m.get("resolve_final_push", 0) > 0 for m in entries)}
+            "final_push": sum(m.get("resolve_final_push", 0) > 0 for m in entries),
+            "left_inside": sum(m.get("resolve_left_inside", 0) > 0 for m in entries)}
 
 
 def imported_summary(cells: list[dict], gc_poses: list[str]) -> dict:

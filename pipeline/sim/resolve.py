@@ -29,17 +29,20 @@ from .garment import ClothMesh
 class ResolveReport:
     """One world's collision-resolution work: `inside` vertices inside the body before the pass and
     their `max_depth` (m); `rounds` push-and-settle rounds and `frames` simulated in all; `final_push`
-    vertices still inside after the last round, pushed out without settling."""
+    vertices still inside after the last round, pushed out without settling; `left_inside` of those
+    still inside after that push (no outside position found near them: the gate will count them)."""
 
     inside: int = 0
     max_depth: float = 0.0
     rounds: int = 0
     frames: int = 0
     final_push: int = 0
+    left_inside: int = 0
 
     def metrics(self) -> dict:
         return {"resolve_inside": self.inside, "resolve_max_depth": self.max_depth, "resolve_rounds": self.rounds,
-                "resolve_frames": self.frames, "resolve_final_push": self.final_push}
+                "resolve_frames": self.frames, "resolve_final_push": self.final_push,
+                "resolve_left_inside": self.left_inside}
 
 
 def inside_body(x: np.ndarray, body_v: np.ndarray, body_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -50,19 +53,31 @@ def inside_body(x: np.ndarray, body_v: np.ndarray, body_f: np.ndarray) -> tuple[
     return inside_points(body_v, body_f, x)[:2]
 
 
+#: Offsets (times the cloth's) of the pushes tried in turn on a vertex that the last push left inside.
+RETRY_OFFSETS = (1.0, 0.5, 0.25)
+
+
 def push_out(x: np.ndarray, ids: np.ndarray, body_v: np.ndarray, body_f: np.ndarray, offset: float) -> np.ndarray:
     """Points x (N, 3) with rows `ids` moved to their closest skin point plus `offset` (m) along
-    that face's outward normal (corners counter-clockwise from outside); the rest unchanged."""
+    that face's outward normal (corners counter-clockwise from outside); the rest unchanged.
+
+    In a crease (the armpit, the hip when sitting) that point can lie inside the part across the
+    crease: a row still inside is pushed again from where it landed (out of that part), with the
+    offsets RETRY_OFFSETS x `offset` in turn (a crease narrower than the offset has room only
+    nearer the skin); a row inside after those stays where the last push put it."""
     import igl
 
     from .newton_backend import unit_normals  # numpy only
 
     out = np.array(x, np.float64)
-    if not len(ids):
-        return out
     bv, bf = np.asarray(body_v, np.float64), np.asarray(body_f, np.int64)
-    _, face, closest = igl.signed_distance(out[ids], bv, bf, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)[:3]
-    out[ids] = closest + offset * unit_normals(bv[bf[face]])
+    todo = np.asarray(ids, np.int64)
+    for scale in (1.0,) + RETRY_OFFSETS:
+        if not len(todo):
+            break
+        _, face, closest = igl.signed_distance(out[todo], bv, bf, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)[:3]
+        out[todo] = closest + scale * offset * unit_normals(bv[bf[face]])
+        todo = todo[inside_body(out[todo], bv, bf)[0]]
     return out
 
 
@@ -111,6 +126,7 @@ def resolve_batch(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodie
             out[w] = push_out(out[w], ids, bodies_v[w], bodies_f[w], offset)
             if round_ == r.rounds:  # the last check: push without settling
                 reports[w].final_push = int(len(ids))
+                reports[w].left_inside = int(len(inside_body(out[w][ids], bodies_v[w], bodies_f[w])[0]))
             else:
                 todo.append(w)
         if not todo:

@@ -82,7 +82,9 @@ class DrapeStageConfig:
 @register
 class Drape(Stage):
     name = "drape"
-    code_version = "6"  # 6: collision resolution before the gate; a tangled start fails at once
+    # 6: collision resolution before the gate; a tangled start fails at once; 7: a push that lands
+    # across a crease is pushed again, nearer the skin
+    code_version = "7"
     Config = DrapeStageConfig
     inputs = ("patterns", "bodies")
     retries = 1  # ... with `safer` settings (config_for_attempt), also after a rejection
@@ -204,7 +206,7 @@ def with_drape_settings(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
 @register
 class Pose(Stage):
     name = "pose"
-    code_version = "6"  # 6: collision resolution before the gate
+    code_version = "7"  # 6: collision resolution before the gate; 7: pushes across a crease retried
     Config = PoseStageConfig
     inputs = ("drape", "bodies")
     isolate = True

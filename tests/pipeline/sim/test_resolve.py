@@ -53,7 +53,7 @@ def test_resolve_records_its_work_and_leaves_nothing_inside(drapes, small_body):
     assert np.quantile(np.linalg.norm(y[far] - x[far], axis=1), 0.95) < 0.002
     metrics = report.metrics()
     assert set(metrics) == {"resolve_inside", "resolve_max_depth", "resolve_rounds", "resolve_frames",
-                            "resolve_final_push"}
+                            "resolve_final_push", "resolve_left_inside"}
 
 
 def test_resolve_without_rounds_is_a_pure_push_and_skips_failed_worlds(drapes, small_body):
@@ -65,7 +65,7 @@ def test_resolve_without_rounds_is_a_pure_push_and_skips_failed_worlds(drapes, s
                                          cfg, [False, False], skip=[False, True])
     ids, _ = inside_body(x, small_body.rest_vertices, small_body.faces)
     np.testing.assert_array_equal(np.nonzero((y != x).any(1))[0], ids)
-    assert r.final_push == len(ids) and r.rounds == 0 and r.frames == 0
+    assert r.final_push == len(ids) and r.rounds == 0 and r.frames == 0 and r.left_inside == 0
     np.testing.assert_array_equal(z, x)  # a failed world is left as it is
     assert r_skip.inside == 0
 
@@ -99,3 +99,21 @@ def test_a_tangled_start_fails_fast_with_its_reason(boxes, small_body):
     assert res.failure is not None and res.failure.startswith("tangled start:"), res.failure
     assert "placement" in res.failure
     assert res.metrics["settle_frames"] == 0 and res.metrics["resolve_rounds"] == 0
+
+
+def test_a_push_into_the_part_across_a_crease_is_pushed_again():
+    """Two closed parts 4 mm apart (a crease narrower than the 7 mm offset): a point sunk in one,
+    next to the gap, lands inside the other on the first push; the next push, from there and
+    nearer the skin, leaves it in the gap, outside both."""
+    from tests.model.eval.test_metrics import uv_sphere
+
+    v, f = uv_sphere(0.1)
+    body_v = np.concatenate([v, v + [0.204, 0.0, 0.0]])
+    body_f = np.concatenate([f, f + len(v)])
+    x = np.array([[0.098, 0.0, 0.0], [0.0, 0.0, 0.3]])  # 2 mm inside the first part's side facing the other; outside
+    ids, _ = inside_body(x, body_v, body_f)
+    assert ids.tolist() == [0]
+    y = push_out(x, ids, body_v, body_f, 0.007)
+    assert len(inside_body(y, body_v, body_f)[0]) == 0
+    assert 0.1 < y[0, 0] < 0.104  # in the gap
+    np.testing.assert_array_equal(y[1], x[1])
