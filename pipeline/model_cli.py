@@ -286,6 +286,8 @@ def fit(
     refine: Annotated[int, typer.Option(min=0, help="steps of the non-rigid refinement of the fitted meshes toward the "
                                                     "input (0: none); writes fit_refined_*")] = 0,
     resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+    progress: Annotated[bool, typer.Option(help="stage, step and loss while fitting (a bar on a terminal, "
+                                                "a line every 50 steps otherwise; on stderr)")] = True,
 ) -> None:
     """Fit a trained model to a clothed scan or a depth map: placement, pose, shape, identity and
     clothing codes, coarse to fine, the networks frozen; optionally refine the meshes vertex by
@@ -301,6 +303,7 @@ def fit(
     from model.fit.depth_terms import DepthTerms
     from model.fit.optimise import FitConfig, fit_meshes, fit_points
     from model.fit.outputs import fit_metrics, input_frames, write_fit
+    from model.fit.progress import FitProgress
     from model.fit.refine import RefineConfig, refine_meshes
     from model.train.checkpoint import CheckpointError, load_model
 
@@ -320,7 +323,7 @@ def fit(
             cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
         started = time.monotonic()
         body = BodyModel()
-        result = fit_points(model, body, data.points, cfg, depth=terms)
+        result = fit_points(model, body, data.points, cfg, depth=terms, progress=FitProgress(enabled=progress))
         meshes = fit_meshes(model, body, result, resolution, clothing=not body_only)
         seconds = time.monotonic() - started
         frames = input_frames(data)  # the input's normals and spacings: shared by every metric and picture

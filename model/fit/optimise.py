@@ -32,6 +32,7 @@ import torch
 
 from model.extract.grid import GridConfig
 from model.fit.depth_terms import DepthTerms
+from model.fit.progress import ProgressFn
 from model.generate import compose
 from model.nets.model import FourSpaceModel
 
@@ -197,13 +198,14 @@ def _nearest(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tens
 
 
 def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig = FitConfig(),
-               depth: DepthTerms | None = None) -> FitResult:
+               depth: DepthTerms | None = None, progress: ProgressFn | None = None) -> FitResult:
     """Fit the model to points (N, 3) m in our frame (roughly placed: `model.fit.inputs`).
 
     body: the body model (model.body.BodyModel) for the rest joints of a shape. depth: for a
     depth map's points, its camera terms (`DepthTerms.from_input`): only the samples the camera
-    sees are matched to the points, and every sample pays the free-space term. Returns the
-    parameters and the per-stage loss history; `fit_meshes` turns them into meshes.
+    sees are matched to the points, and every sample pays the free-space term. progress: called
+    after every step with the stage, the step and the loss (`model.fit.progress.FitProgress`).
+    Returns the parameters and the per-stage loss history; `fit_meshes` turns them into meshes.
     """
     model.eval()
     model.requires_grad_(False)
@@ -224,7 +226,8 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
         unk = _Unknowns(model, np.zeros(3))
         with torch.no_grad():
             unk.yaw.fill_(yaw)
-        losses = _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth)
+        losses = _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth, progress,
+                            f"rigid (yaw {yaw:.2f})")
         candidates.append((float(np.mean(losses[-10:])) if losses else 0.0, yaw, unk, losses))
     _, _, unk, losses = min(candidates, key=lambda c: c[0])
     history: dict[str, list[float]] = {"rigid": losses}
@@ -234,7 +237,7 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
         if stage == "clothed" and not cfg.clothing:
             continue
         surfaces.extract(unk.z_i.detach(), unk.z_c.detach() if cfg.clothing else None)
-        history[stage] = _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth)
+        history[stage] = _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth, progress, stage)
     return FitResult(z_i=unk.z_i.detach().cpu(), z_c=unk.z_c.detach().cpu(),
                      beta_s=unk.beta_s.detach()[0].cpu().numpy().astype(np.float64),
                      theta=unk.theta.detach().cpu().numpy().astype(np.float64), yaw=float(unk.yaw.detach()),
@@ -243,8 +246,9 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
 
 
 def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
-               cfg: FitConfig, stage: str, gen: torch.Generator, depth: DepthTerms | None) -> list[float]:
-    """One stage's Adam steps; the loss after each."""
+               cfg: FitConfig, stage: str, gen: torch.Generator, depth: DepthTerms | None,
+               progress: ProgressFn | None = None, label: str = "") -> list[float]:
+    """One stage's Adam steps; the loss after each (also to `progress`, as `label`)."""
     clothed = stage == "clothed"
     opt = torch.optim.Adam(unk.groups(stage), lr=cfg.lr[stage])
     losses = []
@@ -257,6 +261,8 @@ def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
         loss.backward()
         opt.step()
         losses.append(float(loss.detach()))
+        if progress is not None:
+            progress(label or stage, step + 1, cfg.steps[stage], losses[-1])
     return losses
 
 

@@ -104,6 +104,9 @@ def test_fit_a_foreign_scan_and_reuse_the_fit(model_dir, tmp_path):
                               "--steps", "10", "10", "10", "--resolution", "32"])
     assert res.exit_code == 0, res.output
     assert "units: cm" in res.output and "up: +y" in res.output
+    # progress while it runs (not a terminal: lines), every stage to its last step
+    for stage in ("rigid (yaw 0.00)", "rigid (yaw 3.14)", "body", "clothed"):
+        assert f"fit {stage}: step 10/10, loss" in res.output, res.output
     report = json.loads((out / "fit.json").read_text())
     m = report["metrics"]
     assert m["chamfer_cm"] < 50 and 0 <= m["f_score"] <= 1 and report["input"]["units"]["value"] == "cm"
