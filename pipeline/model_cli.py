@@ -288,6 +288,9 @@ def fit(
     resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
     progress: Annotated[bool, typer.Option(help="stage, step and loss while fitting (a bar on a terminal, "
                                                 "a line every 50 steps otherwise; on stderr)")] = True,
+    threads: Annotated[int, typer.Option(min=1, help="torch CPU threads. 1 by default: beside other work on 2 cores, "
+                                                     "2 threads took 81 s where 1 took 18 s (threads that wait for "
+                                                     "each other spin); the result depends on the count")] = 1,
 ) -> None:
     """Fit a trained model to a clothed scan or a depth map: placement, pose, shape, identity and
     clothing codes, coarse to fine, the networks frozen; optionally refine the meshes vertex by
@@ -297,6 +300,8 @@ def fit(
     fit.png, and for depth maps residual.png. The folder appears only when the fit is complete."""
     import dataclasses
     import time
+
+    import torch
 
     from model.body import BodyModel
     from model.fit import FitInputError, load_depth, load_scan
@@ -308,6 +313,7 @@ def fit(
     from model.train.checkpoint import CheckpointError, load_model
 
     is_depth = intrinsics is not None
+    torch.set_num_threads(threads)
     try:
         model = load_model(model_dir, device)
         if is_depth:
@@ -338,7 +344,7 @@ def fit(
         _fail(str(exc))
     folder = out or input.parent / f"{input.stem}_fit"
     write_fit(folder, data, result, meshes.body, meshes.garment, metrics,
-              {"seconds": round(seconds, 2), "body_only": body_only, "steps": dict(cfg.steps)},
+              {"seconds": round(seconds, 2), "body_only": body_only, "steps": dict(cfg.steps), "threads": threads},
               refined=refined, pushed_out=meshes.pushed_out, frames=frames)
     for key in ("units", "up", "facing"):  # how the input was read: the normalisation is explicit
         if isinstance(data.report.get(key), dict):
