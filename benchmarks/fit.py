@@ -8,8 +8,8 @@ first, when the dataset has a split), from each record's 10,000 posed surface po
   of noise along the view, whole millimetres in a 16-bit PNG with a wall behind, read back
   through `model.fit.load_depth` with the mask.
 Each is fitted twice with the same step budget: with the clothing space and with the body alone
-(the named baseline); with --refine, the clothed fit is refined too. Metrics against the clean
-posed points (for depth: the points the camera sees, and the faces of the fit it sees): chamfer
+(the named baseline); with --refine, both fits are refined too (reported apart). Metrics against
+the clean posed points (for depth: the points the camera sees, and the faces of the fit it sees): chamfer
 GT-to-fit and fit-to-GT (cm), their mean, F-score at 1 cm; for depth also the silhouette IoU and
 the depth error inside the mask (against the noisy observed depth); seconds per fit. Medians
 over the samples; `clothed_vs_body` is the ratio of the mean chamfers (issue 17's target: <= 0.5).
@@ -137,7 +137,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     model, body = load_model(args.model, args.device), BodyModel()
     rng = np.random.default_rng(0)
-    modes = ["clothed", "body_only"] + (["clothed_refined"] if args.refine else [])
+    modes = ["clothed", "body_only"] + (["clothed_refined", "body_only_refined"] if args.refine else [])
     rows = {kind: {mode: [] for mode in modes} for kind in args.inputs}
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -166,10 +166,10 @@ def main() -> None:
                     fit = fit_meshes(model, body, res, args.resolution, clothing=mode == "clothed")
                     seconds = time.monotonic() - started
                     rows[kind][mode].append({"sample": sid, "seconds": seconds, **fit_metrics(fit.body, fit.garment, data, gt_here)})
-                    if mode == "clothed" and args.refine:
+                    if args.refine:  # the refinement, a layer over either fit, reported apart
                         b, g, _ = refine_meshes(fit.body, fit.garment, data.points, RefineConfig(steps=args.refine),
                                                 depth=terms, camera=data.camera)
-                        rows[kind]["clothed_refined"].append({"sample": sid, "seconds": time.monotonic() - started,
+                        rows[kind][f"{mode}_refined"].append({"sample": sid, "seconds": time.monotonic() - started,
                                                               **fit_metrics(b, g, data, gt_here)})
     device = torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu"
     out = {"benchmark": "fit", "device": device, "threads": args.threads, "samples": args.count,

@@ -9,7 +9,8 @@ Stages (step budgets, never seconds):
 1. `rigid`: yaw, translation and scale only (body at the mean shape, rest pose), from each of
    `yaw_candidates` (the input as read and turned round), the best kept;
 2. `body`: + pose and shape;
-3. `clothed`: + both codes (skipped with `clothing=False`: the body-only baseline).
+3. `clothed`: + both codes (skipped with `clothing=False`: the body-only baseline), the clothing
+   code starting from the trained design that best explains the placed scan (`design_start`).
 Each step deforms samples of the current canonical surfaces (re-extracted every
 `reextract_every` steps; between extractions the body samples follow the identity code along the
 SDF normal, x - f_i(x) n) to the posed world, then minimises
@@ -70,6 +71,11 @@ class FitConfig:
     yaw_candidates: tuple[float, ...] = (0.0, float(np.pi))
     """Starting yaws (rad) of the rigid stage; the best one goes on (the input as read, and
     turned round)."""
+    design_start: bool = True
+    """Start the `clothed` stage from the trained design whose clothing field best explains the
+    placed scan (`_starting_design`), not from the mean code: the chamfer moves a code only
+    through the deformation fields and the extracted garment only at re-extractions, so a code
+    that starts at the mean stays near it."""
     seed: int = 0
     """Seed of the per-step draws."""
 
@@ -91,6 +97,8 @@ class FitResult:
     translation: np.ndarray  # (3,) m
     scale: float
     history: dict[str, list[float]]
+    clothing_start: dict = field(default_factory=dict)
+    """The design the clothed stage started from and every design's score (`FitConfig.design_start`)."""
 
     def to_world(self, points: np.ndarray) -> np.ndarray:
         """Posed model points (N, 3) -> the input's frame (N, 3)."""
@@ -231,18 +239,27 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
         candidates.append((float(np.mean(losses[-10:])) if losses else 0.0, yaw, unk, losses))
     _, _, unk, losses = min(candidates, key=lambda c: c[0])
     history: dict[str, list[float]] = {"rigid": losses}
+    clothing_start: dict = {}
     history["rigid_candidates"] = [c[0] for c in candidates]
     # 2. Pose and shape; 3. the codes.
     for stage in STAGES[1:]:
         if stage == "clothed" and not cfg.clothing:
             continue
+        if stage == "clothed" and cfg.design_start:
+            scan_pick = scan[torch.randint(len(scan), (min(cfg.scan_points, len(scan)),), generator=gen).to(scan.device)]
+            best, scores = _starting_design(model, body, unk, surfaces, scan_pick)
+            if best is not None:
+                with torch.no_grad():
+                    unk.z_c.copy_(model.garment_codes.codes.detach()[best:best + 1])
+                names = model.garment_codes.names
+                clothing_start = {"design": names[best], "unified_field_m": dict(zip(names, scores))}
         surfaces.extract(unk.z_i.detach(), unk.z_c.detach() if cfg.clothing else None)
         history[stage] = _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth, progress, stage)
     return FitResult(z_i=unk.z_i.detach().cpu(), z_c=unk.z_c.detach().cpu(),
                      beta_s=unk.beta_s.detach()[0].cpu().numpy().astype(np.float64),
                      theta=unk.theta.detach().cpu().numpy().astype(np.float64), yaw=float(unk.yaw.detach()),
                      translation=unk.translation.detach().cpu().numpy().astype(np.float64),
-                     scale=float(unk.log_scale.detach().exp()), history=history)
+                     scale=float(unk.log_scale.detach().exp()), history=history, clothing_start=clothing_start)
 
 
 def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
@@ -302,11 +319,7 @@ def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
         loss = loss + loss_free
     # 4. The unified field at the canonicalised scan points (moves the codes).
     if clothed and cfg.field_weight > 0:
-        idx = torch.nonzero(visible)[:, 0][nearest]
-        blended = torch.einsum("nj,jab->nab", out["weights"][0][idx], out["transforms"][0])  # (M, 4, 4)
-        local = ((scan - unk.translation) @ rot) / scale  # back to the posed model frame
-        offset = local - out["x_p"][0][idx]
-        q = (x[idx] + (blended[:, :3, :3].transpose(1, 2) @ offset[:, :, None])[:, :, 0]).detach()
+        q = _canonicalise(scan, x, out, torch.nonzero(visible)[:, 0][nearest], unk)
         unified = torch.minimum(model.body_sdf(q[None], unk.z_i)[0].abs(), model.garment_udf(q[None], unk.z_c, unk.z_i)[0])
         loss = loss + cfg.field_weight * unified.mean()
     # 5. Priors.
@@ -314,6 +327,39 @@ def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
     if clothed:
         loss = loss + cfg.code_prior_weight * (((unk.z_i - unk.z_mean_i) ** 2).sum() + ((unk.z_c - unk.z_mean_c) ** 2).sum())
     return loss
+
+
+def _canonicalise(scan: torch.Tensor, x: torch.Tensor, out: dict, idx: torch.Tensor, unk: _Unknowns) -> torch.Tensor:
+    """(M, 3) scan points (M, 3) carried back to the canonical space, each through the inverse of
+    the skinning transform of its nearest posed sample idx (M,) (canonical samples x (K, 3), the
+    deformation `out`); no gradient."""
+    rot, scale = unk.rotation(), torch.exp(unk.log_scale)
+    blended = torch.einsum("nj,jab->nab", out["weights"][0][idx], out["transforms"][0])  # (M, 4, 4)
+    local = ((scan - unk.translation) @ rot) / scale  # back to the posed model frame
+    offset = local - out["x_p"][0][idx]
+    return (x[idx] + (blended[:, :3, :3].transpose(1, 2) @ offset[:, :, None])[:, :, 0]).detach()
+
+
+def _starting_design(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor
+                     ) -> tuple[int | None, list[float]]:
+    """The trained design whose clothing field best explains the scan once the body is placed:
+    the scan carried back to the canonical space (as the field term does), then per trained code
+    the unified field min(|f_i|, f_c) there, averaged. Returns (its index, every design's score);
+    None when the model has fewer than two designs."""
+    codes = model.garment_codes.codes.detach()
+    if len(codes) < 2:
+        return None, []
+    with torch.no_grad():
+        beta = unk.beta_s
+        joints = body.rest_joints(beta.cpu()).float().to(beta.device)
+        out = model.deform(surfaces.points[None], unk.z_i, unk.z_c, beta, unk.theta[None], joints)
+        world = torch.exp(unk.log_scale) * out["x_p"][0] @ unk.rotation().T + unk.translation
+        _, nearest = _nearest(scan, world)
+        q = _canonicalise(scan, surfaces.points, out, nearest, unk)
+        body_d = model.body_sdf(q[None], unk.z_i)[0].abs()
+        scores = [float(torch.minimum(body_d, model.garment_udf(q[None], codes[k:k + 1], unk.z_i)[0]).mean())
+                  for k in range(len(codes))]
+    return int(np.argmin(scores)), scores
 
 
 def fit_meshes(model: FourSpaceModel, body, result: FitResult, resolution: int = 128,

@@ -110,6 +110,9 @@ def test_fit_a_foreign_scan_and_reuse_the_fit(model_dir, tmp_path):
     report = json.loads((out / "fit.json").read_text())
     m = report["metrics"]
     assert m["chamfer_cm"] < 50 and 0 <= m["f_score"] <= 1 and report["input"]["units"]["value"] == "cm"
+    start = report["clothing_start"]  # the clothed stage starts from the design that explains the scan best
+    scores = start["unified_field_m"]
+    assert set(scores) == {"tshirt", "skirt"} and start["design"] == min(scores, key=scores.get)
     assert {"fit_body.ply", "fit.png", "sample.json", "pose.npy"} <= {p.name for p in out.iterdir()}
     again = runner.invoke(app, ["generate", str(model_dir), str(tmp_path / "again"), "--sample",
                                 str(out / "sample.json"), "--resolution", "32"])
