@@ -20,15 +20,28 @@ if str(REPO) not in sys.path:
 #: truly optional may skip (a GPU, openssl for a test certificate, trimesh for one comparison).
 REQUIRED = ("torch", "numpy", "dask", "distributed", "typer", "tqdm", "anny", "roma", "scipy", "igl", "PIL", "warp",
             "newton", "safetensors", "bpy")
+#: What the gpu-marked tests need (`NABC_TEST_PROFILE=gpu`, the GPU machine: Python 3.12, no
+#: Blender, the README's GPU wheels): everything but bpy and the CLI's and the DAG's packages.
+REQUIRED_GPU = ("torch", "numpy", "anny", "roma", "scipy", "igl", "warp", "newton", "safetensors")
+PROFILES = {"full": REQUIRED, "gpu": REQUIRED_GPU}
 
 
 def pytest_sessionstart(session):
     import importlib.util
 
-    missing = [name for name in REQUIRED if importlib.util.find_spec(name) is None]
+    profile = os.environ.get("NABC_TEST_PROFILE", "full")
+    if profile not in PROFILES:
+        raise pytest.UsageError(f"NABC_TEST_PROFILE={profile!r}: the profiles are {', '.join(PROFILES)}")
+    missing = [name for name in PROFILES[profile] if importlib.util.find_spec(name) is None]
     if missing:
-        raise pytest.UsageError(f"required dependencies missing: {', '.join(missing)}; set up the environment with "
-                                f"`bash dev.sh setup` (see README), tests do not skip what the project needs")
+        raise pytest.UsageError(f"required dependencies missing ({profile} profile): {', '.join(missing)}; set up the "
+                                f"environment with `bash dev.sh setup` (see README; on the GPU machine the README's GPU "
+                                f"wheels), tests do not skip what the project needs")
+    if profile == "gpu":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise pytest.UsageError("NABC_TEST_PROFILE=gpu needs CUDA (torch.cuda.is_available() is False)")
 
 
 @pytest.fixture(scope="session")

@@ -28,6 +28,7 @@ from typing import Callable
 import numpy as np
 import torch
 
+from core.mesh import face_edges
 from model.extract.marching import marching_cubes
 from model.extract.meshops import compact, drop_degenerate
 
@@ -74,8 +75,6 @@ def layer_scores(shell: tuple[np.ndarray, np.ndarray], outward: Outward, rounds:
 
 def _edge_face_pairs(faces: np.ndarray) -> np.ndarray:
     """(P, 2) pairs of faces that share an edge (consecutive faces on each sorted edge)."""
-    from core.mesh import face_edges
-
     e = np.sort(face_edges(faces), axis=1)
     owner = np.tile(np.arange(len(faces)), 3)
     order = np.lexsort((e[:, 1], e[:, 0]))

@@ -19,7 +19,6 @@ gradients are computed only at their corners (a narrow band), in chunks, on the 
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 
 import numpy as np
