@@ -6,8 +6,9 @@ Files (one sample, `dataset`):
 With `held_out` shares, some identities, garment designs and poses are marked held out in the
 index (training skips their records, evaluation reads them). The clothing_udf kind's params list
 each design's openings (`{"openings": {design: boundary loops of its sewn garment}}`, the first
-body's), the bar the evaluation's hole report counts against. The dataset is written from the fields samples that exist (rejected upstream samples are
-listed as missing inputs and left out); identities seen on several bodies (grid runs) keep
+body's), the bar the evaluation's hole report counts against. The dataset is written from the
+fields samples that exist (rejected upstream samples are listed as missing inputs and left
+out); identities seen on several bodies (grid runs) keep
 their first identity-SDF record only, so one identity is one object of the identity space, and
 each garment design its first body's clothing-UDF record (`one_record_per_design`), so one
 design is one sheet of the clothing space.
