@@ -23,18 +23,18 @@ REQUIRED = ("torch", "numpy", "dask", "distributed", "typer", "tqdm", "anny", "r
 #: What the gpu-marked tests need (`NABC_TEST_PROFILE=gpu`, the GPU machine: Python 3.12, no
 #: Blender, the README's GPU wheels): everything but bpy and the CLI's and the DAG's packages.
 REQUIRED_GPU = ("torch", "numpy", "anny", "roma", "scipy", "igl", "warp", "newton", "safetensors")
-PROFILES = {"full": REQUIRED, "gpu": REQUIRED_GPU}
 
 
 def pytest_sessionstart(session):
     import importlib.util
 
     profile = os.environ.get("NABC_TEST_PROFILE", "full")
-    if profile not in PROFILES:
-        raise pytest.UsageError(f"NABC_TEST_PROFILE={profile!r}: the profiles are {', '.join(PROFILES)}")
-    missing = [name for name in PROFILES[profile] if importlib.util.find_spec(name) is None]
+    profiles = {"full": REQUIRED, "gpu": REQUIRED_GPU}  # read here: a test may change REQUIRED
+    if profile not in profiles:
+        raise pytest.UsageError(f"NABC_TEST_PROFILE={profile!r}: the profiles are {', '.join(profiles)}")
+    missing = [name for name in profiles[profile] if importlib.util.find_spec(name) is None]
     if missing:
-        raise pytest.UsageError(f"required dependencies missing ({profile} profile): {', '.join(missing)}; set up the "
+        raise pytest.UsageError(f"required dependencies missing: {', '.join(missing)} ({profile} profile); set up the "
                                 f"environment with `bash dev.sh setup` (see README; on the GPU machine the README's GPU "
                                 f"wheels), tests do not skip what the project needs")
     if profile == "gpu":
