@@ -176,6 +176,7 @@ def main() -> None:
         entry["meshudf"] = measure(*before, ref, ref_normals, openings, h, t_before)
         t_after, after = _timed(lambda: compose.garment_mesh(model, z_c, grid, z_i), args.repeats)
         entry["shell"] = measure(*after, ref, ref_normals, openings, h, t_after)
+        entry["shell_over_meshudf_s"] = round(t_after / max(t_before, 1e-9), 2)
         row[design] = entry
         allv = np.concatenate([m[0] for m in (before, after) if len(m[1])] + [dv])
         bounds = (allv.min(0), allv.max(0))
