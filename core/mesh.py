@@ -1,7 +1,7 @@
 """Triangle-mesh operations in numpy, the one implementation the project uses: edges and their
 face counts, topology checks, connected components, welding stitched vertex pairs, face and
-vertex normals, boundary loops, area-uniform surface sampling. Vertices (V, 3) float, faces (F, 3) int; float64
-results.
+vertex normals, boundary loops, area-uniform surface sampling. Vertices (V, 3) float, faces
+(F, 3) int; float64 results.
 """
 from __future__ import annotations
 
@@ -71,16 +71,24 @@ def connected_components(faces: np.ndarray, n_vertices: int | None = None) -> np
     return graph_components(unique_edges(faces)[0], n)
 
 
-def boundary_loops(faces: np.ndarray) -> int:
-    """Number of boundary loops (chains of edges used by one face); 0 for a closed mesh."""
+def boundary_edge_loops(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The boundary edges (B, 2) of triangles (F, 3) (edges used by one face, sorted vertex pairs)
+    and the loop of each (B,): labels 0..L-1 of the components those edges form."""
     if len(faces) == 0:
-        return 0
+        return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
     edges, counts = unique_edges(faces)
     border = edges[counts == 1]
     if len(border) == 0:
-        return 0
+        return border, np.zeros(0, np.int64)
     nodes, inverse = np.unique(border, return_inverse=True)
-    return int(graph_components(inverse.reshape(-1, 2), len(nodes)).max() + 1)
+    pairs = inverse.reshape(-1, 2)
+    return border, graph_components(pairs, len(nodes))[pairs[:, 0]]
+
+
+def boundary_loops(faces: np.ndarray) -> int:
+    """Number of boundary loops (chains of edges used by one face); 0 for a closed mesh."""
+    label = boundary_edge_loops(faces)[1]
+    return int(label.max()) + 1 if len(label) else 0
 
 
 def largest_component_faces(faces: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from core.mesh import connected_components, graph_components, sample_surface, surface_points, unique_edges
+from core.mesh import boundary_edge_loops, connected_components, sample_surface, surface_points
 
 
 def compact(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -40,15 +40,9 @@ def boundary_loop_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.nda
     component of those edges), numbered by decreasing perimeter, and per loop (perimeter m,
     area m^2) (L, 2). Area: of the fan from the loop's centroid over its edges (a hole's patch;
     exact for a planar loop that is star-shaped from its centroid)."""
-    none = (np.zeros((0, 2), np.int64), np.zeros(0, np.int64), np.zeros((0, 2)))
-    if len(faces) == 0:
-        return none
-    edges, counts = unique_edges(faces)
-    border = edges[counts == 1]
+    border, label = boundary_edge_loops(faces)
     if len(border) == 0:
-        return none
-    nodes, inverse = np.unique(border, return_inverse=True)
-    label = graph_components(inverse.reshape(-1, 2), len(nodes))[inverse.reshape(-1, 2)[:, 0]]
+        return border, label, np.zeros((0, 2))
     a, b = vertices[border[:, 0]].astype(np.float64), vertices[border[:, 1]].astype(np.float64)
     length = np.linalg.norm(b - a, axis=1)
     k = int(label.max()) + 1

@@ -65,6 +65,11 @@ def push_out(x: np.ndarray, ids: np.ndarray, body_v: np.ndarray, body_f: np.ndar
     crease: a row still inside is pushed again from where it landed (out of that part), with the
     offsets RETRY_OFFSETS x `offset` in turn (a crease narrower than the offset has room only
     nearer the skin); a row inside after those stays where the last push put it."""
+    return _push_out(x, ids, body_v, body_f, offset)[0]
+
+
+def _push_out(x, ids, body_v, body_f, offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """`push_out`, and the rows (K,) still inside after its last push."""
     import igl
 
     from .newton_backend import unit_normals  # numpy only
@@ -78,7 +83,7 @@ def push_out(x: np.ndarray, ids: np.ndarray, body_v: np.ndarray, body_f: np.ndar
         _, face, closest = igl.signed_distance(out[todo], bv, bf, sign_type=igl.SIGNED_DISTANCE_TYPE_UNSIGNED)[:3]
         out[todo] = closest + scale * offset * unit_normals(bv[bf[face]])
         todo = todo[inside_body(out[todo], bv, bf)[0]]
-    return out
+    return out, todo
 
 
 def _settle_frames(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodies_v, bodies_f, cfg: DrapeConfig,
@@ -123,10 +128,9 @@ def resolve_batch(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodie
                 reports[w].inside, reports[w].max_depth = int(len(ids)), float(depth.max(initial=0.0))
             if not len(ids):
                 continue
-            out[w] = push_out(out[w], ids, bodies_v[w], bodies_f[w], offset)
+            out[w], left = _push_out(out[w], ids, bodies_v[w], bodies_f[w], offset)
             if round_ == r.rounds:  # the last check: push without settling
-                reports[w].final_push = int(len(ids))
-                reports[w].left_inside = int(len(inside_body(out[w][ids], bodies_v[w], bodies_f[w])[0]))
+                reports[w].final_push, reports[w].left_inside = int(len(ids)), int(len(left))
             else:
                 todo.append(w)
         if not todo:

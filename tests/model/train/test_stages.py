@@ -96,8 +96,8 @@ def test_pose_stage(demo, tmp_path):
 
 
 def _garment_check(model, demo, k: int, resolution: int):
-    from model.extract.grid import GridConfig
     from core.mesh import boundary_loops
+    from model.extract.grid import GridConfig
     from model.extract.meshops import chamfer
     from model.generate.compose import garment_mesh
 
