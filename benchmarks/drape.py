@@ -9,7 +9,9 @@ detection saves.
 
 The throughput sweep (`--worlds 1,8,32,128`) drapes N worlds as one model per size and prints,
 per size, drapes per hour, the ratio to one world (the baseline, first size of the same run), the
-quality pass rate and, on CUDA, the device memory per world. With `--set DIR` the worlds cycle
+quality pass rate and, on CUDA, the device memory per world. With `--processes P`, P processes
+each drape a batch of that size at once (how `nabc data run --tasks-per-gpu P` shares a GPU: one
+batch's host set-up overlaps another's GPU frames); the figures count all P batches. With `--set DIR` the worlds cycle
 through K different bodies, each with the default T-shirt made to measure (`--write-set DIR
 --count K` builds them here), so the pass rate is a rate over real variation.
 
@@ -17,6 +19,7 @@ through K different bodies, each with the default T-shirt made to measure (`--wr
     python benchmarks/drape.py --write-box box.npz       # the mean body's box mesh (needs scipy/libigl)
     python benchmarks/drape.py --write-set tshirts --count 8
     python benchmarks/drape.py --device cuda --set tshirts --worlds 1,8,32,128 --skip-baseline
+    python benchmarks/drape.py --device cuda --set tshirts --worlds 8,32 --processes 4 --skip-baseline
 
 The timing path needs numpy, torch, anny, warp and newton only (libigl and scipy build the box
 meshes and measure quality; with --box / --set the former is skipped).
@@ -110,18 +113,58 @@ def quality(result, body) -> dict:
         return {"quality": f"skipped ({e.name} missing)"}
 
 
-def sweep(pairs, sizes: list[int], cfg: DrapeConfig, device: str, quality_max: int) -> None:
-    """One JSON line per world count: drapes/hour, ratio to the first size, pass rate, memory."""
+def _process_worker(set_dir: str, n: int, device: str, barrier, queue) -> None:
+    """One of `--processes`: reads the set, warms up, waits for the others, drapes n worlds and
+    sends back (start, end, results)."""
+    from model.body import BodyModel
+
+    pairs = read_set(BodyModel(device="cpu"), set_dir)
+    cfg = DrapeConfig()
+    drape_batch([DrapeItem(*pairs[0])], replace(cfg, sew=replace(cfg.sew, max_frames=2, close_frames=1, lower_frames=1),
+                settle=replace(cfg.settle, max_frames=2)), device)
+    barrier.wait()
+    start = time.perf_counter()
+    results = drape_batch([DrapeItem(*pairs[k % len(pairs)]) for k in range(n)], cfg, device)
+    queue.put((start, time.perf_counter(), results))
+
+
+def timed_processes(set_dir: str, n: int, processes: int, device: str):
+    """(results of every process's batch in order of finishing, wall seconds from the first start
+    to the last end): `processes` processes, each draping n worlds of the set at once on `device`
+    (host set-up of one overlaps the GPU frames of another). time.perf_counter is system-wide on
+    Linux, so the processes' clocks compare."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    barrier, queue = ctx.Barrier(processes), ctx.Queue()
+    procs = [ctx.Process(target=_process_worker, args=(set_dir, n, device, barrier, queue)) for _ in range(processes)]
+    for p in procs:
+        p.start()
+    out = [queue.get() for _ in procs]
+    for p in procs:
+        p.join()
+    return [r for _, _, rs in out for r in rs], max(e for _, e, _ in out) - min(s for s, _, _ in out)
+
+
+def sweep(pairs, sizes: list[int], cfg: DrapeConfig, device: str, quality_max: int, processes: int = 1,
+          set_dir: str | None = None) -> None:
+    """One JSON line per world count: drapes/hour, ratio to the first size, pass rate, memory.
+    processes > 1: that many processes drape a batch of each size at once (needs set_dir)."""
     base = None
     for n in sizes:
-        items = [DrapeItem(*pairs[k % len(pairs)]) for k in range(n)]
-        results, seconds = timed(items, cfg, device)
+        items = [DrapeItem(*pairs[k % len(pairs)]) for k in range(n)] * processes
+        if processes > 1:
+            results, seconds = timed_processes(set_dir, n, processes, device)
+        else:
+            results, seconds = timed(items, cfg, device)
+        n *= processes
         per_hour = 3600.0 * n / seconds
         base = base or per_hour
         judged = range(0, n, max(1, n // quality_max))
         passed = [quality(results[k], items[k].body).get("quality_ok") for k in judged]
-        mem = device_memory_high(device)
-        print(json.dumps({"benchmark": "drape_sweep", "device": device, "worlds": n, "distinct_pairs": len(pairs),
+        mem = device_memory_high(device) if processes == 1 else None  # the processes' own pools are not seen here
+        print(json.dumps({"benchmark": "drape_sweep", "device": device, "processes": processes,
+                          "worlds": n // processes, "distinct_pairs": len(pairs),
                           "batch_s": round(seconds, 2), "drapes_per_hour": round(per_hour, 1),
                           "vs_first_size": round(per_hour / base, 2),
                           "failures": sum(r.failure is not None for r in results),
@@ -143,6 +186,9 @@ def main() -> None:
     ap.add_argument("--count", type=int, default=8, help="bodies in --write-set")
     ap.add_argument("--quality-max", type=int, default=32, help="judge at most this many worlds per sweep size")
     ap.add_argument("--skip-baseline", action="store_true", help="skip the fixed-budget baseline drape")
+    ap.add_argument("--processes", type=int, default=1,
+                    help="sweep: this many processes drape a batch of each size at once (needs --set); the "
+                         "ratio is then to the first size at this process count")
     args = ap.parse_args()
 
     from model.body import BodyModel
@@ -179,7 +225,10 @@ def main() -> None:
     out.update(quality(result, body))
     print(json.dumps(out), flush=True)
     if args.worlds:
-        sweep(pairs, [int(n) for n in args.worlds.split(",")], cfg, args.device, args.quality_max)
+        if args.processes > 1 and not args.set:
+            raise SystemExit("--processes needs --set (each process reads the set itself)")
+        sweep(pairs, [int(n) for n in args.worlds.split(",")], cfg, args.device, args.quality_max, args.processes,
+              args.set)
 
 
 if __name__ == "__main__":

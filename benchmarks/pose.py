@@ -8,7 +8,10 @@ several garments share it) and prints poses per hour, the ratio to the first siz
 run (the baseline: one world), the quality pass rate (`judge_pose`, at most --quality-max worlds
 judged) and, on CUDA, the device memory per world.
 
-    python benchmarks/pose.py [--device cpu|cuda] [--set DIR] [--worlds 1,8,32,128] [--random-poses 8]
+    python benchmarks/pose.py [--device cpu|cuda] [--set DIR] [--worlds 1,8,32,128] [--random-poses 8] [--alone 8]
+
+With --alone K the first K worlds of the largest size are posed again one world at a time: the
+same worlds' pass rate alone and batched, and each batched world's distance to its own result.
 """
 from __future__ import annotations
 
@@ -38,6 +41,9 @@ def main() -> None:
     ap.add_argument("--worlds", default="1,4", help="comma-separated world counts, e.g. 1,8,32,128")
     ap.add_argument("--random-poses", type=int, default=8, help="random target poses besides the named ones")
     ap.add_argument("--quality-max", type=int, default=32, help="judge at most this many worlds per size")
+    ap.add_argument("--alone", type=int, default=0,
+                    help="pose the first K worlds of the largest size one at a time too: their pass rate alone "
+                         "and batched, and how far each batched world ends from its own single-world result")
     args = ap.parse_args()
 
     from model.body import BodyModel
@@ -60,7 +66,7 @@ def main() -> None:
         raise SystemExit("no garment draped: nothing to pose")
     thetas = [named_pose(n) for n in POSE_NAMES] + list(random_pose(np.random.default_rng(0), args.random_poses, 0.5))
     cfg = PoseConfig()
-    base = None
+    base, last = None, None
     for n in (int(k) for k in args.worlds.split(",")):
         # world k: garment k mod G at pose k mod P, grouped into one job per garment
         chosen: dict[int, dict[str, np.ndarray]] = {}
@@ -83,6 +89,33 @@ def main() -> None:
                           "quality_pass_rate": round(sum(ok) / len(ok), 3), "quality_judged": len(ok),
                           "memory_high_mb_per_world": round(mem / n / 2**20, 1) if mem else None,
                           "frames_max": max(f.metrics["frames"] for _, f in flat)}), flush=True)
+        last = flat
+    if args.alone:
+        alone_vs_batched(last[:args.alone], cfg, args.device, model.shell_faces)
+
+
+def alone_vs_batched(flat, cfg, device: str, body_faces) -> None:
+    """The batched worlds `flat` [(job, frame)] posed again one world per model: one JSON line with
+    both pass rates over the same worlds and the batched-to-alone vertex distances (issue 32: a
+    world's result must not depend on its batch)."""
+    from pipeline.sim import judge_pose
+    from pipeline.sim.posing import PoseJob, pose_batch
+
+    ok_batched, ok_alone, mean_d, max_d = [], [], [], []
+    for job, f in flat:
+        (alone,), = pose_batch([PoseJob(job.garment, job.body, {f.name: f.theta}, cfg)], device)
+        ok_batched.append(judge_pose(job.garment, f, body_faces)["ok"])
+        ok_alone.append(judge_pose(job.garment, alone, body_faces)["ok"])
+        d = np.linalg.norm(f.garment_vertices - alone.garment_vertices, axis=1)
+        mean_d.append(float(d.mean()))
+        max_d.append(float(d.max()))
+    print(json.dumps({"benchmark": "pose_alone_vs_batched", "device": device, "worlds": len(flat),
+                      "pass_rate_batched": round(sum(ok_batched) / len(flat), 3),
+                      "pass_rate_alone": round(sum(ok_alone) / len(flat), 3),
+                      "verdicts_differ": sum(a != b for a, b in zip(ok_alone, ok_batched)),
+                      "mean_distance_cm_median": round(100 * float(np.median(mean_d)), 3),
+                      "mean_distance_cm_max": round(100 * max(mean_d), 3),
+                      "max_distance_cm_max": round(100 * max(max_d), 3)}), flush=True)
 
 
 if __name__ == "__main__":

@@ -84,15 +84,28 @@ class SimBody:
 def smooth_weights(weights: np.ndarray, faces: np.ndarray, iterations: int = 10) -> np.ndarray:
     """Weights (N, J) averaged with their mesh neighbours `iterations` times (faces (F, 3)):
     closest-point weights jump where a panel passes from the arm to the torso, and skinning with
-    them would tear the cloth there."""
+    them would tear the cloth there.
+
+    Each round is one sparse product with the edge list (both directions, duplicates kept) as CSR
+    rows in the list's order, which adds the same terms in the same order as a scatter-add over
+    the list would, so the result is the same to the bit; only the joints some vertex uses are
+    averaged (a zero column stays zero)."""
+    import scipy.sparse as sp
+
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     e = np.concatenate([e, e[:, ::-1]])
-    degree = np.bincount(e[:, 0], minlength=len(weights)).astype(np.float64)[:, None]
-    w = np.asarray(weights, np.float64)
+    n = len(weights)
+    counts = np.bincount(e[:, 0], minlength=n)
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    rows = e[np.argsort(e[:, 0], kind="stable"), 1]  # per vertex, its neighbours in list order
+    adjacency = sp.csr_matrix((np.ones(len(e)), rows, indptr), shape=(n, n))
+    degree = np.maximum(counts.astype(np.float64), 1.0)[:, None]
+    w = np.array(weights, np.float64)
+    used = np.flatnonzero(np.any(w != 0.0, axis=0))
+    part = w[:, used]
     for _ in range(iterations):
-        acc = np.zeros_like(w)
-        np.add.at(acc, e[:, 0], w[e[:, 1]])
-        w = 0.5 * w + 0.5 * acc / np.maximum(degree, 1.0)
+        part = 0.5 * part + 0.5 * (adjacency @ part) / degree
+    w[:, used] = part
     return w
 
 

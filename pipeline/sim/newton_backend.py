@@ -102,38 +102,66 @@ def _per_world_coloring(wp, color_graph, graphs: list[np.ndarray], offsets: list
     return [np.concatenate(g) for g in groups]
 
 
-def _add_world(builder, spec: WorldSpec, mat: ClothMaterial, con: ContactConfig) -> np.ndarray:
-    """Add one world's cloth, springs and body; returns its coloring graph edges (E, 2) (local ids)."""
-    import newton
-    from newton.utils import MeshAdjacency
+def bending_edges(faces: np.ndarray) -> np.ndarray:
+    """Newton's bending-edge table of a triangle mesh (F, 3): rows (E, 4) int64 [opposite vertex
+    in the first face, in the second (-1 on a boundary), v0, v1 as the first face lists them],
+    in the order the faces first list the edges; a third face on an edge is ignored. The same
+    table as `newton.utils.MeshAdjacency(faces).edge_indices`, whose per-corner Python loop cost
+    0.2 s per T-shirt."""
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    v0, v1, opposite = f.ravel(), f[:, [1, 2, 0]].ravel(), f[:, [2, 0, 1]].ravel()  # corner k: edge k -> k+1
+    key = np.minimum(v0, v1) * (int(f.max(initial=0)) + 1) + np.maximum(v0, v1)
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    rank = np.empty(len(first), np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+    edge = rank[inverse.ravel()]  # edge id of every corner entry, in first-listing order
+    order = np.lexsort((np.arange(len(edge)), edge))  # entries by edge, then by listing order
+    starts = np.searchsorted(edge[order], np.arange(len(first)))
+    out = np.full((len(first), 4), -1, np.int64)
+    a = order[starts]
+    out[:, 0], out[:, 2], out[:, 3] = opposite[a], v0[a], v1[a]
+    counts = np.bincount(edge, minlength=len(first))
+    two = counts >= 2
+    out[two, 1] = opposite[order[starts[two] + 1]]
+    return out
 
+
+def _world_builder(spec: WorldSpec, mat: ClothMaterial, con: ContactConfig):
+    """One world's cloth, springs and body in a builder of its own (merged into the scene with
+    `add_builder`: Newton's add_triangles / add_edges read the builder's whole particle list, so
+    adding every world to one builder cost O(W^2)). Returns (builder, its coloring graph edges
+    (E, 2))."""
+    import newton
+
+    builder = newton.ModelBuilder(up_axis=newton.Axis.Z, gravity=(0.0, 0.0, 0.0))
     c = spec.cloth
     n, f = c.n_vertices, c.faces
     inv_d, area = _rest_geometry(c.face_uv)
     mass = np.zeros(n)
     np.add.at(mass, f.ravel(), np.repeat(area * mat.density / 3.0, 3))  # lumped: a third per corner
-    start = builder.particle_count
-    builder.add_particles(c.vertices.tolist(), [(0.0, 0.0, 0.0)] * n, mass.tolist(), [mat.radius] * n)
-    t0 = len(builder.tri_indices)
     nf = len(f)
-    builder.add_triangles(f[:, 0] + start, f[:, 1] + start, f[:, 2] + start, tri_ke=[mat.stretch_ke] * nf,
+    # add_triangles derives rest shapes from the particles' positions and drops the triangles that
+    # are degenerate there; the rest shape is the flat pattern (written below), so it is given
+    # generic positions (seeded, hence the same every time): a drape or a collision push that left
+    # a triangle collapsed (two corners pushed to one skin point) still builds.
+    generic = np.random.default_rng(0).standard_normal((n, 3))
+    builder.add_particles(generic.tolist(), [(0.0, 0.0, 0.0)] * n, mass.tolist(), [mat.radius] * n)
+    builder.add_triangles(f[:, 0], f[:, 1], f[:, 2], tri_ke=[mat.stretch_ke] * nf,
                           tri_ka=[mat.area_ka] * nf, tri_kd=[mat.stretch_kd] * nf, tri_drag=[0.0] * nf,
                           tri_lift=[0.0] * nf)
-    if len(builder.tri_indices) - t0 != nf:
-        raise ValueError("the start positions have degenerate (zero-area) triangles")
-    # The rest shape is the flat pattern, not the placed box mesh: overwrite what add_triangles
-    # derived from the 3-D start positions.
-    builder.tri_poses[t0:] = inv_d.tolist()
-    builder.tri_areas[t0:] = area.tolist()
-    edges = MeshAdjacency(f.tolist()).edge_indices  # (E, 4): opposite0, opposite1, v0, v1
-    e = np.where(edges >= 0, edges + start, -1)
-    builder.add_edges(e[:, 0], e[:, 1], e[:, 2], e[:, 3], rest=[0.0] * len(e),  # flat rest: no crease
-                      edge_ke=[mat.bend_ke] * len(e), edge_kd=[mat.bend_kd] * len(e))
+    if len(builder.tri_indices) != nf:
+        raise ValueError("the cloth has triangles with a repeated corner")
+    builder.tri_poses[:] = inv_d.tolist()
+    builder.tri_areas[:] = area.tolist()
+    builder.particle_q = c.vertices.tolist()  # the start positions (add_edges reads them)
+    edges = bending_edges(f)
+    builder.add_edges(edges[:, 0], edges[:, 1], edges[:, 2], edges[:, 3], rest=[0.0] * len(edges),  # flat: no crease
+                      edge_ke=[mat.bend_ke] * len(edges), edge_kd=[mat.bend_kd] * len(edges))
     graph = [f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]
     inner = edges[(edges[:, 0] >= 0) & (edges[:, 1] >= 0)]
     graph.append(inner[:, :2])  # bending couples the two opposite vertices
     for i, j in (spec.stitches if spec.stitches is not None else np.zeros((0, 2), np.int64)):
-        builder.add_spring(int(i) + start, int(j) + start, 0.0, 0.0, 0.0)
+        builder.add_spring(int(i), int(j), 0.0, 0.0, 0.0)
     if spec.stitches is not None and len(spec.stitches):
         graph.append(np.asarray(spec.stitches))
     pins = np.zeros(0, np.int64) if spec.pins is None else np.asarray(spec.pins, np.int64)
@@ -144,13 +172,13 @@ def _add_world(builder, spec: WorldSpec, mat: ClothMaterial, con: ContactConfig)
         builder.add_particles(targets.tolist(), [(0.0, 0.0, 0.0)] * len(pins), [0.0] * len(pins),
                               [0.0] * len(pins), flags=[0] * len(pins))
         for k, p in enumerate(pins):
-            builder.add_spring(int(p) + start, a0 + k, 0.0, 0.0, 0.0)
+            builder.add_spring(int(p), a0 + k, 0.0, 0.0, 0.0)
         graph.append(np.stack([pins, n + np.arange(len(pins))], 1))
     cfg = newton.ModelBuilder.ShapeConfig(ke=con.ke, kd=con.kd, mu=con.mu, margin=con.margin, density=0.0)
     mesh = newton.Mesh(np.asarray(spec.body_v, np.float32), np.asarray(spec.body_f, np.int32).ravel(),
                        compute_inertia=False, enable_surface_velocity=True)  # own wp.Mesh per world, movable
     builder.add_shape_mesh(body=-1, mesh=mesh, cfg=cfg)
-    return np.concatenate(graph).astype(np.int64)
+    return builder, np.concatenate(graph).astype(np.int64)
 
 
 def _self_contact_args(newton, sc: SelfContactConfig | None) -> dict:
@@ -185,11 +213,13 @@ class ClothSim:
         scene = newton.ModelBuilder(up_axis=newton.Axis.Z, gravity=(0.0, 0.0, 0.0))
         graphs, self.offsets, self.spring_offsets = [], [], []
         for spec in worlds:
+            world, graph = _world_builder(spec, mat, con)
             scene.begin_world()
             self.offsets.append(scene.particle_count)
             self.spring_offsets.append(len(scene.spring_rest_length))
-            graphs.append(_add_world(scene, spec, mat, con))  # local ids
+            scene.add_builder(world)
             scene.end_world()
+            graphs.append(graph)  # local ids
         self.sizes = [w.cloth.n_vertices for w in worlds]
         self.n_stitch = [0 if w.stitches is None else len(w.stitches) for w in worlds]
         self.n_pin = [0 if w.pins is None else len(w.pins) for w in worlds]

@@ -83,8 +83,9 @@ class DrapeStageConfig:
 class Drape(Stage):
     name = "drape"
     # 6: collision resolution before the gate; a tangled start fails at once; 7: a push that lands
-    # across a crease is pushed again, nearer the skin
-    code_version = "7"
+    # across a crease is pushed again, nearer the skin; 8: a start with collapsed triangles (a
+    # push that met itself) builds, where it used to fail its whole batch
+    code_version = "8"
     Config = DrapeStageConfig
     inputs = ("patterns", "bodies")
     retries = 1  # ... with `safer` settings (config_for_attempt), also after a rejection
@@ -206,7 +207,7 @@ def with_drape_settings(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
 @register
 class Pose(Stage):
     name = "pose"
-    code_version = "7"  # 6: collision resolution before the gate; 7: pushes across a crease retried
+    code_version = "8"  # 6: collision resolution before the gate; 7: pushes across a crease retried; 8: collapsed starts build
     Config = PoseStageConfig
     inputs = ("drape", "bodies")
     isolate = True

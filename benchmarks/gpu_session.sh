@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# The GPU figures of the README and benchmarks/GPU_RESULTS.md, as steps for one lease of the GPU
+# machine (after the wheels of the README's GPU section are in /tmp/site: ../shared/tools/device-wheels):
+#
+#   bash benchmarks/gpu_session.sh STEP [STEP ...]
+#
+# Steps (each under its own time limit, its output in $OUT/<step>.log, one JSON line per figure):
+#   profile    benchmarks/drape_profile.py at 1, 8 and 32 worlds (where a frame's time goes)
+#   drape      benchmarks/drape.py sweep over .benchdata/tshirts at 1, 8, 32 worlds, one process
+#   drape_mp   the same at 8 and 32 worlds with 4 processes sharing the GPU (--tasks-per-gpu 4)
+#   pose       benchmarks/pose.py at 1, 8, 32 worlds (pass rate batched against single)
+#   tests      the gpu-marked tests (NABC_TEST_PROFILE=gpu)
+#   gpu_small  workflows/gpu_small.toml end to end, its report in $OUT/gpu_small.json
+# .benchdata/tshirts must travel (carry it): python benchmarks/drape.py --write-set .benchdata/tshirts --count 8
+set -uo pipefail
+cd "$(dirname "$0")/.."
+export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 ANNY_CACHE_DIR=/tmp/anny WARP_CACHE_PATH=/tmp/warp
+out=${OUT:-/tmp/out}
+mkdir -p "$out"
+step() {  # name seconds command...: run it under its limit, log it, keep going whatever it returns
+  local name=$1 limit=$2; shift 2
+  echo "== $name ($(date -u +%H:%M:%S), limit ${limit}s)"
+  local t0=$SECONDS
+  timeout "$limit" "$@" 2>&1 | grep -v -e "CUDA driver" -e "^Warp" -e "^ *CUDA Toolkit" -e "^ *Devices:" \
+    -e '^ *"cpu"' -e '^ *"cuda' -e "Kernel cache" -e "^ */tmp/warp" | tee "$out/$name.log" | cut -c1-1500
+  echo "== $name: rc ${PIPESTATUS[0]}, $((SECONDS - t0)) s"
+}
+gpu_tests="tests/pipeline/sim/test_gpu.py tests/pipeline/fields/test_sdf_udf.py tests/pipeline/fields/test_device_mix.py
+  tests/model/body/test_model.py tests/model/train/test_fast_step.py tests/model/train/test_prefetch.py
+  tests/model/train/test_resident.py tests/model/train/test_stages.py"
+for name in "$@"; do
+  case $name in
+    profile) step profile 300 python benchmarks/drape_profile.py --device cuda --worlds 1,8,32 --frames 60 ;;
+    drape) step drape 300 python benchmarks/drape.py --device cuda --set .benchdata/tshirts --worlds 1,8,32 --skip-baseline ;;
+    drape_mp) step drape_mp 300 python benchmarks/drape.py --device cuda --set .benchdata/tshirts --worlds 8,32 \
+                --processes 4 --skip-baseline ;;
+    pose) step pose 300 python benchmarks/pose.py --device cuda --set .benchdata/tshirts --worlds 1,8,32 ;;
+    tests) # shellcheck disable=SC2086
+      NABC_TEST_PROFILE=gpu step tests 300 python -m pytest -m gpu -q -p no:cacheprovider $gpu_tests ;;
+    gpu_small)
+      # the project's entry points (its stage kinds) without the bpy pin or its Python 3.11 bound
+      python -m pip install -q --no-deps --no-build-isolation --no-index --ignore-requires-python -e . >/dev/null 2>&1
+      step gpu_small 500 python -m pipeline.cli data run workflows/gpu_small.toml --no-progress
+      cp runs/gpu_small/_runs/latest.json "$out/gpu_small.json" 2>/dev/null ;;
+    *) echo "unknown step $name (profile drape drape_mp pose tests gpu_small)"; exit 2 ;;
+  esac
+done
