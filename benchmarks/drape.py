@@ -10,8 +10,10 @@ detection saves.
 The throughput sweep (`--worlds 1,8,32,128`) drapes N worlds as one model per size and prints,
 per size, drapes per hour, the ratio to one world (the baseline, first size of the same run), the
 quality pass rate and, on CUDA, the device memory per world. With `--processes P`, P processes
-each drape a batch of that size at once (how `nabc data run --tasks-per-gpu P` shares a GPU: one
-batch's host set-up overlaps another's GPU frames); the figures count all P batches. With `--set DIR` the worlds cycle
+each drape a batch of that size at once on the same device (the figures count all P batches):
+whether one batch's host set-up can overlap another's GPU frames. Measured on an H200 it does
+not: 4 processes x 8 worlds gave 1,880 drapes/hour against 4,039 for one process of 8 (the
+processes' CUDA contexts time-slice the GPU), so the DAG runs one GPU task per GPU. With `--set DIR` the worlds cycle
 through K different bodies, each with the default T-shirt made to measure (`--write-set DIR
 --count K` builds them here), so the pass rate is a rate over real variation.
 

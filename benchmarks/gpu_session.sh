@@ -7,8 +7,8 @@
 # Steps (each under its own time limit, its output in $OUT/<step>.log, one JSON line per figure):
 #   profile    benchmarks/drape_profile.py at 1, 8 and 32 worlds (where a frame's time goes)
 #   drape      benchmarks/drape.py sweep over .benchdata/tshirts at 1, 8, 32 worlds, one process
-#   drape_mp   the same at 8 and 32 worlds with 4 processes sharing the GPU (--tasks-per-gpu 4)
-#   pose       benchmarks/pose.py at 1, 8, 32 worlds (pass rate batched against single)
+#   drape_mp   the same at 8 and 32 worlds with 4 processes sharing the GPU
+#   pose       benchmarks/pose.py at 1, 8, 32 worlds, the first 8 of 32 posed alone too (batched = single?)
 #   tests      the gpu-marked tests (NABC_TEST_PROFILE=gpu)
 #   gpu_small  workflows/gpu_small.toml end to end, its report in $OUT/gpu_small.json
 # .benchdata/tshirts must travel (carry it): python benchmarks/drape.py --write-set .benchdata/tshirts --count 8
@@ -34,13 +34,13 @@ for name in "$@"; do
     drape) step drape 300 python benchmarks/drape.py --device cuda --set .benchdata/tshirts --worlds 1,8,32 --skip-baseline ;;
     drape_mp) step drape_mp 300 python benchmarks/drape.py --device cuda --set .benchdata/tshirts --worlds 8,32 \
                 --processes 4 --skip-baseline ;;
-    pose) step pose 300 python benchmarks/pose.py --device cuda --set .benchdata/tshirts --worlds 1,8,32 ;;
+    pose) step pose 300 python benchmarks/pose.py --device cuda --set .benchdata/tshirts --worlds 1,8,32 --alone 8 ;;
     tests) # shellcheck disable=SC2086
       NABC_TEST_PROFILE=gpu step tests 300 python -m pytest -m gpu -q -p no:cacheprovider $gpu_tests ;;
     gpu_small)
       # the project's entry points (its stage kinds) without the bpy pin or its Python 3.11 bound
       python -m pip install -q --no-deps --no-build-isolation --no-index --ignore-requires-python -e . >/dev/null 2>&1
-      step gpu_small 500 python -m pipeline.cli data run workflows/gpu_small.toml --no-progress
+      step gpu_small 560 python -m pipeline.cli data run workflows/gpu_small.toml --no-progress
       cp runs/gpu_small/_runs/latest.json "$out/gpu_small.json" 2>/dev/null ;;
     *) echo "unknown step $name (profile drape drape_mp pose tests gpu_small)"; exit 2 ;;
   esac

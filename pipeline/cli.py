@@ -50,9 +50,6 @@ def data_run(
     workers: Annotated[int | None, typer.Option(help="LocalCluster CPU worker processes (default: CPU count)")] = None,
     gpus: Annotated[int | None, typer.Option(help="LocalCluster GPU workers, one per GPU, each pinned to it "
                                                      "([run] device cuda; default: every visible GPU)")] = None,
-    tasks_per_gpu: Annotated[int, typer.Option(help="GPU tasks (isolated drape / pose batches) sharing each GPU "
-                                                    "at once: the simulator's set-up runs on the host, so several "
-                                                    "keep one GPU busy")] = 1,
     only: Annotated[list[str] | None, typer.Option(help="run this stage and what it needs (repeatable)")] = None,
     force: Annotated[list[str] | None, typer.Option(help="recompute this stage even where complete (repeatable)")] = None,
     root: Annotated[Path | None, typer.Option(help="store folder; overrides [run] root")] = None,
@@ -79,7 +76,7 @@ def data_run(
     if wf.run.modules:  # plugins run code: say so, every time
         typer.echo(f"{workflow}: [run] modules imported (plugin code runs in this process and the workers): "
                    f"{', '.join(wf.run.modules)}", err=True)
-    opts = RunOptions(scheduler=scheduler, workers=workers, gpus=gpus, tasks_per_gpu=tasks_per_gpu, only=tuple(only or ()), force=tuple(force or ()),
+    opts = RunOptions(scheduler=scheduler, workers=workers, gpus=gpus, only=tuple(only or ()), force=tuple(force or ()),
                       progress=progress, dry_run=dry_run, tls_ca_file=tls_ca_file, tls_cert=tls_cert, tls_key=tls_key,
                       dashboard_address=dashboard_address)
     try:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import shutil
 import time
 import traceback
 from pathlib import Path
@@ -63,8 +64,21 @@ def attempt_batch_in_process(specs: list[TaskSpec], inputs: list[dict], out_dirs
             raise RuntimeError(f"run_batch returned {len(values)} results for {len(specs)} samples")
     except TimedOut as exc:
         return [{"status": "timeout", "reason": str(exc)}] * len(specs)
-    except Exception as exc:  # the batch as a whole failed: each member records it
-        return [outcome_of(exc)] * len(specs)
+    except Exception as exc:  # the batch as a whole failed
+        if len(specs) == 1:
+            return [outcome_of(exc)]
+        # One member's input can raise for the whole batch (a simulator model that will not build
+        # from it): run every member again alone, so that only those that fail alone fail. A
+        # member's result does not depend on its batch, so what the others get is what they
+        # would have got together.
+        for log in logs:
+            log.warning("the batch of %d failed (%s: %s); each member runs alone", len(specs), type(exc).__name__, exc)
+        outcomes = []
+        for spec, inp, out_dir, log in zip(specs, inputs, out_dirs, logs):
+            shutil.rmtree(out_dir, ignore_errors=True)  # what the failed batch left there
+            out_dir.mkdir(parents=True)
+            outcomes += attempt_batch_in_process([spec], [inp], [out_dir], attempt, [log], deadline)
+        return outcomes
     return [outcome_of(v) for v in values]
 
 

@@ -74,6 +74,28 @@ def test_an_exploding_world_fails_alone_and_its_retry_runs_alone(tmp_path, clien
                            if json.loads(m.read_text())["sample_id"] == "n001").read_text())["attempts"] == 2
 
 
+@pytest.mark.parametrize("kind", ["batched_square", "isolated_batched_square"])
+def test_a_member_that_fails_its_whole_batch_fails_alone(tmp_path, client, kind):
+    """A batch call that raises (one member's input breaks the shared model) runs its members
+    again one at a time in the same attempt: only the member that fails alone fails."""
+    batches = tmp_path / "batches"
+    body = (f'[stages.numbers]\ncount = 6\n[stages.square]\n'
+            f'[stages.batched]\nkind = "{kind}"\ninputs = {{ numbers = "numbers" }}\n'
+            f'batch_trace = "{batches}"\npoison_ids = ["n001"]\n')
+    wf = toy_workflow(tmp_path, body)
+    report = run_workflow(load_workflow(wf), RunOptions(progress=False), client=client)
+    row = report["stages"]["batched"]
+    assert row["ok"] == 5 and row["failed"] == 1
+    (problem,) = [p for p in report["problems"] if p["stage"] == "batched"]
+    assert problem["sample"] == "n001" and "degenerate" in problem["reason"]
+    assert sorted(_batches(batches)) == [(0, ["n000"]), (0, ["n000", "n001", "n002"]), (0, ["n001"]), (0, ["n002"]),
+                                         (0, ["n003", "n004", "n005"])]
+    root = tmp_path / "store"
+    squares = _squares(root, "batched")
+    assert squares == {k: v for k, v in _squares(root, "square").items() if k != "n001"}
+    assert_store_sound(root)
+
+
 def test_a_killed_batched_run_redoes_only_unfinished_samples(tmp_path, client):
     trace, batches = tmp_path / "trace", tmp_path / "batches"
     body = (f'[stages.numbers]\ncount = 12\n'

@@ -235,6 +235,7 @@ class BatchedSquareConfig(SquareConfig):
     batch: int = doc_field("samples per task (the engine's batch size)", 3)
     batch_trace: str = doc_field("file that gets one line per batch call: the member ids", "")
     explode_ids: tuple[str, ...] = doc_field("members whose world 'explodes' (their own failure)", ())
+    poison_ids: tuple[str, ...] = doc_field("members whose input makes the whole batch call raise", ())
 
 
 @register
@@ -253,6 +254,9 @@ class BatchedSquare(Square):
             with open(cfg.batch_trace, "a") as fh:
                 fh.write(f"{ctxs[0].attempt} " + ",".join(c.sample.id for c in ctxs) + "\n")
         time.sleep(cfg.sleep_s)
+        poison = [c.sample.id for c in ctxs if c.sample.id in cfg.poison_ids]
+        if poison:  # as a simulator whose model will not build from one member's input
+            raise ValueError(f"the batch's model cannot be built: {poison[0]}'s start is degenerate")
         out = []
         for inp, ctx in zip(inputs, ctxs):
             if ctx.sample.id in cfg.explode_ids and ctx.attempt == 0:
