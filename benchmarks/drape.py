@@ -13,9 +13,11 @@ quality pass rate and, on CUDA, the device memory per world. With `--processes P
 each drape a batch of that size at once on the same device (the figures count all P batches):
 whether one batch's host set-up can overlap another's GPU frames. Measured on an H200 it does
 not: 4 processes x 8 worlds gave 1,880 drapes/hour against 4,039 for one process of 8 (the
-processes' CUDA contexts time-slice the GPU), so the DAG runs one GPU task per GPU. With `--set DIR` the worlds cycle
-through K different bodies, each with the default T-shirt made to measure (`--write-set DIR
---count K` builds them here), so the pass rate is a rate over real variation.
+processes' CUDA contexts time-slice the GPU), so the DAG runs one GPU task per GPU.
+
+With `--set DIR` the worlds cycle through K different bodies, each with the default T-shirt made to
+measure (`--write-set DIR --count K` builds them here), so the pass rate is a rate over real
+variation.
 
     python benchmarks/drape.py [--device cpu|cuda] [--edge 0.012] [--skip-baseline]
     python benchmarks/drape.py --write-box box.npz       # the mean body's box mesh (needs scipy/libigl)

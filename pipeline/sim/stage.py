@@ -207,7 +207,8 @@ def with_drape_settings(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
 @register
 class Pose(Stage):
     name = "pose"
-    code_version = "8"  # 6: collision resolution before the gate; 7: pushes across a crease retried; 8: collapsed starts build
+    # 6: collision resolution before the gate; 7: pushes across a crease retried; 8: collapsed starts build
+    code_version = "8"
     Config = PoseStageConfig
     inputs = ("drape", "bodies")
     isolate = True
