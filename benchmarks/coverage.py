@@ -175,10 +175,11 @@ def make_body(name: str) -> dict:
     from pipeline.bodies.artifact import body_model
     from pipeline.patterns import landmarks_from_joints
     from pipeline.sim import SimBody
+    from model.body.threads import one_torch_thread
 
     model = body_model()
     beta = np.array(beta_of(name), np.float64)
-    with torch.no_grad():
+    with torch.no_grad(), one_torch_thread():  # as the bodies stage: the same bytes with any --workers
         out = model.rest(beta[None])
     v, j = out.vertices[0].double().cpu().numpy(), out.rest_joints[0].double().cpu().numpy()
     m = {k: round(float(x), 6) for k, x in measure(v, model.faces, j).items()}

@@ -56,7 +56,10 @@ def make_box(model, edge: float, beta=None):
     from model.body.spaces import POSE_JOINTS
     from pipeline.patterns import BoxMeshConfig, build_box_mesh, build_pattern, landmarks_from_joints
 
-    out = model.mean_body() if beta is None else model.rest(np.asarray(beta, np.float64).reshape(1, -1))
+    from model.body.threads import one_torch_thread
+
+    with one_torch_thread():  # the body's bytes, hence the drape, must not depend on the thread count
+        out = model.mean_body() if beta is None else model.rest(np.asarray(beta, np.float64).reshape(1, -1))
     v = out.rest_vertices[0].double().cpu().numpy()
     j = out.rest_joints[0].double().cpu().numpy()
     pattern = build_pattern(DESIGN, measure(v, model.faces, j))

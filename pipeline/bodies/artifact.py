@@ -136,7 +136,9 @@ class BodyArtifact:
         """The body at rest re-evaluated from `model` (float64), not read back from float32 files."""
         import torch
 
-        with torch.no_grad():
+        from model.body.threads import one_torch_thread
+
+        with torch.no_grad(), one_torch_thread():  # the same bytes whatever the worker's threads
             out = model.rest(self.beta_s(model.shape_labels)[None], self.beta_i[None])
         return _rest_body(model, out)
 
@@ -145,7 +147,9 @@ def mean_body(model) -> RestBody:
     """The mean body at rest (mean shape, neutral identity)."""
     import torch
 
-    with torch.no_grad():
+    from model.body.threads import one_torch_thread
+
+    with torch.no_grad(), one_torch_thread():
         return _rest_body(model, model.mean_body())
 
 

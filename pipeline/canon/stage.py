@@ -86,6 +86,7 @@ class Canon(Stage):
     def run(self, cfg: CanonStageConfig, inputs, ctx):
         import torch
 
+        from model.body.threads import one_torch_thread
         from pipeline.bodies.artifact import BodyArtifact, body_model, mean_body
         from pipeline.sim.artifact import ok_poses, read_garment, read_poses
 
@@ -100,7 +101,7 @@ class Canon(Stage):
         names = ok_poses(inputs["pose"][0])
         frames = read_poses(inputs["pose"][0], names)
         theta, posed, posed_body = frames["theta"], frames["garment_vertices"], frames["body_vertices"]
-        with torch.no_grad():
+        with torch.no_grad(), one_torch_thread():  # the bodies' bytes must not depend on the threads
             out = model.forward(beta_s[None], beta_i[None], theta)
         transforms = out.transforms.double().cpu().numpy()
         # The stored posed body must be the body model at theta: else the transforms below

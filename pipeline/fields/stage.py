@@ -107,7 +107,9 @@ class Fields(Stage):
         from .samples import identity_sdf_samples, shape_pairs, skinning_samples
 
         labels = labels_of(body_art)
-        with torch.no_grad():  # the identity at the mean shape (the identity network's object)
+        from model.body.threads import one_torch_thread
+
+        with torch.no_grad(), one_torch_thread():  # the identity at the mean shape (the identity network's object)
             ident = model.rest(np.full((1, len(beta_s)), 0.5), beta_i[None]).rest_vertices[0].double().cpu().numpy()
         sdf = identity_sdf_samples(ident, body.faces, ctx.rng("identity_sdf"), cfg.sdf, sign=cfg.sign,
                                    on_device=cfg.points_on_device, **query)

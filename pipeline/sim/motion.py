@@ -4,30 +4,17 @@ waits for the cloth to settle (shared by draping and posing).
 """
 from __future__ import annotations
 
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from core.failpoints import failpoint
+from model.body.threads import one_torch_thread
 
 from .config import SettleConfig
 
 Evaluator = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
-
-
-@contextmanager
-def _one_thread(torch):
-    """Evaluate the body model on one CPU thread: cloth is chaotic, so a body that differs in its
-    last bits with the thread count (the order of parallel reductions) would change the drape, and
-    a result must be a function of its key, not of the worker it ran on."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
 
 
 @dataclass
@@ -59,11 +46,11 @@ class SimBody:
         beta_i = None if beta_i is None else np.asarray(beta_i, np.float64).reshape(1, -1)
 
         def evaluate(thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            with torch.no_grad(), _one_thread(torch):
+            with torch.no_grad(), one_torch_thread():
                 out = model.forward(beta_s, beta_i, np.asarray(thetas, np.float64))
             return out.vertices.double().cpu().numpy(), out.transforms.double().cpu().numpy()
 
-        with torch.no_grad(), _one_thread(torch):
+        with torch.no_grad(), one_torch_thread():
             rest = model.rest(beta_s, beta_i).rest_vertices[0].double().cpu().numpy()
         return SimBody(rest, np.asarray(model.shell_faces, np.int64),
                        model.skin_weights.detach().double().cpu().numpy(), evaluate)
