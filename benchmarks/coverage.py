@@ -172,10 +172,10 @@ def make_body(name: str) -> dict:
 
     from model.body.measure import measure
     from model.body.spaces import POSE_JOINTS
+    from model.body.threads import one_torch_thread
     from pipeline.bodies.artifact import body_model
     from pipeline.patterns import landmarks_from_joints
     from pipeline.sim import SimBody
-    from model.body.threads import one_torch_thread
 
     model = body_model()
     beta = np.array(beta_of(name), np.float64)
