@@ -228,7 +228,15 @@ def with_self_contact(cfg: DrapeConfig) -> DrapeConfig:
 class PoseConfig:
     """Posing a draped garment: the body moves from the canonical pose to each target pose."""
 
-    frames: int = doc_field("frames of body motion from one pose to the next (slerp per joint)", 40)
+    frames: int = doc_field("least frames of body motion from one pose to the next (slerp per joint); a "
+                            "motion is played over more where the skin under the garment would move faster "
+                            "than max_skin_speed", 40)
+    max_skin_speed: float = doc_field(
+        "peak speed (m/s) of the skin under the garment during a motion. Cloth self-contact keeps layers "
+        "apart only up to ~0.6 m/s (SelfContactConfig.gap); raising the arms in 40 frames moves a T-shirt's "
+        "skin at 0.98 m/s and its folds passed through each other (0.23 intersecting pairs per triangle at "
+        "the end of the motion), over 130 frames (0.30 m/s) at most 0.005 (issue 30's note)", 0.3)
+    max_motion_frames: int = doc_field("most frames a motion may take (the frame budget's bound)", 240)
     settle_frames: int = doc_field("frame budget to settle at each target pose (an A-line skirt stops swinging "
                                    "~65 frames after a walk)", 100)
     min_settle_frames: int = doc_field("frames held at each target before settling is checked", 10)
@@ -236,6 +244,13 @@ class PoseConfig:
                                      "from the previous target pose (False, cheaper, path-dependent)", True)
     drape: DrapeConfig = doc_field("material, contact, solver, settling and guards",
                                    default_factory=DrapeConfig)
+
+    def __post_init__(self) -> None:
+        if self.frames < 1 or self.max_motion_frames < self.frames or self.max_skin_speed <= 0:
+            raise ValueError("pose: frames >= 1, max_motion_frames >= frames and max_skin_speed > 0 are required "
+                             f"(got {self.frames}, {self.max_motion_frames}, {self.max_skin_speed})")
+        if self.settle_frames < 0 or self.min_settle_frames < 0:
+            raise ValueError("pose: settle_frames and min_settle_frames must be >= 0")
 
 
 @dataclass(frozen=True, kw_only=True)

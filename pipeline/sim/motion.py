@@ -115,6 +115,36 @@ def interpolate_poses(theta0: np.ndarray, theta1: np.ndarray, n: int) -> np.ndar
     return quat_to_rotvec(q)
 
 
+def skin_under(body: SimBody, cloth_rest: np.ndarray) -> np.ndarray:
+    """(K,) sorted ids of the body's rest vertices nearest to the cloth's vertices cloth_rest (N, 3)
+    (both in the canonical pose): the skin the garment lies on, whose motion the cloth must follow."""
+    from scipy.spatial import cKDTree
+
+    return np.unique(cKDTree(body.rest_vertices).query(np.asarray(cloth_rest, np.float64))[1])
+
+
+def skin_speed(body: SimBody, under: np.ndarray, theta0: np.ndarray, theta1: np.ndarray, frames: int,
+               frame_dt: float) -> float:
+    """Peak speed (m/s) of the skin vertices `under` while the body moves from theta0 to theta1
+    (J, 3) over `frames` frames of `frame_dt` s (`interpolate_poses`)."""
+    thetas = np.concatenate([np.asarray(theta0, np.float64)[None], interpolate_poses(theta0, theta1, frames)])
+    v = body.pose(thetas)[0][:, under]  # (frames + 1, K, 3)
+    return float(np.linalg.norm(np.diff(v, axis=0), axis=2).max(initial=0.0)) / frame_dt
+
+
+def motion_frames(body: SimBody, under: np.ndarray, theta0: np.ndarray, theta1: np.ndarray, least: int,
+                  max_speed: float, most: int, frame_dt: float) -> tuple[int, float]:
+    """(frames, peak skin speed m/s at that many frames) of the motion theta0 -> theta1: `least`
+    frames, or as many more (at most `most`) as keep the skin under the garment (`under`) at or
+    below `max_speed`. The path is the same at any frame count and its speed falls about as
+    1/frames, so each step scales the count by the excess and measures again (one or two steps)."""
+    n, speed = least, skin_speed(body, under, theta0, theta1, least, frame_dt)
+    while speed > max_speed and n < most:
+        n = min(most, max(n + 1, int(np.ceil(n * speed / max_speed))))
+        speed = skin_speed(body, under, theta0, theta1, n, frame_dt)
+    return n, speed
+
+
 POLL_EVERY = {"cpu": 1}  # frames between the host's reads of the finished flags, per device kind
 POLL_EVERY_DEFAULT = 10  # GPUs: a read synchronises the device; results do not depend on it
 

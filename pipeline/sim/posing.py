@@ -2,6 +2,11 @@
 quaternion slerp over `PoseConfig.frames` frames, the body model evaluated at every frame and the
 collider mesh refitted), the cloth follows physically, then settles at the target.
 
+A motion lasts `PoseConfig.frames` frames, or more where the skin under the garment would move
+faster than `PoseConfig.max_skin_speed` (cloth self-contact keeps folds apart only up to a speed:
+raised arms in 40 frames tangled a T-shirt), up to `max_motion_frames`; each pose's metrics
+record its `motion_frames` and peak `skin_speed`.
+
 Two modes (`PoseConfig.from_canonical`):
   True  (default) every target starts from the canonical drape. The targets are independent, so
         they run as separate worlds of one Newton model (in parallel on a GPU) and a result does
@@ -13,6 +18,7 @@ Each settled pose then runs the collision-resolution pass (`pipeline.sim.resolve
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
@@ -22,7 +28,7 @@ from .config import PoseConfig, QualityThresholds, with_self_contact
 from .draping import Progress, RunState
 from .holds import gravity_sim, pin_vertices, skin_attachment
 from .garment import ClothMesh, validate_cloth
-from .motion import SimBody, interpolate_poses, play_and_settle
+from .motion import SimBody, interpolate_poses, motion_frames, play_and_settle, skin_under
 from .quality import judge_pose
 from .resolve import ResolveReport, resolve_batch
 
@@ -101,9 +107,19 @@ def _resolve(garments, xs, bodies, bodies_v, cfg: PoseConfig, run: RunState, dev
                          skip=[f is not None for f in run.failure])
 
 
+def _schedule(garment: ClothMesh, body: SimBody, theta0: np.ndarray, theta1: np.ndarray,
+              cfg: PoseConfig) -> tuple[int, float]:
+    """(motion frames, peak skin speed m/s) of the motion theta0 -> theta1 under `garment`
+    (`motion.motion_frames` with the pose settings)."""
+    under = skin_under(body, garment.vertices)
+    return motion_frames(body, under, theta0, theta1, cfg.frames, cfg.max_skin_speed, cfg.max_motion_frames,
+                         cfg.drape.solver.frame_dt)
+
+
 def _parallel(jobs: Sequence[tuple[ClothMesh, SimBody, list[str], np.ndarray]], cfg: PoseConfig, device,
-              progress) -> list[list[PoseFrame]]:
-    """Every target of every job (garment, body, names, thetas (K, J, 3)) as one world of one model."""
+              progress, speeds: Sequence[float] | None = None) -> list[list[PoseFrame]]:
+    """Every target of every job (garment, body, names, thetas (K, J, 3)) as one world of one model,
+    each motion over exactly `cfg.frames` frames (`speeds`: their peak skin speeds, for the metrics)."""
     worlds = [(g, b, n, t) for g, b, names, thetas in jobs for n, t in zip(names, thetas)]
     motions = [b.pose(interpolate_poses(np.zeros_like(t), t, cfg.frames))[0] for _, b, _, t in worlds]
     run = RunState([m.reshape(-1, 3) for m in motions], cfg.drape.guard, progress)
@@ -115,6 +131,10 @@ def _parallel(jobs: Sequence[tuple[ClothMesh, SimBody, list[str], np.ndarray]], 
     seconds = run.elapsed() / len(worlds)
     frames = [_frame(n, t, x, m[-1], end, w, run, seconds, resolved[w])
               for w, ((_, _, n, t), x, m) in enumerate(zip(worlds, xs, motions))]
+    for w, f in enumerate(frames):
+        f.metrics["motion_frames"] = cfg.frames
+        if speeds is not None:
+            f.metrics["skin_speed"] = speeds[w]
     out, at = [], 0
     for _, _, names, _ in jobs:
         out.append(frames[at:at + len(names)])
@@ -123,20 +143,23 @@ def _parallel(jobs: Sequence[tuple[ClothMesh, SimBody, list[str], np.ndarray]], 
 
 
 def _chain(garment, body, names, thetas, cfg: PoseConfig, device, progress) -> list[PoseFrame]:
-    paths, prev = [], np.zeros_like(thetas[0])
+    paths, schedule, prev = [], [], np.zeros_like(thetas[0])
     for t in thetas:
-        paths.append(body.pose(interpolate_poses(prev, t, cfg.frames))[0])
+        n, speed = _schedule(garment, body, prev, t, cfg)
+        paths.append(body.pose(interpolate_poses(prev, t, n))[0])
+        schedule.append((n, speed))
         prev = t
     run = RunState([np.concatenate(paths).reshape(-1, 3)], cfg.drape.guard, progress)
     sim = _sim([(garment, body)], cfg, device)
     out = []
-    for name, theta, motion in zip(names, thetas, paths):
+    for name, theta, motion, (n, speed) in zip(names, thetas, paths, schedule):
         t0 = run.elapsed()
         xs, end = play_and_settle(sim, run, f"pose {name}", [motion], cfg.drape.settle,
-                                  cfg.frames + cfg.settle_frames, cfg.frames + cfg.min_settle_frames)
+                                  n + cfg.settle_frames, n + cfg.min_settle_frames)
         # the reported pose is resolved; the chain goes on from the simulated state
         xs, resolved = _resolve([garment], xs, [body], [motion[-1]], cfg, run, device)
         out.append(_frame(name, theta, xs[0], motion[-1], end, 0, run, run.elapsed() - t0, resolved[0]))
+        out[-1].metrics.update(motion_frames=n, skin_speed=speed)
         if run.failure[0] is not None:
             break  # later poses would start from a broken state
     return out
@@ -160,16 +183,31 @@ def pose_batch(jobs: Sequence[PoseJob], device: str = "cpu", progress: Progress 
     ValueError for bad inputs (raised before anything is simulated)."""
     parsed = [check_job(j) for j in jobs]
     out: list = [None] * len(jobs)
-    groups: dict[PoseConfig, list[int]] = {}
+    # Targets run as worlds of one model per (settings, motion frames): every world of a model
+    # plays the same number of motion frames, and a slow motion (raised arms) must not slow the
+    # others down (`_schedule`).
+    groups: dict[PoseConfig, list[tuple[int, list[int], list[float]]]] = {}
     for k, job in enumerate(jobs):
-        if job.cfg.from_canonical:
-            groups.setdefault(job.cfg, []).append(k)
-        else:
+        if not job.cfg.from_canonical:
             out[k] = _chain(job.garment, job.body, *parsed[k], job.cfg, device, progress)
-    for cfg, ids in groups.items():
-        batch = [(jobs[k].garment, jobs[k].body, *parsed[k]) for k in ids]
-        for k, frames in zip(ids, _parallel(batch, cfg, device, progress)):
-            out[k] = frames
+            continue
+        names, thetas = parsed[k]
+        out[k] = [None] * len(names)
+        plan: dict[int, tuple[list[int], list[float]]] = {}
+        for i, t in enumerate(thetas):
+            n, speed = _schedule(job.garment, job.body, np.zeros_like(t), t, job.cfg)
+            plan.setdefault(n, ([], []))
+            plan[n][0].append(i)
+            plan[n][1].append(speed)
+        for n, (ids, speeds) in sorted(plan.items()):
+            groups.setdefault(dataclasses.replace(job.cfg, frames=n), []).append((k, ids, speeds))
+    for cfg, parts in groups.items():
+        batch = [(jobs[k].garment, jobs[k].body, [parsed[k][0][i] for i in ids], parsed[k][1][ids])
+                 for k, ids, _ in parts]
+        speeds = [v for _, _, sp in parts for v in sp]
+        for (k, ids, _), frames in zip(parts, _parallel(batch, cfg, device, progress, speeds)):
+            for i, f in zip(ids, frames):
+                out[k][i] = f
     return out
 
 
@@ -188,8 +226,6 @@ def _pose_retry(entry: dict, cfg, t: QualityThresholds):
     folds passed through each other (and it was off), 1.5x the settling budget where it did not
     settle; other failures (penetration, stretch, explosions) are not retried: self-contact does not
     cure them (measured on sit: cloth held between folds is pressed into the hip crease)."""
-    import dataclasses
-
     q = entry.get("quality") or {}
     if q.get("self_intersection_ratio", 0.0) > t.max_self_intersection_ratio and not cfg.drape.self_contact.enabled:
         return dataclasses.replace(cfg, drape=with_self_contact(cfg.drape))

@@ -207,8 +207,9 @@ def with_drape_settings(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
 @register
 class Pose(Stage):
     name = "pose"
-    # 6: collision resolution before the gate; 7: pushes across a crease retried; 8: collapsed starts build
-    code_version = "8"
+    # 6: collision resolution before the gate; 7: pushes across a crease retried; 8: collapsed starts build;
+    # 9: fast motions played over more frames (PoseConfig.max_skin_speed)
+    code_version = "9"
     Config = PoseStageConfig
     inputs = ("drape", "bodies")
     isolate = True

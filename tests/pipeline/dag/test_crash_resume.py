@@ -25,6 +25,15 @@ def wait_for(predicate, timeout: float, what: str) -> None:
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
+def scheduler_address(path: Path) -> str | None:
+    """The address in a dask scheduler file, or None while the file is missing or half-written
+    (the scheduler creates it, then writes it: reading it the moment it exists can give '')."""
+    try:
+        return json.loads(path.read_text()).get("address")
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
 def assert_store_sound(root: Path) -> None:
     """Every folder that looks like an artifact has a manifest whose files match their checksums."""
     for stage_dir in root.iterdir():
@@ -79,8 +88,8 @@ def test_external_scheduler_and_a_killed_worker(tmp_path):
     procs = [_start([str(dask_bin), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                      "--scheduler-file", str(sched_file)], tmp_path / "scheduler.log")]
     try:
-        wait_for(sched_file.exists, 60, "the scheduler")
-        address = json.loads(sched_file.read_text())["address"]
+        wait_for(lambda: scheduler_address(sched_file), 60, "the scheduler's address in its file")
+        address = scheduler_address(sched_file)
         for i in range(2):
             procs.append(_start([str(dask_bin), "worker", address, "--nthreads", "1", "--no-dashboard",
                                  "--host", "127.0.0.1", "--name", f"w{i}", "--resources", "blender=1"],

@@ -13,7 +13,7 @@ from pipeline.sim import DrapeConfig, DrapeItem, PoseConfig, SettleConfig, SewCo
 # batch mate goes on.
 SHORT = DrapeConfig(sew=SewConfig(close_frames=8, max_frames=40, lower_frames=4, weld_tolerance=0.3),
                     settle=SettleConfig(max_frames=10, min_frames=4, window=2))
-SHORT_POSE = PoseConfig(frames=4, settle_frames=6, min_settle_frames=2, drape=SHORT)
+SHORT_POSE = PoseConfig(frames=4, settle_frames=6, min_settle_frames=2, max_skin_speed=100.0, drape=SHORT)
 
 
 @pytest.fixture(scope="module")

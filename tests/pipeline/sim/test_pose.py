@@ -61,7 +61,7 @@ def test_failed_poses_are_posed_again_with_self_contact(drapes, small_body):
     from pipeline.sim.posing import pose_and_judge
 
     garment = drapes["tshirt"][0].garment
-    cfg = PoseConfig(frames=4, settle_frames=2, min_settle_frames=1)
+    cfg = PoseConfig(frames=4, settle_frames=2, min_settle_frames=1, max_skin_speed=100.0)  # a short motion
     targets = {"walk": named_pose("walk")}
     strict = QualityThresholds(max_self_intersection_ratio=-1.0, require_settled=False)
     frames, entries = pose_and_judge(garment, small_body, targets, cfg, small_body.faces, strict)
@@ -78,3 +78,31 @@ def test_failed_poses_are_posed_again_with_self_contact(drapes, small_body):
     e = entries["walk"]
     assert "not settled" in e["first_reason"] and not e["self_contact"], e
     assert e["metrics"]["frames"] > cfg.frames + cfg.settle_frames, e["metrics"]
+
+
+def test_fast_motions_are_played_slower(drapes, small_body):
+    """A motion whose skin under the garment would outrun `max_skin_speed` gets as many more frames
+    as bring it down to that speed (up to the bound); a slow one keeps the least frames; the poses
+    of one garment come back in order, each with its own motion frames."""
+    from model.body.poses import named_pose
+    from pipeline.sim.motion import motion_frames, skin_speed, skin_under
+    from pipeline.sim.posing import pose_batch, PoseJob
+
+    garment = drapes["tshirt"][0].garment
+    under = skin_under(small_body, garment.vertices)
+    assert 0 < len(under) < len(small_body.rest_vertices)
+    zero, up, walk = np.zeros((20, 3)), named_pose("arms_up"), named_pose("walk")
+    fast = skin_speed(small_body, under, zero, up, 10, 1 / 60)
+    assert fast > 0.6, fast  # raising the arms in 10 frames moves the shoulders' skin fast
+    n, speed = motion_frames(small_body, under, zero, up, 10, 0.3, 1000, 1 / 60)
+    assert n > 10 and speed <= 0.3 and speed == skin_speed(small_body, under, zero, up, n, 1 / 60), (n, speed)
+    assert motion_frames(small_body, under, zero, up, 10, 0.3, 15, 1 / 60)[0] == 15  # the bound holds
+    slow = skin_speed(small_body, under, zero, walk, 10, 1 / 60)
+    assert motion_frames(small_body, under, zero, walk, 10, slow * 1.01, 1000, 1 / 60) == (10, slow)
+
+    walk4 = skin_speed(small_body, under, zero, walk, 4, 1 / 60)
+    cfg = PoseConfig(frames=4, settle_frames=2, min_settle_frames=1, max_skin_speed=walk4 * 1.01)
+    frames = pose_batch([PoseJob(garment, small_body, {"walk": walk, "arms_up": up}, cfg)])[0]
+    assert [f.name for f in frames] == ["walk", "arms_up"]
+    assert frames[0].metrics["motion_frames"] == 4 < frames[1].metrics["motion_frames"], [f.metrics for f in frames]
+    assert all(f.metrics["skin_speed"] <= cfg.max_skin_speed for f in frames), [f.metrics for f in frames]
