@@ -172,6 +172,9 @@ class ResolveConfig:
     frames: int = doc_field("frames settled after each push (static body, contact, gravity, the waist's hold)", 10)
     offset: float | None = doc_field("distance (m) from the skin a pushed vertex is put at; None: the cloth's "
                                      "contact distance, ClothMaterial.radius + ContactConfig.margin", None)
+    pull_ke: float = doc_field("stiffness (N/m) of the springs that draw the inside vertices to their pushed "
+                               "positions during a round's settle (as PinConfig.ke: firm enough to beat the cloth "
+                               "around them)", 1.0e4)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -207,8 +210,8 @@ class DrapeConfig:
         if self.settle.window < 1 or self.settle.max_frames < 1:
             raise ValueError("settle: window >= 1 and max_frames >= 1 are required")
         r = self.resolve
-        if r.rounds < 0 or r.frames < 0 or (r.offset is not None and r.offset < 0):
-            raise ValueError("resolve: rounds >= 0, frames >= 0 and offset >= 0 (or None) are required")
+        if r.rounds < 0 or r.frames < 0 or (r.offset is not None and r.offset < 0) or r.pull_ke < 0:
+            raise ValueError("resolve: rounds >= 0, frames >= 0, pull_ke >= 0 and offset >= 0 (or None) are required")
         if min(self.cloth.density, self.cloth.radius, self.contact.ke) <= 0:
             raise ValueError("cloth density, radius and contact ke must be > 0")
         sc = self.self_contact

@@ -1,7 +1,10 @@
-"""Collision resolution before the gate: cloth vertices that ended inside the body are pushed out
-along the body normal to the cloth's contact offset, then the garment settles a few frames with
-contact on, so the push is taken up by the cloth around it (a pushed vertex alone would leave a
-spike). Runs after draping and after posing; the gate is unchanged (no vertex inside).
+"""Collision resolution before the gate: cloth vertices that ended inside the body are drawn out
+along the body normal to the cloth's contact offset by springs while the garment settles a few
+frames with contact (and self-contact, where the world had it) on, so the push is taken up by the
+cloth around it (a pushed vertex alone would leave a spike) and the layers outside it move with it.
+Moving the vertices there at once made a fold jump through the layer above it: on a T-shirt with
+raised arms the pass turned 0.05 self-intersecting pairs per triangle into 0.28. Runs after
+draping and after posing; the gate is unchanged (no vertex inside).
 
 Why it is needed: the frame loop resolves contact per particle with penalty springs, and where
 two layers of cloth are pressed together by self-contact, or a fold is pinched in a body crease
@@ -87,20 +90,30 @@ def _push_out(x, ids, body_v, body_f, offset: float) -> tuple[np.ndarray, np.nda
 
 
 def _settle_frames(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodies_v, bodies_f, cfg: DrapeConfig,
-                   self_contact: bool, device: str) -> list[np.ndarray]:
+                   self_contact: bool, device: str,
+                   pulls: Sequence[tuple[np.ndarray, np.ndarray]] | None = None) -> list[np.ndarray]:
     """The garments (at positions xs[w]) after `cfg.resolve.frames` frames at rest on their static
-    bodies, contact, gravity and the waist's hold on; one model for the group."""
+    bodies, contact, gravity and the waist's hold on; one model for the group. `pulls[w]` = (ids
+    (K,), targets (K, 3)): those vertices are drawn to their targets outside the body by springs
+    of `resolve.pull_ke` (anchored on the skin) instead of being moved there at once, so cloth
+    self-contact carries the layers outside them along rather than letting them jump through."""
     from .holds import gravity_sim, pin_vertices, skin_attachment
     from .newton_backend import WorldSpec
 
-    specs = []
-    for g, x, bv, bf in zip(garments, xs, bodies_v, bodies_f):
+    specs, stiffness = [], []
+    for w, (g, x, bv, bf) in enumerate(zip(garments, xs, bodies_v, bodies_f)):
         cloth = ClothMesh(x, g.faces, g.face_uv, g.face_panel, g.vertex_label, g.panel_names, g.label_names,
                           g.weld_map)
-        pins = pin_vertices(g, cfg.pins.hold_labels)
-        skin = skin_attachment(x[pins], bv, bf) if len(pins) else None
+        held = pin_vertices(g, cfg.pins.hold_labels)
+        ids, targets = pulls[w] if pulls is not None else (np.zeros(0, np.int64), np.zeros((0, 3)))
+        keep = ~np.isin(held, ids)  # a held vertex that is inside is pulled out, not held in
+        pins = np.concatenate([held[keep], ids]).astype(np.int64)
+        points = np.concatenate([x[held[keep]], targets])
+        skin = skin_attachment(points, bv, bf) if len(pins) else None
         specs.append(WorldSpec(cloth, bv, bf, None, pins, skin))
-    sim = gravity_sim(specs, cfg, device, self_contact, cfg.pins.hold_ke)
+        stiffness.append(np.concatenate([np.full(int(keep.sum()), cfg.pins.hold_ke),
+                                         np.full(len(ids), cfg.resolve.pull_ke)]))
+    sim = gravity_sim(specs, cfg, device, self_contact, stiffness)
     for _ in range(cfg.resolve.frames):
         sim.step_frame()
     return sim.positions()
@@ -120,6 +133,7 @@ def resolve_batch(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodie
     reports = [ResolveReport() for _ in xs]
     skip = skip or [False] * len(xs)
     live = [w for w in range(len(xs)) if not skip[w]] if r.enabled else []
+    pulls: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for round_ in range(r.rounds + 1):
         todo = []
         for w in live:
@@ -128,20 +142,26 @@ def resolve_batch(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodie
                 reports[w].inside, reports[w].max_depth = int(len(ids)), float(depth.max(initial=0.0))
             if not len(ids):
                 continue
-            out[w], left = _push_out(out[w], ids, bodies_v[w], bodies_f[w], offset)
+            pushed, left = _push_out(out[w], ids, bodies_v[w], bodies_f[w], offset)
             if round_ == r.rounds:  # the last check: push without settling
+                out[w] = pushed
                 reports[w].final_push, reports[w].left_inside = int(len(ids)), int(len(left))
             else:
+                pulls[w] = (ids, pushed[ids])
                 todo.append(w)
         if not todo:
             break
         for sc in sorted({bool(self_contact[w]) for w in todo}):
             group = [w for w in todo if bool(self_contact[w]) == sc]
             settled = _settle_frames([garments[w] for w in group], [out[w] for w in group],
-                                     [bodies_v[w] for w in group], [bodies_f[w] for w in group], cfg, sc, device)
+                                     [bodies_v[w] for w in group], [bodies_f[w] for w in group], cfg, sc, device,
+                                     [pulls[w] for w in group])
             for w, x in zip(group, settled):
-                if np.isfinite(x).all():  # a round that blew up keeps the pushed positions (the gate judges)
+                if np.isfinite(x).all():
                     out[w] = x
+                else:  # a round that blew up keeps the pushed positions (the gate judges)
+                    ids, targets = pulls[w]
+                    out[w][ids] = targets
                 reports[w].rounds += 1
                 reports[w].frames += r.frames
         live = todo

@@ -84,8 +84,9 @@ class Drape(Stage):
     name = "drape"
     # 6: collision resolution before the gate; a tangled start fails at once; 7: a push that lands
     # across a crease is pushed again, nearer the skin; 8: a start with collapsed triangles (a
-    # push that met itself) builds, where it used to fail its whole batch
-    code_version = "8"
+    # push that met itself) builds, where it used to fail its whole batch; 9: the collision pass draws
+    # the inside vertices out by springs while it settles
+    code_version = "9"
     Config = DrapeStageConfig
     inputs = ("patterns", "bodies")
     retries = 1  # ... with `safer` settings (config_for_attempt), also after a rejection
@@ -208,8 +209,9 @@ def with_drape_settings(cfg: PoseConfig, drape_metrics: dict) -> PoseConfig:
 class Pose(Stage):
     name = "pose"
     # 6: collision resolution before the gate; 7: pushes across a crease retried; 8: collapsed starts build;
-    # 9: fast motions played over more frames (PoseConfig.max_skin_speed)
-    code_version = "9"
+    # 9: fast motions played over more frames (PoseConfig.max_skin_speed); 10: the collision pass draws
+    # the inside vertices out by springs while it settles
+    code_version = "10"
     Config = PoseStageConfig
     inputs = ("drape", "bodies")
     isolate = True
