@@ -2,9 +2,10 @@
 
 The default T-shirt is draped once on each body of the set (`benchmarks/drape.py --write-set`;
 without --set, on the mean body), then posed: every world is one (garment, target pose) pair, the
-body moving from the canonical pose to the target over `PoseConfig.frames` frames and the cloth
-settling there. For each world count N it poses N such pairs as one model (`pose_batch`: pairs of
-several garments share it) and prints poses per hour, the ratio to the first size of the same
+body moving from the canonical pose to the target over `PoseConfig.frames` frames (more for a
+motion whose skin would outrun `PoseConfig.max_skin_speed`) and the cloth settling there. For each
+world count N it poses N such pairs (`pose_batch`: pairs of several garments share a model, one
+model per motion length) and prints poses per hour, the ratio to the first size of the same
 run (the baseline: one world), the quality pass rate (`judge_pose`, at most --quality-max worlds
 judged) and, on CUDA, the device memory per world.
 
