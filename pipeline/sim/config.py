@@ -238,7 +238,8 @@ class PoseConfig:
         "peak speed (m/s) of the skin under the garment during a motion. Cloth self-contact keeps layers "
         "apart only up to ~0.6 m/s (SelfContactConfig.gap); raising the arms in 40 frames moves a T-shirt's "
         "skin at 0.98 m/s and its folds passed through each other (0.23 intersecting pairs per triangle at "
-        "the end of the motion), over 130 frames (0.30 m/s) at most 0.005 (issue 30's note)", 0.3)
+        "the gate, self-contact on); over 120 frames (0.33 m/s) at most 0.005 through the motion (issue 30's "
+        "note)", 0.3)
     max_motion_frames: int = doc_field("most frames a motion may take (the frame budget's bound)", 240)
     settle_frames: int = doc_field("frame budget to settle at each target pose (an A-line skirt stops swinging "
                                    "~65 frames after a walk)", 100)
