@@ -1,7 +1,8 @@
 """Trace of one posed garment: when, during the motion and the settle, the cloth passes through
-itself or into the body. Prints a trace line every few frames (self-intersecting pairs per
-triangle, vertices inside the posed body), the state before and after the collision pass, and one
-JSON line with the gate's verdict.
+itself or into the body. Writes a trace line every few frames to stderr (self-intersecting pairs
+per triangle, vertices inside the posed body, the largest stretch) and prints one JSON line: the
+state before and after the collision pass and the gate's verdict. A diagnostic beside the
+benchmarks, not one of them: it has no baseline (compare two runs with different settings).
 
 The cell is a coverage cell (`benchmarks/coverage.py`: the same design draw, body and product
 defaults); the garment is draped once (the drape stage's two attempts) and cached in --out. The
@@ -105,7 +106,8 @@ def main() -> None:
         inside = len(inside_body(x, motion[min(frame, n - 1)], body["shell"])[0])
         m = garment_metrics(garment, motion[min(frame, n - 1)], body["shell"], x=x)
         print(f"frame {frame:4d} ({'motion' if frame < n else 'settle'}) self/F {m['self_intersection_ratio']:.4f} "
-              f"inside {inside:4d} max stretch {m['max_stretch']:.2f} [{time.perf_counter() - t0:.0f} s]", flush=True)
+              f"inside {inside:4d} max stretch {m['max_stretch']:.2f} [{time.perf_counter() - t0:.0f} s]", file=sys.stderr,
+              flush=True)
 
     xs, end = play_and_settle(sim, run, "pose", [motion], cfg.drape.settle, n + cfg.settle_frames,
                               n + cfg.min_settle_frames, trace)
