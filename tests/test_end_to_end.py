@@ -213,7 +213,10 @@ def test_the_skinning_field_trained_from_the_shards_reproduces_the_body_weights(
     """Frames agree end to end: a skinning field trained only on the pipeline's shards, evaluated
     where `FourSpaceModel.deform` evaluates it (mean-shape points), gives Anny's weights there.
     Tolerance as in tests/model/train/test_stages.py: on the 13,718 mean-body vertices a mean L1
-    (summed over the 20 joints) below 0.25, the dominant joint right on > 85%."""
+    (summed over the 20 joints) below 0.25, the dominant joint right on > 85%. 600 steps: half of
+    this dataset's draws are garment-only batches (2 bodies, 2 skirts, 2 objects a step), and at
+    300 steps the field had not learned the legs yet (L1 0.52 in an environment set up afresh on
+    2026-12-24, down to commits whose CI had passed at 300; 0.135 at 600)."""
     import dataclasses
 
     from model.train.shards import ShardData
@@ -223,7 +226,7 @@ def test_the_skinning_field_trained_from_the_shards_reproduces_the_body_weights(
     _, root, _ = run
     cfg = small_train_config()
     cfg = dataclasses.replace(cfg, stages=("skinning",), checkpoint_every=10 ** 9,
-                              skinning=dataclasses.replace(cfg.skinning, steps=300, points=2048))
+                              skinning=dataclasses.replace(cfg.skinning, steps=600, points=2048))
     res = train(cfg, ShardData(_one(root, "shards") / "dataset"), tmp_path / "skin", progress=False)
     mean = body_model.mean_body().rest_vertices[0].float()
     with torch.no_grad():
