@@ -14,16 +14,23 @@ GT-to-fit and fit-to-GT (cm), their mean, F-score at 1 cm; for depth also the si
 the depth error inside the mask (against the noisy observed depth); seconds per fit. Medians
 over the samples; `clothed_vs_body` is the ratio of the mean chamfers (issue 17's target: <= 0.5).
 
+Real third-party inputs (`--real MANIFEST`, e.g. `benchmarks/real_inputs.toml`): every input the
+manifest lists whose file is in `--data` (none ship with the project: the manifest says where
+each comes from, and `--print-fetch` prints the commands that get them), read as `nabc model fit`
+reads it with the manifest's options, fitted in the same modes; the metrics are against the
+input itself (there is no clean ground truth). `--out DIR` writes each fit's files there
+(`nabc model fit`'s folder: fit.png, fit_refined.png, fit.json) to be looked at.
+
     python benchmarks/fit.py MODEL DATASET [--count 4] [--inputs scan depth] [--steps 40 60 60]
         [--refine 0] [--resolution 64] [--threads 1] [--device cpu]
+    python benchmarks/fit.py MODEL --real benchmarks/real_inputs.toml [--data .benchdata/real_inputs]
+        [--out runs/fit_real] [--steps 100 200 200] [--refine 100]
 """
 from __future__ import annotations
 
 import argparse
 import json
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -108,38 +115,58 @@ def _summary(rows: list[dict]) -> dict:
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("model")
-    ap.add_argument("dataset")
-    ap.add_argument("--count", type=int, default=4)
-    ap.add_argument("--inputs", nargs="+", choices=("scan", "depth"), default=("scan", "depth"))
-    ap.add_argument("--steps", type=int, nargs=3, default=(40, 60, 60), metavar=("RIGID", "BODY", "CLOTHED"))
-    ap.add_argument("--refine", type=int, default=0, help="refinement steps after the clothed fit (0: none)")
-    ap.add_argument("--resolution", type=int, default=64, help="extraction grid of the fitted meshes")
-    ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--device", default="cpu", help="torch device of the model and the optimisation (cuda on the GPU)")
-    args = ap.parse_args()
+MODES = ("clothed", "body_only")
 
+
+def fit_modes(model, body, data, terms, steps: tuple[int, int, int], refine: int, resolution: int,
+              reference: np.ndarray | None = None, out: Path | None = None) -> dict[str, dict]:
+    """Fit one input (`model.fit.FitInput`) with the clothing space and with the body alone at
+    the same step budget, each refined too when refine > 0 (a layer over the fit, reported
+    apart): {mode: {"seconds", metrics...}} against `reference` points (default: the input).
+    out: write each fit's `nabc model fit` folder as out/<mode>."""
     import dataclasses
+    import time
 
-    import torch
+    from model.fit.optimise import FitConfig, fit_meshes, fit_points
+    from model.fit.outputs import fit_metrics, input_frames, write_fit
+    from model.fit.refine import RefineConfig, refine_meshes
+
+    frames = input_frames(data) if reference is None else None
+    rows = {}
+    for mode in MODES:
+        started = time.monotonic()
+        cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), steps)))
+        if terms is not None:  # a depth camera sees the person's front
+            cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
+        res = fit_points(model, body, data.points, cfg, depth=terms)
+        fit = fit_meshes(model, body, res, resolution, clothing=mode == "clothed")
+        rows[mode] = {"seconds": time.monotonic() - started,
+                      **fit_metrics(fit.body, fit.garment, data, reference, frames=frames)}
+        refined = None
+        if refine:
+            started = time.monotonic()
+            b, g, rep = refine_meshes(fit.body, fit.garment, data.points, RefineConfig(steps=refine),
+                                      depth=terms, camera=data.camera)
+            rows[f"{mode}_refined"] = {"seconds": rows[mode]["seconds"] + time.monotonic() - started,
+                                       **fit_metrics(b, g, data, reference, frames=frames)}
+            refined = (b, g, {**rep, "after": rows[f"{mode}_refined"]})
+        if out is not None:
+            write_fit(out / mode, data, res, fit.body, fit.garment, rows[mode],
+                      {"body_only": mode == "body_only", "steps": dict(cfg.steps)}, refined=refined,
+                      pushed_out=fit.pushed_out, frames=frames if frames is not None else input_frames(data))
+    return rows
+
+
+def synthetic_rows(model, body, args, rng: np.random.Generator) -> dict[str, dict[str, list[dict]]]:
+    """{kind: {mode: [row per sample]}} of the dataset's pose records made into foreign inputs."""
+    import tempfile
+
     from PIL import Image
 
-    from model.body import BodyModel
     from model.fit import load_depth, load_scan
     from model.fit.depth_terms import DepthTerms
-    from model.fit.optimise import FitConfig, fit_meshes, fit_points
-    from model.fit.outputs import fit_metrics
-    from model.fit.refine import RefineConfig, refine_meshes
-    from model.train.checkpoint import load_model
 
-    torch.set_num_threads(args.threads)
-    model, body = load_model(args.model, args.device), BodyModel()
-    rng = np.random.default_rng(0)
-    modes = ["clothed", "body_only"] + (["clothed_refined", "body_only_refined"] if args.refine else [])
-    rows = {kind: {mode: [] for mode in modes} for kind in args.inputs}
-
+    rows = {kind: {} for kind in args.inputs}
     with tempfile.TemporaryDirectory() as tmp:
         for sid, gt in scan_records(Path(args.dataset), args.count):
             for kind in args.inputs:
@@ -157,30 +184,123 @@ def main() -> None:
                     data = load_depth(Path(tmp) / "depth.png", intrinsics=DEPTH_K, mask=mask)
                     terms = DepthTerms.from_input(data)
                 gt_here = gt_file @ data.to_ours[:3, :3].T + data.to_ours[:3, 3]
-                for mode in ("clothed", "body_only"):
-                    started = time.monotonic()
-                    cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), args.steps)))
-                    if terms is not None:
-                        cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
-                    res = fit_points(model, body, data.points, cfg, depth=terms)
-                    fit = fit_meshes(model, body, res, args.resolution, clothing=mode == "clothed")
-                    seconds = time.monotonic() - started
-                    rows[kind][mode].append({"sample": sid, "seconds": seconds, **fit_metrics(fit.body, fit.garment, data, gt_here)})
-                    if args.refine:  # the refinement, a layer over either fit, reported apart
-                        b, g, _ = refine_meshes(fit.body, fit.garment, data.points, RefineConfig(steps=args.refine),
-                                                depth=terms, camera=data.camera)
-                        rows[kind][f"{mode}_refined"].append({"sample": sid, "seconds": time.monotonic() - started,
-                                                              **fit_metrics(b, g, data, gt_here)})
+                for mode, row in fit_modes(model, body, data, terms, args.steps, args.refine, args.resolution,
+                                           gt_here).items():
+                    rows[kind].setdefault(mode, []).append({"sample": sid, **row})
+    return rows
+
+
+def read_manifest(path: Path) -> list[dict]:
+    """The `[[input]]` tables of a real-input manifest, each checked for its fields."""
+    import tomllib
+
+    try:
+        entries = tomllib.loads(path.read_text()).get("input", [])
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise SystemExit(f"{path}: cannot read the manifest: {exc}") from None
+    for k, e in enumerate(entries):
+        missing = {"name", "file", "kind"} - set(e)
+        if missing or e["kind"] not in ("scan", "depth"):
+            raise SystemExit(f"{path}: input {k + 1} needs name, file and kind = 'scan' | 'depth' (missing: "
+                             f"{sorted(missing)}, kind {e.get('kind')!r})")
+    return entries
+
+
+def print_fetch(entries: list[dict], data: Path) -> None:
+    """The shell commands that put every manifest input into `data` from its public repository."""
+    print(f"mkdir -p {data}")
+    for e in entries:
+        src = e.get("source", {})
+        if {"repo", "commit", "path"} <= set(src):
+            tmp = f"/tmp/{src['repo'].replace('/', '+')}"
+            print(f"[ -d {tmp} ] || git clone --filter=blob:none --no-checkout https://github.com/{src['repo']} {tmp}")
+            print(f"git -C {tmp} show {src['commit']}:{src['path']} > {data / e['file']}")
+            for extra, path in src.get("also", {}).items():
+                print(f"git -C {tmp} show {src['commit']}:{path} > {data / e['options'][extra]}")
+
+
+def real_rows(model, body, args) -> tuple[dict[str, dict[str, dict]], list[str], dict[str, str]]:
+    """({input name: {mode: row}}, names whose file is missing, {name: the reader's refusal})."""
+    from model.fit import FitInputError, load_depth, load_scan
+    from model.fit.depth_terms import DepthTerms
+
+    rows, missing, refused = {}, [], {}
+    for e in read_manifest(Path(args.real)):
+        path, opts = Path(args.data) / e["file"], dict(e.get("options", {}))
+        if not path.exists():
+            missing.append(e["name"])
+            continue
+        try:
+            if e["kind"] == "scan":
+                data, terms = load_scan(path, **opts), None
+            else:
+                if "mask" in opts:
+                    opts["mask"] = Path(args.data) / opts["mask"]
+                data = load_depth(path, **{k: tuple(v) if isinstance(v, list) else v for k, v in opts.items()})
+                terms = DepthTerms.from_input(data)
+        except FitInputError as exc:  # a refusal is a result too: the reader says why
+            refused[e["name"]] = str(exc)
+            continue
+        out = Path(args.out) / e["name"] if args.out else None
+        rows[e["name"]] = fit_modes(model, body, data, terms, args.steps, args.refine, args.resolution, out=out)
+    return rows, missing, refused
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("model")
+    ap.add_argument("dataset", nargs="?", help="a shard dataset: its pose records made into foreign scans and depth maps")
+    ap.add_argument("--count", type=int, default=4)
+    ap.add_argument("--inputs", nargs="+", choices=("scan", "depth"), default=("scan", "depth"))
+    ap.add_argument("--real", help="a real-input manifest (benchmarks/real_inputs.toml)")
+    ap.add_argument("--data", default=str(REPO / ".benchdata" / "real_inputs"), help="the folder of --real's files")
+    ap.add_argument("--out", help="--real: write each fit's files to OUT/<input>/<mode>")
+    ap.add_argument("--print-fetch", action="store_true", help="print the commands that fetch --real's files, and stop")
+    ap.add_argument("--steps", type=int, nargs=3, default=(40, 60, 60), metavar=("RIGID", "BODY", "CLOTHED"))
+    ap.add_argument("--refine", type=int, default=0, help="refinement steps after each fit (0: none)")
+    ap.add_argument("--resolution", type=int, default=64, help="extraction grid of the fitted meshes")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--device", default="cpu", help="torch device of the model and the optimisation (cuda on the GPU)")
+    args = ap.parse_args()
+    if args.print_fetch:
+        print_fetch(read_manifest(Path(args.real)), Path(args.data))
+        return
+    if not args.dataset and not args.real:
+        ap.error("give a DATASET, --real MANIFEST, or both")
+
+    import torch
+
+    from model.body import BodyModel
+    from model.train.checkpoint import load_model
+
+    torch.set_num_threads(args.threads)
+    model, body = load_model(args.model, args.device), BodyModel()
     device = torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu"
-    out = {"benchmark": "fit", "device": device, "threads": args.threads, "samples": args.count,
-           "steps": list(args.steps), "refine": args.refine, "resolution": args.resolution}
-    for kind, by_mode in rows.items():
-        out[kind] = {mode: _summary(r) for mode, r in by_mode.items() if r}
-        if by_mode["clothed"]:
-            out[kind]["clothed_vs_body"] = round(out[kind]["clothed"]["chamfer_cm"]
-                                                 / max(out[kind]["body_only"]["chamfer_cm"], 1e-9), 3)
-            out[kind]["per_sample"] = {mode: [{"sample": x["sample"], "chamfer_cm": round(x["chamfer_cm"], 3)} for x in r]
-                                       for mode, r in by_mode.items()}
+    out = {"benchmark": "fit", "device": device, "threads": args.threads, "steps": list(args.steps),
+           "refine": args.refine, "resolution": args.resolution}
+    if args.dataset:
+        out["samples"] = args.count
+        for kind, by_mode in synthetic_rows(model, body, args, np.random.default_rng(0)).items():
+            out[kind] = {mode: _summary(r) for mode, r in by_mode.items() if r}
+            if by_mode.get("clothed"):
+                out[kind]["clothed_vs_body"] = round(out[kind]["clothed"]["chamfer_cm"]
+                                                     / max(out[kind]["body_only"]["chamfer_cm"], 1e-9), 3)
+                out[kind]["per_sample"] = {mode: [{"sample": x["sample"], "chamfer_cm": round(x["chamfer_cm"], 3)}
+                                                  for x in r] for mode, r in by_mode.items()}
+    if args.real:
+        rows, missing, refused = real_rows(model, body, args)
+        keys = ("chamfer_cm", "pred_to_ref_cm", "ref_to_pred_cm", "f_score", "silhouette_iou", "seconds")
+        out["real"] = {name: {mode: {k: round(float(r[k]), 3) for k in keys if k in r} for mode, r in by_mode.items()}
+                       for name, by_mode in rows.items()}
+        for name, by_mode in rows.items():
+            out["real"][name]["clothed_vs_body"] = round(by_mode["clothed"]["chamfer_cm"]
+                                                         / max(by_mode["body_only"]["chamfer_cm"], 1e-9), 3)
+        if rows:
+            out["real_median"] = {mode: _summary([by_mode[mode] for by_mode in rows.values()])
+                                  for mode in next(iter(rows.values()))}
+            out["real_median"]["clothed_vs_body"] = round(float(np.median([r["clothed_vs_body"]
+                                                                           for r in out["real"].values()])), 3)
+        out["real_missing"], out["real_refused"] = missing, refused
     print(json.dumps(out))
 
 

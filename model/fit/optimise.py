@@ -7,7 +7,8 @@ Unknowns: a global yaw, translation and scale; the pose theta (20, 3) rad; the s
 (sigmoid-parametrised, so it stays in [0, 1]); the identity code z_i; the clothing code z_c.
 Stages (step budgets, never seconds):
 1. `rigid`: yaw, translation and scale only (body at the mean shape, rest pose), from each of
-   `yaw_candidates` (the input as read and turned round), the best kept;
+   `yaw_candidates` (the input as read and turned round), each followed by the first
+   `candidate_steps` of the body stage, the best kept;
 2. `body`: + pose and shape;
 3. `clothed`: + both codes (skipped with `clothing=False`: the body-only baseline), the clothing
    code starting from the trained design that best explains the placed scan (`design_start`).
@@ -31,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from model.body.poses import named_pose
 from model.extract.grid import GridConfig
 from model.fit.depth_terms import DepthTerms
 from model.fit.progress import ProgressFn
@@ -38,22 +40,26 @@ from model.generate import compose
 from model.nets.model import FourSpaceModel
 
 STAGES = ("rigid", "body", "clothed")
+DEFAULT_STEPS = {"rigid": 100, "body": 150, "clothed": 150}
 
 
 @dataclass(frozen=True, kw_only=True)
 class FitConfig:
     """Settings of ``fit_points``."""
 
-    steps: dict[str, int] = field(default_factory=lambda: {"rigid": 100, "body": 200, "clothed": 200})
+    steps: dict[str, int] = field(default_factory=lambda: dict(DEFAULT_STEPS))
     """Optimiser steps per stage."""
     lr: dict[str, float] = field(default_factory=lambda: {"rigid": 1e-2, "body": 1e-2, "clothed": 5e-3})
     """Adam learning rate per stage (one rate for every unknown of the stage)."""
     clothing: bool = True
     """False: fit the body alone (the baseline of benchmarks/fit.py)."""
-    scan_points: int = 4000
+    scan_points: int = 3000
     """Scan points drawn per step."""
-    surface_points: int = 4000
-    """Canonical surface samples (body and garment together) per extraction."""
+    surface_points: int = 3000
+    """Canonical surface samples (body and garment together) per extraction. With the steps and
+    `field_points` at their defaults, 3,000 and 3,000 against 4,000, 4,000, 200-step stages
+    and the field at every scan point took a 108k-face scan's clothed fit from 72.7 to 44.6 s
+    (one thread) at the same chamfer (1.035 and 1.037 cm)."""
     reextract_every: int = 50
     """Steps between re-extractions of the canonical surfaces in the `clothed` stage."""
     resolution: int = 64
@@ -62,6 +68,9 @@ class FitConfig:
     """Body samples closer than this (m) to the canonical garment count as covered (invisible)."""
     field_weight: float = 1.0
     """Weight of the unified-field term at the canonicalised scan points."""
+    field_points: int = 1000
+    """Of a step's scan points, how many the unified-field term is evaluated at (the first ones
+    of the step's random draw)."""
     code_prior_weight: float = 1e-2
     """Weight of ||z - z_mean||^2 (both codes)."""
     pose_prior_weight: float = 1e-3
@@ -69,8 +78,16 @@ class FitConfig:
     free_space_weight: float = 1.0
     """Depth inputs: weight of the free-space term (`model.fit.depth_terms`)."""
     yaw_candidates: tuple[float, ...] = (0.0, float(np.pi))
-    """Starting yaws (rad) of the rigid stage; the best one goes on (the input as read, and
-    turned round)."""
+    """Starting yaws (rad) of the rigid stage (the input as read, and turned round); each goes on
+    through `candidate_steps` of the body stage and the best one continues."""
+    start_poses: tuple[str, ...] = ("a_pose", "t_pose", "arms_up")
+    """Named poses (`model.body.poses`) the rigid stage starts from at each yaw; per yaw the
+    start with the lowest rigid loss goes on to the body-stage probe. From the rest pose alone
+    a person with raised arms was fitted turned round and twisted, the arms never raised."""
+    candidate_steps: int = 40
+    """Body-stage steps each yaw candidate gets before the choice: the rigid stage alone poses
+    the body at rest, against which a squatting or striding person can fit better turned
+    round (a squat read as facing +z ended at yaw 3.2 rad when chosen after the rigid stage)."""
     design_start: bool = True
     """Start the `clothed` stage from the trained design whose clothing field best explains the
     placed scan (`_starting_design`), not from the mean code: the chamfer moves a code only
@@ -99,6 +116,9 @@ class FitResult:
     history: dict[str, list[float]]
     clothing_start: dict = field(default_factory=dict)
     """The design the clothed stage started from and every design's score (`FitConfig.design_start`)."""
+    placement_start: dict = field(default_factory=dict)
+    """The start the fit went on from (yaw rad, pose name) and every start's losses (rigid, and
+    the body-stage probe for each yaw's best)."""
 
     def to_world(self, points: np.ndarray) -> np.ndarray:
         """Posed model points (N, 3) -> the input's frame (N, 3)."""
@@ -228,20 +248,35 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
     surfaces.extract(model.identity_codes.codes.detach().mean(0, keepdim=True),
                      model.garment_codes.codes.detach().mean(0, keepdim=True) if cfg.clothing else None)
     # 1. The rigid stage from each yaw candidate (facing and its reverse: a front/back flip of
-    #    the input is the one mistake its reading can make that a local fit cannot undo).
-    candidates = []
+    #    the input is the one mistake its reading can make that a local fit cannot undo) and
+    #    start pose; each yaw's best start through the first body steps; the best one kept.
+    tail = lambda losses: float(np.mean(losses[-10:])) if losses else 0.0  # noqa: E731
+    starts: dict[float, tuple] = {}  # per yaw, its best start: (rigid loss, its report, unknowns, losses)
+    report = []
     for yaw in cfg.yaw_candidates:
-        unk = _Unknowns(model, np.zeros(3))
-        with torch.no_grad():
-            unk.yaw.fill_(yaw)
-        losses = _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth, progress,
-                            f"rigid (yaw {yaw:.2f})")
-        candidates.append((float(np.mean(losses[-10:])) if losses else 0.0, yaw, unk, losses))
-    _, _, unk, losses = min(candidates, key=lambda c: c[0])
-    history: dict[str, list[float]] = {"rigid": losses}
+        for name in cfg.start_poses:
+            unk = _Unknowns(model, np.zeros(3))
+            with torch.no_grad():
+                unk.yaw.fill_(yaw)
+                unk.theta.copy_(torch.as_tensor(named_pose(name), dtype=torch.float32))
+            rigid = _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth, progress,
+                               f"rigid (yaw {yaw:.2f}, {name})")
+            report.append({"yaw": yaw, "pose": name, "rigid_loss": tail(rigid)})
+            if yaw not in starts or tail(rigid) < starts[yaw][0]:
+                starts[yaw] = (tail(rigid), report[-1], unk, rigid)
+    probe = min(cfg.candidate_steps, cfg.steps.get("body", 0)) if len(starts) > 1 else 0
+    candidates = []
+    for yaw, (_, entry, unk, rigid) in starts.items():
+        posed = _run_stage(model, body, unk, surfaces, scan, cfg, "body", gen, depth, progress,
+                           f"body (yaw {yaw:.2f}, {entry['pose']})", steps=probe)
+        if posed:
+            entry["probe_loss"] = tail(posed)
+        candidates.append((tail(posed or rigid), yaw, entry["pose"], unk, rigid, posed))
+    _, yaw, name, unk, rigid, posed = min(candidates, key=lambda c: c[0])
+    placement = {"yaw": yaw, "pose": name, "starts": report}
+    history: dict[str, list[float]] = {"rigid": rigid}
     clothing_start: dict = {}
-    history["rigid_candidates"] = [c[0] for c in candidates]
-    # 2. Pose and shape; 3. the codes.
+    # 2. Pose and shape (the rest of the stage); 3. the codes.
     for stage in STAGES[1:]:
         if stage == "clothed" and not cfg.clothing:
             continue
@@ -253,39 +288,60 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
                     unk.z_c.copy_(model.garment_codes.codes.detach()[best:best + 1])
                 names = model.garment_codes.names
                 clothing_start = {"design": names[best], "unified_field_m": dict(zip(names, scores))}
+        if stage == "body":  # the candidates' surfaces are the mean ones still
+            history[stage] = posed + _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth, progress,
+                                                stage, steps=cfg.steps.get(stage, 0) - len(posed))
+            continue
         surfaces.extract(unk.z_i.detach(), unk.z_c.detach() if cfg.clothing else None)
         history[stage] = _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth, progress, stage)
     return FitResult(z_i=unk.z_i.detach().cpu(), z_c=unk.z_c.detach().cpu(),
                      beta_s=unk.beta_s.detach()[0].cpu().numpy().astype(np.float64),
                      theta=unk.theta.detach().cpu().numpy().astype(np.float64), yaw=float(unk.yaw.detach()),
                      translation=unk.translation.detach().cpu().numpy().astype(np.float64),
-                     scale=float(unk.log_scale.detach().exp()), history=history, clothing_start=clothing_start)
+                     scale=float(unk.log_scale.detach().exp()), history=history, clothing_start=clothing_start,
+                     placement_start=placement)
 
 
 def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
                cfg: FitConfig, stage: str, gen: torch.Generator, depth: DepthTerms | None,
-               progress: ProgressFn | None = None, label: str = "") -> list[float]:
-    """One stage's Adam steps; the loss after each (also to `progress`, as `label`)."""
+               progress: ProgressFn | None = None, label: str = "", steps: int | None = None) -> list[float]:
+    """One stage's Adam steps (`steps`, default the stage's budget); the loss after each (also
+    to `progress`, as `label`)."""
     clothed = stage == "clothed"
+    steps = cfg.steps.get(stage, 0) if steps is None else steps
     opt = torch.optim.Adam(unk.groups(stage), lr=cfg.lr[stage])
+    # the rigid stage moves only the placement: the deformed samples are the same every step
+    fixed = None
+    if stage == "rigid" and steps:
+        with torch.no_grad():
+            fixed = _deformed(model, body, unk, surfaces.points)
     losses = []
-    for step in range(cfg.steps.get(stage, 0)):
+    for step in range(steps):
         if clothed and step and step % cfg.reextract_every == 0:
             surfaces.extract(unk.z_i.detach(), unk.z_c.detach())
         pick = torch.randint(len(scan), (min(cfg.scan_points, len(scan)),), generator=gen).to(scan.device)
-        loss = _step_loss(model, body, unk, surfaces, scan[pick], cfg, clothed, depth)
+        loss = _step_loss(model, body, unk, surfaces, scan[pick], cfg, clothed, depth, fixed)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
         losses.append(float(loss.detach()))
         if progress is not None:
-            progress(label or stage, step + 1, cfg.steps[stage], losses[-1])
+            progress(label or stage, step + 1, steps, losses[-1])
     return losses
 
 
+def _deformed(model: FourSpaceModel, body, unk: _Unknowns, x: torch.Tensor) -> dict[str, torch.Tensor]:
+    """`model.deform` of canonical samples x (K, 3) at the current shape, pose and codes."""
+    beta = unk.beta_s
+    joints = body.rest_joints(beta.cpu()).float().to(beta.device)  # the body model lives on the CPU
+    return model.deform(x[None], unk.z_i, unk.z_c, beta, unk.theta[None], joints)
+
+
 def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
-               cfg: FitConfig, clothed: bool, depth: DepthTerms | None) -> torch.Tensor:
-    """One step's objective (see the module doc)."""
+               cfg: FitConfig, clothed: bool, depth: DepthTerms | None,
+               fixed: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
+    """One step's objective (see the module doc); fixed: the samples' deformation when only the
+    placement moves (the rigid stage), computed once."""
     # 1. Canonical samples; body samples follow the identity code along their SDF normal.
     x = surfaces.points.clone()
     is_body = surfaces.part == 0
@@ -293,9 +349,7 @@ def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
         sdf = model.body_sdf(x[is_body][None], unk.z_i)[0]
         x[is_body] = x[is_body] - sdf[:, None] * surfaces.body_normals
     # 2. Posed, shaped, placed.
-    beta = unk.beta_s
-    joints = body.rest_joints(beta.cpu()).float().to(beta.device)  # the body model lives on the CPU
-    out = model.deform(x[None], unk.z_i, unk.z_c, beta, unk.theta[None], joints)
+    out = fixed if fixed is not None else _deformed(model, body, unk, x)
     rot, scale = unk.rotation(), torch.exp(unk.log_scale)
     world = scale * out["x_p"][0] @ rot.T + unk.translation
     # 3. Chamfer between the scan and the visible samples.
@@ -319,7 +373,8 @@ def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
         loss = loss + loss_free
     # 4. The unified field at the canonicalised scan points (moves the codes).
     if clothed and cfg.field_weight > 0:
-        q = _canonicalise(scan, x, out, torch.nonzero(visible)[:, 0][nearest], unk)
+        k = min(cfg.field_points, len(scan))
+        q = _canonicalise(scan[:k], x, out, torch.nonzero(visible)[:, 0][nearest[:k]], unk)
         unified = torch.minimum(model.body_sdf(q[None], unk.z_i)[0].abs(), model.garment_udf(q[None], unk.z_c, unk.z_i)[0])
         loss = loss + cfg.field_weight * unified.mean()
     # 5. Priors.
@@ -350,9 +405,7 @@ def _starting_design(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Sur
     if len(codes) < 2:
         return None, []
     with torch.no_grad():
-        beta = unk.beta_s
-        joints = body.rest_joints(beta.cpu()).float().to(beta.device)
-        out = model.deform(surfaces.points[None], unk.z_i, unk.z_c, beta, unk.theta[None], joints)
+        out = _deformed(model, body, unk, surfaces.points)
         world = torch.exp(unk.log_scale) * out["x_p"][0] @ unk.rotation().T + unk.translation
         _, nearest = _nearest(scan, world)
         q = _canonicalise(scan, surfaces.points, out, nearest, unk)

@@ -143,7 +143,7 @@ def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, ga
               "placement": {"yaw_rad": result.yaw, "translation_m": result.translation.tolist(), "scale": result.scale,
                             "note": "world = scale * R_z(yaw) @ model + translation, in our frame (see input)"},
               "losses": {s: {"first": h[0], "last": h[-1], "steps": len(h)} for s, h in result.history.items() if h},
-              "clothing_start": result.clothing_start,
+              "clothing_start": result.clothing_start, "placement_start": result.placement_start,
               "pushed_out": int(pushed_out), **(extra or {})}
     names.append(_comparison(tmp, "fit.png", body, garment, data, frames).name)
     if data.source == "depth":

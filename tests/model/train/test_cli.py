@@ -104,10 +104,16 @@ def test_fit_a_foreign_scan_and_reuse_the_fit(model_dir, tmp_path):
                               "--steps", "10", "10", "10", "--resolution", "32"])
     assert res.exit_code == 0, res.output
     assert "units: cm" in res.output and "up: +y" in res.output
-    # progress while it runs (not a terminal: lines), every stage to its last step
-    for stage in ("rigid (yaw 0.00)", "rigid (yaw 3.14)", "body", "clothed"):
-        assert f"fit {stage}: step 10/10, loss" in res.output, res.output
+    # progress while it runs (not a terminal: lines), every stage to its last step (the body
+    # stage's 10 steps are all the yaw candidates' probe)
+    for stage in ("rigid (yaw 0.00, a_pose)", "rigid (yaw 3.14, arms_up)", "body (yaw 0.00, ", "body (yaw 3.14, ",
+                  "clothed"):
+        assert f"fit {stage}" in res.output and "step 10/10, loss" in res.output.split(f"fit {stage}")[1].split("\n")[0], \
+            res.output
     report = json.loads((out / "fit.json").read_text())
+    placement = report["placement_start"]  # every start recorded, the one kept among them
+    assert len(placement["starts"]) == 6 and {"yaw": placement["yaw"], "pose": placement["pose"]} in [
+        {"yaw": st["yaw"], "pose": st["pose"]} for st in placement["starts"] if "probe_loss" in st]
     m = report["metrics"]
     assert m["chamfer_cm"] < 50 and 0 <= m["f_score"] <= 1 and report["input"]["units"]["value"] == "cm"
     start = report["clothing_start"]  # the clothed stage starts from the design that explains the scan best
@@ -172,3 +178,33 @@ def test_fit_refuses_unusable_input(model_dir, tmp_path):
                               str(tmp_path / "never"), "--intrinsics", "30", "30", "15", "20"])
     assert res.exit_code == 2 and "eight_bit.png: 8-bit greyscale PNG" in res.output
     assert not any(p.name.endswith("never") or "never" in p.name for p in tmp_path.iterdir())
+
+
+def test_raised_arms_are_fitted_from_a_raised_arms_start(model_dir):
+    """A person with raised arms is placed from the start pose that explains them (from the
+    rest pose alone such an input was fitted turned round, its arms never raised) and faces
+    the way it was read. The input is the model's own mean body with raised arms, so the
+    choice does not depend on how well this small model was trained."""
+    import numpy as np
+    import torch
+
+    from model.body import BodyModel
+    from model.body.poses import named_pose
+    from model.extract.grid import GridConfig
+    from model.fit.optimise import FitConfig, fit_points
+    from model.generate import compose
+    from model.train.checkpoint import load_model
+
+    model, body = load_model(model_dir), BodyModel()
+    z_i = model.identity_codes.codes.detach().mean(0, keepdim=True)
+    z_c = model.garment_codes.codes.detach().mean(0, keepdim=True)
+    v, _ = compose.body_mesh(model, z_i, GridConfig(resolution=48))
+    beta = torch.full((1, 6), 0.5)
+    theta = torch.as_tensor(named_pose("arms_up")[None], dtype=torch.float32)
+    with torch.no_grad():
+        posed = model.deform(torch.as_tensor(v, dtype=torch.float32)[None], z_i, z_c, beta, theta,
+                             body.rest_joints(beta).float())["x_p"][0].numpy()
+    cfg = FitConfig(clothing=False, steps={"rigid": 60, "body": 10, "clothed": 0}, candidate_steps=10)
+    res = fit_points(model, body, posed + [0.03, -0.02, 0.01], cfg)
+    assert res.placement_start["pose"] == "arms_up", res.placement_start["starts"]
+    assert abs(np.angle(np.exp(1j * res.yaw))) < 0.3, res.yaw
