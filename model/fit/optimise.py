@@ -6,9 +6,9 @@ fine, with the networks frozen:
 Unknowns: a global yaw, translation and scale; the pose theta (20, 3) rad; the shape beta_s
 (sigmoid-parametrised, so it stays in [0, 1]); the identity code z_i; the clothing code z_c.
 Stages (step budgets, never seconds):
-1. `rigid`: yaw, translation and scale only (body at the mean shape, rest pose), from each of
-   `yaw_candidates` (the input as read and turned round), each followed by the first
-   `candidate_steps` of the body stage, the best kept;
+1. `rigid`: yaw, translation and scale only (body at the mean shape), from each of
+   `yaw_candidates` (the input as read and turned round) and each of `start_poses`; each yaw's
+   best start goes through the first `candidate_steps` of the body stage, the best one kept;
 2. `body`: + pose and shape;
 3. `clothed`: + both codes (skipped with `clothing=False`: the body-only baseline), the clothing
    code starting from the trained design that best explains the placed scan (`design_start`).
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from model.body.poses import named_pose
+from model.body.poses import NAMED_POSES_DEG, named_pose
 from model.extract.grid import GridConfig
 from model.fit.depth_terms import DepthTerms
 from model.fit.progress import ProgressFn
@@ -85,9 +85,9 @@ class FitConfig:
     start with the lowest rigid loss goes on to the body-stage probe. From the rest pose alone
     a person with raised arms was fitted turned round and twisted, the arms never raised."""
     candidate_steps: int = 40
-    """Body-stage steps each yaw candidate gets before the choice: the rigid stage alone poses
-    the body at rest, against which a squatting or striding person can fit better turned
-    round (a squat read as facing +z ended at yaw 3.2 rad when chosen after the rigid stage)."""
+    """Body-stage steps each yaw's best start gets before the choice between the yaws: the rigid
+    stage compares bodies whose pose has not moved yet. (On the raised-arms frame that was
+    fitted turned round, these steps alone did not fix it; the start poses did.)"""
     design_start: bool = True
     """Start the `clothed` stage from the trained design whose clothing field best explains the
     placed scan (`_starting_design`), not from the mean code: the chamfer moves a code only
@@ -100,6 +100,8 @@ class FitConfig:
         unknown = set(self.steps) - set(STAGES)
         if unknown or any(v < 0 for v in self.steps.values()):
             raise ValueError(f"FitConfig.steps: stages are {STAGES}, steps >= 0 (got {self.steps})")
+        if not self.start_poses or set(self.start_poses) - set(NAMED_POSES_DEG):
+            raise ValueError(f"FitConfig.start_poses: names of {sorted(NAMED_POSES_DEG)} (got {self.start_poses})")
 
 
 @dataclass
