@@ -83,7 +83,7 @@ def main() -> None:
     from model.body.poses import named_pose
     from pipeline.sim import QualityThresholds
     from pipeline.sim.draping import RunState
-    from pipeline.sim.motion import interpolate_poses, play_and_settle
+    from pipeline.sim.motion import interpolate_poses, play_and_settle, skin_under
     from pipeline.sim.posing import _resolve, _schedule, _sim
     from pipeline.sim.quality import garment_metrics, check_quality
     from pipeline.sim.render import write_drape_png
@@ -93,7 +93,7 @@ def main() -> None:
     garment, drape_rec = draped(args, body)
     cfg = settings(args, drape_rec)
     theta = named_pose(args.pose)
-    n, speed = _schedule(garment, body["sim"], np.zeros_like(theta), theta, cfg)
+    n, speed = _schedule(skin_under(body["sim"], garment.vertices), body["sim"], np.zeros_like(theta), theta, cfg)
     motion = body["sim"].pose(interpolate_poses(np.zeros_like(theta), theta, n))[0]
     run = RunState([motion.reshape(-1, 3)], cfg.drape.guard)
     sim = _sim([(garment, body["sim"])], cfg, "cpu")

@@ -107,11 +107,11 @@ def _resolve(garments, xs, bodies, bodies_v, cfg: PoseConfig, run: RunState, dev
                          skip=[f is not None for f in run.failure])
 
 
-def _schedule(garment: ClothMesh, body: SimBody, theta0: np.ndarray, theta1: np.ndarray,
+def _schedule(under: np.ndarray, body: SimBody, theta0: np.ndarray, theta1: np.ndarray,
               cfg: PoseConfig) -> tuple[int, float]:
-    """(motion frames, peak skin speed m/s) of the motion theta0 -> theta1 under `garment`
-    (`motion.motion_frames` with the pose settings)."""
-    under = skin_under(body, garment.vertices)
+    """(motion frames, peak skin speed m/s) of the motion theta0 -> theta1 of the skin `under` a
+    garment (`motion.skin_under`, found once per garment; `motion.motion_frames` with the pose
+    settings)."""
     return motion_frames(body, under, theta0, theta1, cfg.frames, cfg.max_skin_speed, cfg.max_motion_frames,
                          cfg.drape.solver.frame_dt)
 
@@ -144,8 +144,9 @@ def _parallel(jobs: Sequence[tuple[ClothMesh, SimBody, list[str], np.ndarray]], 
 
 def _chain(garment, body, names, thetas, cfg: PoseConfig, device, progress) -> list[PoseFrame]:
     paths, schedule, prev = [], [], np.zeros_like(thetas[0])
+    under = skin_under(body, garment.vertices)
     for t in thetas:
-        n, speed = _schedule(garment, body, prev, t, cfg)
+        n, speed = _schedule(under, body, prev, t, cfg)
         paths.append(body.pose(interpolate_poses(prev, t, n))[0])
         schedule.append((n, speed))
         prev = t
@@ -194,8 +195,9 @@ def pose_batch(jobs: Sequence[PoseJob], device: str = "cpu", progress: Progress 
         names, thetas = parsed[k]
         out[k] = [None] * len(names)
         plan: dict[int, tuple[list[int], list[float]]] = {}
+        under = skin_under(job.body, job.garment.vertices)
         for i, t in enumerate(thetas):
-            n, speed = _schedule(job.garment, job.body, np.zeros_like(t), t, job.cfg)
+            n, speed = _schedule(under, job.body, np.zeros_like(t), t, job.cfg)
             plan.setdefault(n, ([], []))
             plan[n][0].append(i)
             plan[n][1].append(speed)
