@@ -208,3 +208,14 @@ def test_raised_arms_are_fitted_from_a_raised_arms_start(model_dir):
     res = fit_points(model, body, posed + [0.03, -0.02, 0.01], cfg)
     assert res.placement_start["pose"] == "arms_up", res.placement_start["starts"]
     assert abs(np.angle(np.exp(1j * res.yaw))) < 0.3, res.yaw
+
+
+def test_the_fit_command_defaults_to_the_optimiser_step_budgets():
+    """`nabc model fit --steps` defaults to `FitConfig`'s budgets (a literal there, so that the
+    CLI's start-up does not import torch)."""
+    import inspect
+
+    from model.fit.optimise import DEFAULT_STEPS, STAGES
+    from pipeline.model_cli import fit
+
+    assert inspect.signature(fit).parameters["steps"].default == tuple(DEFAULT_STEPS[s] for s in STAGES)
