@@ -5,9 +5,9 @@
 #                             verify its shards and print where the trained model is
 #   bash dev.sh test [ARGS]   set up, then run the test suite: python -m pytest [ARGS]
 #   bash dev.sh setup         set up only
-#   bash dev.sh checkpoint    on a CUDA machine: the shipped checkpoint's recipe in one call (the
-#                             workflows/midgrid.toml dataset, training with workflows/midgrid_train.toml,
-#                             a bf16 export to checkpoints/midgrid and its held-out evaluation)
+#   bash dev.sh checkpoint    on a CUDA machine: the shipped checkpoint's recipe (checkpoints/recipe.sh:
+#                             the workflows/open_model.toml dataset, training with open_model_train.toml,
+#                             a bf16 export to checkpoints/open_model, its held-out evaluation, samples)
 #
 # The virtualenv is .venv/ in this folder; heavy caches (the Anny body model, warp kernels) go to
 # .cache/ in this folder. Nothing is installed outside them. torch==2.13.0 is installed first so that
@@ -39,11 +39,7 @@ case "$cmd" in
          "$venv/bin/nabc" data outputs workflows/demo.toml train ;;
   test)  exec "$venv/bin/python" -m pytest "$@" ;;
   setup) echo "set up: $venv (activate with: source $venv/bin/activate)" ;;
-  checkpoint)
-         "$venv/bin/nabc" data run workflows/midgrid.toml "$@"
-         ds=$("$venv/bin/nabc" data outputs workflows/midgrid.toml shards | cut -f2)/dataset
-         "$venv/bin/nabc" model train "$ds" runs/midgrid_model --config workflows/midgrid_train.toml --device cuda
-         "$venv/bin/nabc" model export runs/midgrid_model checkpoints/midgrid
-         "$venv/bin/nabc" model eval checkpoints/midgrid "$ds" --device cuda --out checkpoints/midgrid/eval ;;
+  checkpoint)  # the shipped checkpoint's recipe (checkpoints/recipe.sh: it continues where it stopped)
+         NABC="$venv/bin/nabc" exec bash checkpoints/recipe.sh "$@" ;;
   *)     sed -n '2,15p' "$0"; exit 2 ;;
 esac

@@ -16,6 +16,10 @@ app = typer.Typer(no_args_is_help=True, add_completion=False,
 
 ModelArg = Annotated[Path, typer.Argument(help="model folder (model.safetensors + model.json), e.g. a training out dir")]
 OutArg = Annotated[Path, typer.Argument(help="output folder")]
+ModelOutArgs = Annotated[list[Path], typer.Argument(
+    metavar="[MODEL] OUT", show_default=False,
+    help="the model folder (model.safetensors + model.json; left out: the shipped checkpoint, "
+         "checkpoints/open_model, or $NABC_MODEL) and the output folder")]
 Resolution = Annotated[int, typer.Option(help="extraction grid points along the longest side")]
 Device = Annotated[str, typer.Option(help="cpu or cuda")]
 Seed = Annotated[int, typer.Option(help="seed of random codes")]
@@ -26,16 +30,38 @@ def _fail(message: str) -> None:
     raise typer.Exit(2)
 
 
-def _setup(model_dir: Path, resolution: int, device: str):
+def _default_model() -> Path:
+    """The model of a command given none: the shipped checkpoint or $NABC_MODEL (model.shipped)."""
+    from model.shipped import default_model_dir
+
+    try:
+        return default_model_dir()
+    except FileNotFoundError as exc:
+        _fail(str(exc))
+
+
+def _model_and_out(paths: list[Path]) -> tuple[Path, Path]:
+    """[MODEL] OUT: both given, or OUT alone with the default model."""
+    if len(paths) == 2:
+        return paths[0], paths[1]
+    if len(paths) != 1:
+        _fail(f"give [MODEL] OUT (a model folder and an output folder, or the output folder alone for the "
+              f"shipped model), not {len(paths)} paths")
+    return _default_model(), paths[0]
+
+
+def _setup(paths: list[Path], resolution: int, device: str):
+    """The model, its mesher and the output folder of a [MODEL] OUT command."""
     from model.extract.grid import GridConfig
     from model.generate.session import Mesher
     from model.train.checkpoint import CheckpointError, load_model
 
+    model_dir, out = _model_and_out(paths)
     try:
         model = load_model(model_dir, device)
     except CheckpointError as exc:
         _fail(str(exc))
-    return model, Mesher(model, GridConfig(resolution=resolution))
+    return model, Mesher(model, GridConfig(resolution=resolution)), out
 
 
 def _resolve(model, text: Optional[str], seed: int):
@@ -126,7 +152,7 @@ def make_demo_data_cmd(out: OutArg) -> None:
 
 @app.command()
 def generate(
-    model_dir: ModelArg, out: OutArg,
+    paths: ModelOutArgs,
     sample: Annotated[Optional[str], typer.Option(help='sample JSON, e.g. \'{"identity": "random", "pose": "t_pose"}\'')] = None,
     count: Annotated[int, typer.Option(help="samples to draw (random codes differ per sample)")] = 1,
     unified: Annotated[bool, typer.Option(help="also write <stem>_clothed.ply: the clothed body as one surface of "
@@ -142,7 +168,7 @@ def generate(
     from model.generate.render import render_sample_png
     from model.generate.session import write_sample
 
-    model, mesher = _setup(model_dir, resolution, device)
+    model, mesher, out = _setup(paths, resolution, device)
     for k in range(count):
         s = _resolve(model, sample, seed + k)
         meshes = mesher.meshes(s)
@@ -160,7 +186,7 @@ def generate(
 
 @app.command()
 def interpolate(
-    model_dir: ModelArg, out: OutArg,
+    paths: ModelOutArgs,
     space: Annotated[str, typer.Option(help="identity, clothing, shape or pose")],
     a: Annotated[str, typer.Option(help="sample JSON at t = 0")] = "{}",
     b: Annotated[str, typer.Option(help="sample JSON at t = 1 (only SPACE is taken from it)")] = '{"identity": 1}',
@@ -173,7 +199,7 @@ def interpolate(
 
     if space not in SPACES:
         _fail(f"space must be one of {', '.join(SPACES)}")
-    model, mesher = _setup(model_dir, resolution, device)
+    model, mesher, out = _setup(paths, resolution, device)
     sa, sb = _resolve(model, a, seed), _resolve(model, b, seed + 1)
     frames = []
     for k in range(steps):
@@ -185,7 +211,7 @@ def interpolate(
 
 @app.command()
 def edit(
-    model_dir: ModelArg, out: OutArg,
+    paths: ModelOutArgs,
     a: Annotated[str, typer.Option(help="sample JSON to edit")] = "{}",
     b: Annotated[str, typer.Option(help="sample JSON to take codes from")] = '{"identity": 1, "garment": 1}',
     swap: Annotated[list[str], typer.Option(help="space(s) to take from B: identity, clothing, shape, pose")] = ["clothing"],
@@ -198,7 +224,7 @@ def edit(
     bad = [s for s in swap if s not in SPACES]
     if bad:
         _fail(f"unknown space(s) {bad}; use {', '.join(SPACES)}")
-    model, mesher = _setup(model_dir, resolution, device)
+    model, mesher, out = _setup(paths, resolution, device)
     sa, sb = _resolve(model, a, seed), _resolve(model, b, seed + 1)
     edited = sa
     for s in swap:
@@ -213,7 +239,7 @@ def edit(
 
 @app.command()
 def animate(
-    model_dir: ModelArg, out: OutArg,
+    paths: ModelOutArgs,
     bvh: Annotated[Optional[Path], typer.Option(help="BVH clip (CMU/Mixamo joint names) to follow")] = None,
     poses: Annotated[Optional[str], typer.Option(help="comma-separated named poses, instead of a BVH")] = None,
     every: Annotated[int, typer.Option(min=1, help="keep every k-th frame")] = 1,
@@ -234,7 +260,7 @@ def animate(
         thetas = codes.bvh_poses(bvh, fps) if bvh else np.stack([codes.pose_from_spec(p.strip()) for p in poses.split(",")])
     except (ValueError, OSError) as exc:
         _fail(str(exc))
-    model, mesher = _setup(model_dir, resolution, device)
+    model, mesher, out = _setup(paths, resolution, device)
     base = _resolve(model, sample, seed)
     frames = []
     for k, theta in enumerate(thetas[::every]):
@@ -266,11 +292,24 @@ def export(
     typer.echo(f"{folder / 'model.safetensors'}: {size / 1e6:.1f} MB")
 
 
+@app.command("default")
+def default_cmd() -> None:
+    """Print, as JSON, the model folder the commands use when given none: the shipped checkpoint
+    (checkpoints/open_model) or $NABC_MODEL, and its model card (the Blender add-on asks this)."""
+    import json
+
+    folder = _default_model()
+    card = folder / "MODEL_CARD.md"
+    typer.echo(json.dumps({"folder": str(folder), "card": str(card) if card.is_file() else None}))
+
+
 @app.command()
 def fit(
     input: Annotated[Path, typer.Argument(help="a scan (.ply/.obj/.glb mesh, .ply/.npy/.xyz points) or a depth map "
                                                "(16-bit .png in mm, or float .npy in m; needs --intrinsics)")],
-    model_dir: Annotated[Path, typer.Option("--model", help="trained model folder (model.safetensors + model.json)")],
+    model_dir: Annotated[Optional[Path], typer.Option(
+        "--model", help="trained model folder (model.safetensors + model.json; default: the shipped checkpoint, "
+                        "checkpoints/open_model, or $NABC_MODEL)")] = None,
     out: Annotated[Optional[Path], typer.Option(help="output folder (default: <input stem>_fit beside the input)")] = None,
     units: Annotated[Optional[str], typer.Option(help="scan units m, cm or mm (default: from its height)")] = None,
     up: Annotated[Optional[str], typer.Option(help="the input's up axis, e.g. y or -z (default: detected)")] = None,
@@ -314,6 +353,8 @@ def fit(
 
     is_depth = intrinsics is not None
     torch.set_num_threads(threads)
+    if model_dir is None:
+        model_dir = _default_model()
     try:
         model = load_model(model_dir, device)
         if is_depth:

@@ -9,7 +9,7 @@ import os
 import bpy
 
 from . import scene_io
-from .command import NabcCommand, QuickOperator, job_folder
+from .command import NabcCommand, QuickOperator, job_folder, parse_json_output, run_quick
 from .props import PHENOTYPES, SPACES
 from .runner import NabcError
 
@@ -17,11 +17,14 @@ _MODEL_FILES = ("model.json", "model.safetensors")
 
 
 def load_model_info(context) -> dict:
-    """Check the model folder and keep its code names (from model.json) for the sample choices."""
+    """Check the model folder and keep its code names (from model.json) for the sample choices.
+    An empty Model field means the project's shipped checkpoint (`nabc model default` names it)."""
     m = context.scene.neural_abc.model
-    folder = os.path.abspath(bpy.path.abspath(m.model_dir)) if m.model_dir else ""
-    if not folder:
-        raise NabcError("choose a trained model folder (model.safetensors + model.json)")
+    if m.model_dir:
+        folder = os.path.abspath(bpy.path.abspath(m.model_dir))
+    else:
+        folder = parse_json_output(run_quick(context, ["model", "default"], "Find the shipped model"),
+                                   "the default model")["folder"]
     missing = [f for f in _MODEL_FILES if not os.path.isfile(os.path.join(folder, f))]
     if missing:
         raise NabcError(f"'{folder}' is not a trained model folder: it lacks {', '.join(missing)}")

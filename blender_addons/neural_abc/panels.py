@@ -138,7 +138,7 @@ class NABC_PT_model(_Section, bpy.types.Panel):
         row.prop(m, "model_dir", text="")
         row.operator("neural_abc.model_load", text="", icon="FILE_REFRESH")
         if not m.model_info:
-            layout.label(text="Load a trained model folder", icon="INFO")
+            layout.label(text="Load a model folder (empty: the shipped one)", icon="INFO")
             return
         layout.row().prop(m, "mode", expand=True)
         col = layout.column(align=True)

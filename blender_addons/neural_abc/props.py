@@ -193,7 +193,8 @@ def _model_items(key: str):
 
 class NABC_ModelProps(bpy.types.PropertyGroup):
     model_dir: StringProperty(name="Model", subtype="DIR_PATH", default="",
-                              description="A trained model folder (model.safetensors + model.json)")
+                              description="A trained model folder (model.safetensors + model.json); empty: the "
+                                          "project's shipped checkpoint")
     model_info: StringProperty(default="")
     mode: EnumProperty(name="Mode", items=[
         ("GENERATE", "Generate", "Clothed bodies from sample A"),

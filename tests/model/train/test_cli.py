@@ -23,7 +23,7 @@ def model_dir(demo, tmp_path_factory):
 
 
 @pytest.mark.parametrize("command", ["train", "eval", "export", "fit", "generate", "interpolate", "edit", "animate",
-                                     "make-demo-data"])
+                                     "make-demo-data", "default"])
 def test_help(command):
     res = runner.invoke(app, [command, "--help"])
     assert res.exit_code == 0 and "Usage" in res.output
@@ -73,6 +73,22 @@ def test_errors_are_messages(model_dir, tmp_path):
     assert res.exit_code == 2 and "out of range" in res.output
     res = runner.invoke(app, ["interpolate", str(model_dir), str(tmp_path / "o"), "--space", "colour"])
     assert res.exit_code == 2 and "space must be" in res.output
+
+
+def test_a_command_given_no_model_uses_the_default_one(model_dir, tmp_path, monkeypatch):
+    """OUT alone: the default model ($NABC_MODEL here, the shipped checkpoint otherwise); a
+    default that holds no model is named with the fix; three paths are refused."""
+    monkeypatch.setenv("NABC_MODEL", str(model_dir))
+    res = runner.invoke(app, ["generate", str(tmp_path / "g"), "--resolution", "32"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "g" / "sample000_body.ply").is_file()
+    res = runner.invoke(app, ["default"])
+    assert res.exit_code == 0 and json.loads(res.output)["folder"] == str(model_dir)
+    monkeypatch.setenv("NABC_MODEL", str(tmp_path / "empty"))
+    res = runner.invoke(app, ["generate", str(tmp_path / "g2")])
+    assert res.exit_code == 2 and "NABC_MODEL" in res.output and "lacks model.json" in res.output
+    res = runner.invoke(app, ["generate", str(model_dir), str(tmp_path / "a"), str(tmp_path / "b")])
+    assert res.exit_code == 2 and "give [MODEL] OUT" in res.output
 
 
 def test_train_reads_a_toml_config_and_names_a_bad_one(tmp_path):
