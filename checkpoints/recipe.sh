@@ -10,7 +10,7 @@
 #   2. train    nabc model train <dataset> $TRAIN_DIR --config $TRAIN_CONFIG (resumes from checkpoints)
 #   3. export   nabc model export $TRAIN_DIR $MODEL_OUT --bf16
 #   4. eval     nabc model eval $MODEL_OUT <dataset> --out $MODEL_OUT/eval (the held-out split)
-#   5. samples  nabc model generate $MODEL_OUT $MODEL_OUT/samples/garment_K (identity 0 in designs 0, 8, 16)
+#   5. samples  nabc model generate $MODEL_OUT $MODEL_OUT/samples/garment_K (identity 0 in 3 designs)
 # A step cut off by SECONDS is resumed by the next call: the DAG skips finished samples and training
 # goes on from its last checkpoint. Exit 0: every step is done; 3: time ran out, call again; other: a
 # step failed (its log says why). With OUT set (the GPU machine's output folder) the logs, the run
@@ -75,7 +75,11 @@ dataset() {  # the shards stage's dataset folder, or nothing before it exists
 if [ -z "$(dataset)" ]; then
   run_step data "${nabc[@]}" data run "$workflow" --no-progress
   rc=$?
-  [ "$rc" -eq 3 ] && finish 3
+  if [ "$rc" -eq 3 ]; then  # cut off: say where it stands (the DAG's report is written only at the end)
+    timeout 120 "${nabc[@]}" data status "$workflow" > "$logs/data_status.log" 2>&1
+    grep -v "^   " "$logs/data_status.log" | tail -n 12
+    finish 3
+  fi
   if [ -z "$(dataset)" ]; then echo "recipe: data: no dataset (rc $rc); see $logs/data.log"; finish 1; fi
 fi
 ds=$(dataset)
@@ -102,9 +106,11 @@ if [ ! -f "$model_out/eval/eval.json" ]; then
     "${eval_args[@]}" || finish $?
 fi
 
-# 5. samples: the first training identity in three training designs, in the T pose
+# 5. samples: the first training identity in three training designs (spread over the list), T pose
 if [ ! -f "$model_out/samples/.done" ]; then
-  for k in 0 8 16; do
+  designs=$(python3 -c "import json, sys; n = len(json.load(open(sys.argv[1]))['garments'])
+print(*sorted({0, n // 3, 2 * n // 3}))" "$model_out/model.json")
+  for k in $designs; do
     run_step "samples_$k" "${nabc[@]}" model generate "$model_out" "$model_out/samples/garment_$k" \
       --sample "{\"identity\": 0, \"garment\": $k, \"pose\": \"t_pose\"}" --device "$device" || finish $?
   done

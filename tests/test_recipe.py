@@ -64,14 +64,19 @@ def test_the_recipe_runs_every_step_and_resumes_a_call_cut_off(tmp_path):
     env = tiny_recipe(tmp_path)
     first = recipe(env, seconds=30)  # too short for the dataset: cut off, call again
     assert first.returncode == 3, first.stdout + first.stderr
-    assert "call again" not in first.stderr
+    assert "pending" in first.stdout  # where the cut-off run stands (nabc data status)
     done = recipe(env)
     assert done.returncode == 0, done.stdout[-4000:] + done.stderr[-2000:]
     model = Path(env["MODEL_OUT"])
-    config = json.loads((model / "model.json").read_text())
-    assert config["dtype"] == "bfloat16" if "dtype" in config else True
+    from safetensors import safe_open
+
+    with safe_open(model / "model.safetensors", "pt") as weights:  # exported in bf16, the form that ships
+        assert {str(weights.get_tensor(k).dtype) for k in weights.keys()} == {"torch.bfloat16"}
     report = json.loads((model / "eval" / "eval.json").read_text())
     assert report["held_out"]["identity"] and report["held_out"]["garment"]
+    # the held-out body is measured against a body record (a garment's shape pairs hold no body points)
+    bodies = [r for r in report["samples"] if r["space"] in ("identity", "shape")]
+    assert {r["space"] for r in bodies} == {"identity", "shape"} and all(r["chamfer_cm"] < 1e3 for r in bodies)
     assert list((model / "samples").glob("garment_0/*_body.ply"))
     out = Path(env["OUT"])
     assert (out / "model.safetensors").is_file()
@@ -79,4 +84,5 @@ def test_the_recipe_runs_every_step_and_resumes_a_call_cut_off(tmp_path):
         names = tar.getnames()
     assert any(n.endswith("eval/eval.json") for n in names) and any(n.endswith("train.log") for n in names)
     again = recipe(env)  # everything complete: every step skipped
-    assert again.returncode == 0 and "recipe: data" not in again.stdout and "recipe: train" not in again.stdout
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "recipe: data (" not in again.stdout and "recipe: train (" not in again.stdout

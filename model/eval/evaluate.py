@@ -161,7 +161,7 @@ class _Evaluator:
         v, f = compose.union_meshes(meshes)
         row = {"space": space, "sample": name, "reference_points": int(len(ref)), "faces": int(len(f)),
                **surface_metrics(v, f, ref, ref_normals, n=self.cfg.metric_samples, seed=self.cfg.fit.seed)}
-        if self.cfg.pictures:
+        if self.cfg.pictures and len(ref):  # no reference surface: the row says so (chamfer inf), no picture
             from model.generate.render import render_comparison_png
 
             stem = name.replace("/", "_")

@@ -88,7 +88,9 @@ def read_held_out(root: Path | str, verify_sha: bool = True) -> HeldOutSplit:
     for rec in _records(root, index, "clothing_udf", verify_sha,
                         lambda sid, n: is_held("garment", garment_object(sid)) or is_held("identity", n["identity"])):
         split.designs.setdefault(garment_object(rec.sample_id), rec)
-    for rec in _records(root, index, "shape_pairs", verify_sha, lambda _, n: is_held("identity", n["identity"])):
+    # the body samples' records (a garment sample's shape pairs hold garment points only)
+    for rec in _records(root, index, "shape_pairs", verify_sha,
+                        lambda _, n: is_held("identity", n["identity"]) and not n.get("garment")):
         split.shapes.setdefault((rec.labels["identity"], rec.labels["shape"]), rec)  # one body per (identity, shape)
     for rec in _records(root, index, "pose", verify_sha,
                         lambda _, n: any(is_held(label, n.get(label)) for label in ("identity", "garment", "pose"))):

@@ -51,6 +51,10 @@ class FieldsStageConfig:
         "draw the SDF/UDF query points on the query device (pipeline.fields.device_mix: a counter-based "
         "generator, the same points on CPU and GPU) instead of numpy's: GPU samples then stay on the card "
         "from the points to the finished fields", False)
+    gpu: bool = doc_field(
+        "in a CUDA run, sample on the GPU worker; false: on the CPU workers, in parallel with the drape and pose "
+        "stages that hold the GPU (on a many-core GPU machine the simulation is the bottleneck: fields queued "
+        "behind it on the one GPU worker waited for the whole pose stage)", True)
 
 
 def labels_of(body, garment: str | None = None, pose: str | None = None) -> dict[str, str | None]:
@@ -71,6 +75,9 @@ class Fields(Stage):
     inputs = ("canon", "bodies")
     dependencies = ("numpy", "torch", "warp-lang", "libigl")
     uses_gpu = True
+
+    def resources(self, cfg: FieldsStageConfig, device: str) -> dict[str, float]:
+        return super().resources(cfg, device) if cfg.gpu else {}
 
     def samples(self, cfg, upstream):
         bodies = [Sample(id=b, inputs={"bodies": (b,)}, params={"object": "body"}) for b in upstream["bodies"]]
