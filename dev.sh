@@ -5,6 +5,8 @@
 #                             verify its shards and print where the trained model is
 #   bash dev.sh test [ARGS]   set up, then run the test suite: python -m pytest [ARGS]
 #   bash dev.sh setup         set up only
+#   bash dev.sh blender VER   set up, then run the add-on's tests in Blender VER (bpy==VER in .venv-bpy-VER;
+#                             the default suite runs them in the main venv's bpy 5.0.1)
 #   bash dev.sh checkpoint    on a CUDA machine: the shipped checkpoint's recipe (checkpoints/recipe.sh:
 #                             the workflows/open_model.toml dataset, training with open_model_train.toml,
 #                             a bf16 export to checkpoints/open_model, its held-out evaluation, samples)
@@ -39,7 +41,15 @@ case "$cmd" in
          "$venv/bin/nabc" data outputs workflows/demo.toml train ;;
   test)  exec "$venv/bin/python" -m pytest "$@" ;;
   setup) echo "set up: $venv (activate with: source $venv/bin/activate)" ;;
+  blender)  # the add-on's tests in another Blender: bpy==VERSION in its own venv runs the sessions
+         version=${1:?"give a bpy version, e.g. bash dev.sh blender 4.2.0"}; shift
+         bvenv=.venv-bpy-$version
+         [ -x "$bvenv/bin/python" ] || "$py" -m venv "$bvenv"
+         "$bvenv/bin/python" -c "import bpy" 2>/dev/null ||
+           "$bvenv/bin/python" -m pip install -q "bpy==$version" "numpy<2"
+         NABC_TEST_BLENDER_PYTHON=$PWD/$bvenv/bin/python exec "$venv/bin/python" -m pytest -m blender \
+           tests/blender_addons "$@" ;;
   checkpoint)  # the shipped checkpoint's recipe (checkpoints/recipe.sh: it continues where it stopped)
          NABC="$venv/bin/nabc" exec bash checkpoints/recipe.sh "$@" ;;
-  *)     sed -n '2,15p' "$0"; exit 2 ;;
+  *)     sed -n '2,19p' "$0"; exit 2 ;;
 esac

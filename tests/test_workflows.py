@@ -60,3 +60,33 @@ def test_midgrid_holds_out_a_split_and_its_recipe_loads(tmp_path):
     assert counts == {"bodies": 24, "patterns": 216, "drape": 216, "pose": 216, "canon": 216, "fields": 240, "shards": 1}
     recipe = build_config(TrainConfig, _config_data(WORKFLOWS / "midgrid_train.toml"))
     assert recipe.model == ModelConfig() and recipe.clothing.steps > recipe.identity.steps
+
+
+def test_open_model_recipe_plans_every_type_and_trains_the_paper_size_networks(tmp_path):
+    """The shipped checkpoint's dataset (checkpoints/recipe.sh): 3 designs of each of the 9 types
+    on 2 bodies each, a held-out split, fields off the GPU worker; its training config the
+    paper-size networks with a relu clothing UDF."""
+    import dataclasses
+    from collections import Counter
+
+    import numpy as np
+
+    from core.config import build_config
+    from model.nets.model import ModelConfig
+    from model.train.config import TrainConfig
+    from pipeline.model_cli import _config_data
+    from pipeline.patterns import GARMENT_TYPES, sample_designs
+
+    wf = load_workflow(WORKFLOWS / "open_model.toml")
+    types = Counter(d.garment_type for d in sample_designs(wf.stages["patterns"].config.design_block(),
+                                                           np.random.default_rng(0)))
+    assert set(types) == set(GARMENT_TYPES) and set(types.values()) == {3}
+    held = wf.stages["shards"].config.held_out
+    assert held.identities > 0 and held.designs > 0 and not wf.stages["fields"].config.gpu
+    wf = dataclasses.replace(wf, run=dataclasses.replace(wf.run, root=str(tmp_path / "store"), device="cpu"))
+    counts = {s: r["to_run"] for s, r in run_workflow(wf, RunOptions(progress=False, dry_run=True))["stages"].items()}
+    assert counts == {"bodies": 12, "patterns": 54, "drape": 54, "pose": 54, "canon": 54, "fields": 66, "shards": 1}
+    recipe = build_config(TrainConfig, _config_data(WORKFLOWS / "open_model_train.toml"))
+    paper = ModelConfig()
+    assert recipe.model.identity == paper.identity and recipe.model.clothing.hidden == paper.clothing.hidden
+    assert recipe.model.clothing.activation == "relu" and recipe.compile == "off"

@@ -19,6 +19,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
 NABC = Path(sys.executable).parent / "nabc"
+#: the Python whose `bpy` runs the sessions: this one, or another Blender's (`bash dev.sh blender 4.2.0`)
+BLENDER_PYTHON = os.environ.get("NABC_TEST_BLENDER_PYTHON") or sys.executable
 ADDON_MODULE = "bl_ext.user_default.neural_abc"
 
 _PRELUDE = '''
@@ -63,6 +65,10 @@ try:
 _EPILOGUE = '''
 finally:
     save()
+# Done: leave without Python's finalisation. bpy 4.2 as a module segfaults there (exit -11 after
+# every operator had run and OUT was saved); Blender itself exits its own way.
+sys.stdout.flush(); sys.stderr.flush()
+os._exit(0)
 '''
 
 
@@ -82,7 +88,7 @@ def run_session(tmp_path: Path, addon_zip: Path, body: str, nabc: Path | str = N
                 "BLENDER_USER_SCRIPTS": str(user / "scripts"), "BLENDER_USER_EXTENSIONS": str(user / "extensions"),
                 **(env or {})}
     work, result = tmp_path / "work", tmp_path / "result.json"
-    proc = subprocess.run([sys.executable, str(script), str(addon_zip), str(nabc), str(work), str(result)],
+    proc = subprocess.run([BLENDER_PYTHON, str(script), str(addon_zip), str(nabc), str(work), str(result)],
                           cwd=tmp_path, env=full_env, capture_output=True, text=True, timeout=timeout, check=False)
     if proc.returncode != 0 or not result.is_file():
         raise SessionError(f"Blender session failed (exit {proc.returncode}):\n{proc.stdout[-4000:]}\n"

@@ -14,7 +14,7 @@ import pytest
 
 from pipeline.blender.addon_package import ADDON_DIR, build_addon_zip
 
-from .blender_session import ADDON_MODULE, run_session
+from .blender_session import ADDON_MODULE, BLENDER_PYTHON, run_session
 
 pytestmark = pytest.mark.blender
 
@@ -23,8 +23,14 @@ OPERATORS = ("body_create", "body_read", "programs_load", "design_reset", "garme
 
 
 def _blender_ext_cli() -> Path:
-    """Blender's own extension command (`blender --command extension`), shipped inside the bpy wheel."""
-    root = Path(importlib.util.find_spec("bpy").origin).parent
+    """Blender's own extension command (`blender --command extension`), shipped inside the bpy wheel
+    of the Blender the sessions run (BLENDER_PYTHON)."""
+    if BLENDER_PYTHON == sys.executable:
+        origin = importlib.util.find_spec("bpy").origin
+    else:
+        origin = subprocess.run([BLENDER_PYTHON, "-c", "import importlib.util; print(importlib.util.find_spec('bpy').origin)"],
+                                capture_output=True, text=True, check=True, timeout=60).stdout.strip()
+    root = Path(origin).parent
     found = sorted(root.glob("*/scripts/addons_core/bl_pkg/cli/blender_ext.py"))
     assert found, f"no blender_ext.py under {root}"
     return found[-1]
@@ -46,7 +52,7 @@ def test_zip_is_reproducible_and_has_the_manifest_at_its_root(addon_zip, tmp_pat
 
 
 def test_blenders_validator_accepts_the_package(addon_zip):
-    proc = subprocess.run([sys.executable, str(_blender_ext_cli()), "validate", str(addon_zip)],
+    proc = subprocess.run([BLENDER_PYTHON, str(_blender_ext_cli()), "validate", str(addon_zip)],
                           capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Success" in proc.stdout

@@ -117,3 +117,13 @@ def test_clothing_udf_record_around_its_body(mean_body, skirt):
     uniform = rec["points"][rec["group"] == UNIFORM]
     assert uniform[:, 2].max() > skirt.vertices[:, 2].max() + 0.3  # reaches the head, above the skirt
     assert uniform[:, 2].min() < skirt.vertices[:, 2].min() - 0.3  # and the feet
+
+
+def test_fields_can_leave_the_gpu_worker_to_the_simulation():
+    """[stages.fields] gpu = false: in a CUDA run the samples ask for no GPU (the CPU workers take
+    them while drape and pose hold the GPU); by default they take the GPU worker."""
+    from pipeline.fields.stage import Fields, FieldsStageConfig
+
+    assert Fields().resources(FieldsStageConfig(), "cuda") == {"GPU": 1}
+    assert Fields().resources(FieldsStageConfig(gpu=False), "cuda") == {}
+    assert Fields().resources(FieldsStageConfig(), "cpu") == {}
