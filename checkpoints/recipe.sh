@@ -5,10 +5,10 @@
 #
 #   bash checkpoints/recipe.sh [SECONDS]      work for at most SECONDS (default: no limit), then stop
 #
-# Steps, each skipped where its output is complete:
+# Steps, each skipped where its output is complete (and newer than its input):
 #   1. data     nabc data run $WORKFLOW (bodies, patterns, drape, pose, canon, fields, shards; no rig)
-#   2. train    nabc model train <dataset> $TRAIN_DIR --config $TRAIN_CONFIG (resumes from checkpoints)
-#   3. export   nabc model export $TRAIN_DIR $MODEL_OUT --bf16
+#   2. train    nabc model train <dataset> $TRAIN_DIR/<dataset key> --config $TRAIN_CONFIG (resumes from checkpoints)
+#   3. export   nabc model export $TRAIN_DIR/<dataset key> $MODEL_OUT --bf16
 #   4. eval     nabc model eval $MODEL_OUT <dataset> --out $MODEL_OUT/eval (the held-out split)
 #   5. samples  nabc model generate $MODEL_OUT $MODEL_OUT/samples/garment_K (identity 0 in 3 designs)
 # A step cut off by SECONDS is resumed by the next call: the DAG skips finished samples and training
@@ -47,7 +47,8 @@ collect() {  # what a call hands back: the logs, the run reports, the model once
   [ -f "$model_out/model.safetensors" ] && cp "$model_out/model.safetensors" "$OUT/"
   local root; root=$(python3 -c "import sys,tomllib; print(tomllib.load(open(sys.argv[1],'rb'))['run']['root'])" "$workflow")
   tar -czf "$OUT/recipe.tar.gz" --exclude=model.safetensors --exclude=checkpoints \
-    "$logs" $(ls -d "$root/_runs" "$model_out" "$train_dir"/{curves.png,history.json,train_config.json} 2>/dev/null) 2>/dev/null
+    "$logs" $(ls -d "$root/_runs" "$model_out" "${run:-/nonexistent}"/{curves.png,history.json,train_config.json} \
+    2>/dev/null) 2>/dev/null
 }
 
 run_step() {  # name command...: run it within the time left; 3 when cut off
@@ -83,31 +84,33 @@ if [ -z "$(dataset)" ]; then
   if [ -z "$(dataset)" ]; then echo "recipe: data: no dataset (rc $rc); see $logs/data.log"; finish 1; fi
 fi
 ds=$(dataset)
+run=$train_dir/$(basename "$(dirname "$ds")")  # one training per dataset (its shards key)
 echo "recipe: dataset $ds"
 
 # 2. train: done once the trainer wrote its model files after the last stage.
-if [ ! -f "$train_dir/model.json" ] || [ -f "$logs/train.partial" ]; then
+if [ ! -f "$run/model.json" ] || [ -f "$run.partial" ]; then
   config=(); [ -n "$train_config" ] && config=(--config "$train_config")
-  touch "$logs/train.partial"
-  run_step train "${nabc[@]}" model train "$ds" "$train_dir" "${config[@]}" --device "$device" --no-progress
+  touch "$run.partial"
+  run_step train "${nabc[@]}" model train "$ds" "$run" "${config[@]}" --device "$device" --no-progress
   rc=$?
   [ "$rc" -eq 0 ] || finish "$rc"
-  rm -f "$logs/train.partial"
+  rm -f "$run.partial"
 fi
 
-# 3. export (bf16: the form that ships)
-if [ ! -f "$model_out/model.json" ]; then
-  run_step export "${nabc[@]}" model export "$train_dir" "$model_out" --bf16 || finish $?
+# 3. export (bf16: the form that ships); again when the trained model is newer than the export
+newer() { [ ! -f "$2" ] || [ "$1" -nt "$2" ]; }  # file $1 is newer than $2, or $2 is missing
+if newer "$run/model.safetensors" "$model_out/model.safetensors"; then
+  run_step export "${nabc[@]}" model export "$run" "$model_out" --bf16 || finish $?
 fi
 
-# 4. held-out evaluation
-if [ ! -f "$model_out/eval/eval.json" ]; then
+# 4. held-out evaluation (of the export as it is now)
+if newer "$model_out/model.safetensors" "$model_out/eval/eval.json"; then
   run_step eval "${nabc[@]}" model eval "$model_out" "$ds" --device "$device" --out "$model_out/eval" \
     "${eval_args[@]}" || finish $?
 fi
 
 # 5. samples: the first training identity in three training designs (spread over the list), T pose
-if [ ! -f "$model_out/samples/.done" ]; then
+if newer "$model_out/model.safetensors" "$model_out/samples/.done"; then
   designs=$(python3 -c "import json, sys; n = len(json.load(open(sys.argv[1]))['garments'])
 print(*sorted({0, n // 3, 2 * n // 3}))" "$model_out/model.json")
   for k in $designs; do

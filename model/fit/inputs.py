@@ -2,8 +2,10 @@
 they come, mapped into our frame (metres, right-handed, Z up, -Y forward, soles at z = -0.819 m)
 by measured extents, never by assuming a frame. Every decision goes into `FitInput.report`.
 
-Scans (`load_scan`): meshes (.ply with faces, .obj, .glb / .gltf) and point clouds (.ply without
-faces, .npy (N, 3) or (N, 6) with normals, .xyz text). Steps:
+Scans (`load_scan`): meshes (.ply with faces, .obj, .stl, .off, .glb / .gltf) and point clouds (.ply
+without faces, .npy (N, 3) or (N, 6) with normals, .xyz text). PLY, OBJ and glTF go through our
+readers (PLY's per-vertex normals, OBJ's line-level errors, glTF's skins at their static pose);
+STL, OFF and PLY variants our reader refuses go through trimesh. Steps:
 1. read; drop non-finite rows (and the faces that use them); refuse what is left empty;
 2. up = the axis of largest robust extent (0.1-99.9 % quantiles), its sign from occupancy: the
    upper half of a standing person (torso, head, arms) fills more voxels than the lower (legs);
@@ -176,6 +178,26 @@ def _read_glb(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
             normals)
 
 
+def _read_with_trimesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (V, 3), faces (F, 3), F may be 0) of a mesh file in a format trimesh reads: STL,
+    OFF, and PLY variants our reader does not know. An STL's corners are merged into shared
+    vertices (it stores each triangle apart); other files keep their vertices as stored."""
+    import trimesh
+
+    if not path.is_file():
+        raise FitInputError(f"{path}: no such file")
+    try:
+        loaded = trimesh.load(path, process=path.suffix.lower() == ".stl")
+    except Exception as e:  # noqa: BLE001 (trimesh raises many kinds for a damaged or unknown file)
+        raise FitInputError(f"{path}: unreadable ({type(e).__name__}: {e}); re-export it as binary PLY, OBJ, "
+                            "STL or GLB") from None
+    if isinstance(loaded, trimesh.Scene):
+        loaded = loaded.to_geometry()
+    faces = getattr(loaded, "faces", None)
+    return (np.asarray(loaded.vertices, np.float64).reshape(-1, 3),
+            np.zeros((0, 3), np.int64) if faces is None else np.asarray(faces, np.int64).reshape(-1, 3))
+
+
 def _read_columns(path: Path, a: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """(points, normals or None) from an (N, 3+) table: columns 3-5 are normals if of unit length."""
     if a.ndim != 2 or a.shape[1] < 3:
@@ -185,18 +207,38 @@ def _read_columns(path: Path, a: np.ndarray) -> tuple[np.ndarray, np.ndarray | N
     return a[:, :3].astype(np.float64), (n.astype(np.float64) if unit else None)
 
 
+def _read_ply_scan(path: Path) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, str]:
+    """A PLY by our reader (it keeps the per-vertex normals, which the fit uses), else by trimesh
+    (big-endian, faces with more properties than their list, ...); our reader's error when
+    neither can read it."""
+    from core.meshio import MeshFileError, read_ply
+
+    try:
+        v, f, attrs = read_ply(path)
+    except MeshFileError as ours:
+        if not path.is_file():
+            raise
+        try:
+            v, f = _read_with_trimesh(path)
+        except FitInputError:
+            raise ours from None
+        return v, (f if len(f) else None), None, f"ply {'mesh' if len(f) else 'point cloud'} (read by trimesh)"
+    n = np.stack([attrs[k] for k in ("nx", "ny", "nz")], 1) if all(k in attrs for k in ("nx", "ny", "nz")) else None
+    return v, (f if len(f) else None), n, "ply mesh" if len(f) else "ply point cloud"
+
+
 def read_scan_file(path: Path | str) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, str]:
     """(vertices (V, 3) input units, faces (F, 3) or None, normals (V, 3) or None, format name)."""
     from core.gltf import GltfError
-    from core.meshio import MeshFileError, read_ply
+    from core.meshio import MeshFileError
 
     path, ext = Path(path), Path(path).suffix.lower()
     try:
         if ext == ".ply":
-            v, f, attrs = read_ply(path)
-            n = np.stack([attrs[k] for k in ("nx", "ny", "nz")], 1) if all(k in attrs for k in ("nx", "ny", "nz")) \
-                else None
-            return v, (f if len(f) else None), n, "ply mesh" if len(f) else "ply point cloud"
+            return _read_ply_scan(path)
+        if ext in (".stl", ".off"):
+            v, f = _read_with_trimesh(path)
+            return v, (f if len(f) else None), None, f"{ext[1:]} mesh (read by trimesh)"
         if ext == ".obj":
             v, f = _read_obj(path)
             return v, (f if len(f) else None), None, "obj mesh" if len(f) else "obj point cloud"
@@ -211,15 +253,16 @@ def read_scan_file(path: Path | str) -> tuple[np.ndarray, np.ndarray | None, np.
             v, n = _read_columns(path, a)
             return v, None, n, "xyz point cloud"
     except (MeshFileError, GltfError) as e:
-        raise FitInputError(f"{e}; re-export the scan as binary or ASCII PLY, OBJ or GLB") from None
+        raise FitInputError(f"{e}; re-export the scan as binary or ASCII PLY, OBJ, STL or GLB") from None
     except (OSError, ValueError) as e:
         if isinstance(e, FitInputError):
             raise
         raise FitInputError(f"{path}: cannot read: {e}") from None
     if ext in (".png", ".tif", ".tiff", ".exr", ".pgm"):
         raise FitInputError(f"{path}: an image is read as a depth map, which needs --intrinsics fx fy cx cy (and "
-                            "--mask or --max-depth); a scan is a .ply, .obj, .glb, .gltf, .npy or .xyz file")
-    raise FitInputError(f"{path}: unknown scan format {ext!r}; pass a .ply, .obj, .glb, .gltf, .npy or .xyz file")
+                            "--mask or --max-depth); a scan is a .ply, .obj, .stl, .off, .glb, .gltf, .npy or .xyz file")
+    raise FitInputError(f"{path}: unknown scan format {ext!r}; pass a .ply, .obj, .stl, .off, .glb, .gltf, .npy or "
+                        ".xyz file")
 
 
 def _drop_nonfinite(v, f, n):
@@ -398,7 +441,7 @@ def load_scan(path: Path | str, *, units: str | None = None, up=None, facing=Non
     """A clothed scan in our frame (see the module docstring for the steps).
 
     Args:
-        path: .ply (mesh or point cloud), .obj, .glb / .gltf, .npy (N, 3) / (N, 6), .xyz.
+        path: .ply (mesh or point cloud), .obj, .stl, .off, .glb / .gltf, .npy (N, 3) / (N, 6), .xyz.
         units: "m" | "cm" | "mm" or None (detected from the height).
         up, facing: file axes ("y", "-z", ... or 3-vectors) or None (detected, see the report).
         max_points: subsample above this (area-weighted for meshes, uniform for clouds), `seed`ed.

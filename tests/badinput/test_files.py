@@ -351,6 +351,12 @@ def test_scans_and_depth_maps(tmp_path):
     _write(tmp_path / "quad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
     with pytest.raises(FitInputError, match=r"quad\.obj: line 4: face .* outside 1\.\.3"):
         load_scan(tmp_path / "quad.obj")
+    _write(tmp_path / "cut.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n")  # trimesh's formats keep our message
+    with pytest.raises(FitInputError, match=r"cut\.off: unreadable .*re-export it as binary PLY"):
+        load_scan(tmp_path / "cut.off")
+    _write(tmp_path / "cut.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0\nendloop\n")
+    with pytest.raises(FitInputError, match=r"cut\.stl: "):
+        load_scan(tmp_path / "cut.stl")
     Image.fromarray(np.zeros((20, 30, 3), np.uint8)).save(tmp_path / "photo.png")
     with pytest.raises(FitInputError, match=r"photo\.png: 8-bit RGB PNG.*16-bit greyscale"):
         load_depth(tmp_path / "photo.png", intrinsics=(30, 30, 15, 10))

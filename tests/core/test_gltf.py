@@ -251,7 +251,6 @@ def test_gltf_json_with_a_data_uri_or_a_bin_file(tmp_path):
         read_glb(tmp_path / "c.gltf")
 
 
-@pytest.mark.skipif(importlib.util.find_spec("trimesh") is None, reason="needs trimesh")
 def test_a_trimesh_box_reads_back(tmp_path):
     import trimesh
 

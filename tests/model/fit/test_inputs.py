@@ -99,6 +99,36 @@ def test_b_obj_in_millimetres_z_up_with_a_quad_and_negative_indices(tmp_path, bo
     np.testing.assert_array_equal(_cycles(fit.faces), _cycles(f))
 
 
+def test_stl_off_and_ply_variants_read_through_trimesh(tmp_path, body):
+    """Files from other tools: a binary STL in millimetres (every triangle apart: its corners are
+    merged back into the body's vertices), an OFF in metres Y up, and two PLY variants our reader
+    refuses, which trimesh reads: big-endian binary, and faces with a property after their list."""
+    import struct
+
+    import trimesh
+
+    v, f = body
+    yup = np.stack([v[:, 0], v[:, 2], -v[:, 1]], 1)
+    trimesh.Trimesh(v * 1000, f, process=False).export(tmp_path / "scan.stl")
+    (tmp_path / "scan.off").write_text("OFF\n" + f"{len(v)} {len(f)} 0\n" + "".join(f"{x} {y} {z}\n" for x, y, z in yup)
+                                       + "".join(f"3 {a} {b} {c}\n" for a, b, c in f))
+    head = ("ply\nformat {} 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face {}\nproperty list uchar int vertex_indices\n{}end_header\n")
+    (tmp_path / "big_endian.ply").write_bytes(
+        head.format("binary_big_endian", len(v), len(f), "").encode() + (v * 100).astype(">f4").tobytes()
+        + b"".join(struct.pack(">Biii", 3, *tri) for tri in f))
+    (tmp_path / "face_flags.ply").write_text(
+        head.format("ascii", len(v), len(f), "property uchar flags\n") + "".join(f"{x} {y} {z}\n" for x, y, z in v * 100)
+        + "".join(f"3 {a} {b} {c} 1\n" for a, b, c in f))
+    for name, units, up in (("scan.stl", "mm", "+z"), ("scan.off", "m", "+y"), ("big_endian.ply", "cm", "+z"),
+                            ("face_flags.ply", "cm", "+z")):
+        fit = load_scan(tmp_path / name)
+        r = fit.report
+        assert (r["units"]["value"], r["up"]["value"], "trimesh" in r["format"]) == (units, up, True), (name, r)
+        assert len(fit.points) == len(v) and len(fit.faces) == len(f), name
+        assert np.abs(np.sort(centred(fit.points), 0) - np.sort(centred(v), 0)).max() < 1e-3, name
+
+
 def test_glb_metres_y_up_in_a_translated_node(tmp_path, body):
     v, f = body
     w = GlbWriter()
@@ -276,7 +306,7 @@ def _bad_cases(tmp_path, body, depth_files):
                         "depth.png", "--depth-scale"),
         "mask size": (lambda: load_depth(root / "depth.png", intrinsics=K, mask=tmp_path / "small_mask.png"),
                       "small_mask.png", "mask of the depth map's size"),
-        "unknown format": (lambda: load_scan(tmp_path / "nan.stl"), "nan.stl", ".ply, .obj"),
+        "unknown format": (lambda: load_scan(tmp_path / "nan.3ds"), "nan.3ds", ".ply, .obj, .stl"),
         "no points": (lambda: load_scan(_saved(tmp_path / "none.npy", np.zeros((0, 3)))), "none.npy", "0 points"),
         "all-nan depth": (lambda: load_depth(_saved(tmp_path / "nan_depth.npy", np.full((SIZE[1], SIZE[0]), np.nan)),
                                              intrinsics=K), "nan_depth.npy", "0 person pixels"),
