@@ -66,6 +66,7 @@ def test_a_world_that_explodes_is_named_with_its_phase_and_frame(boxes, small_bo
     assert res.metrics["sew_frames"] == 1 and res.metrics["settle_frames"] == 0
 
 
+@pytest.mark.slow  # 16 s (the default suite's 15-minute bar); the drape's batches keep their default-suite test
 def test_poses_of_two_garments_in_one_model_equal_each_garment_posed_alone(drapes, small_body):
     from model.body.poses import named_pose
     from pipeline.sim import pose_garment

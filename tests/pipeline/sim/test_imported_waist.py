@@ -8,6 +8,7 @@ import dataclasses
 import json
 
 import numpy as np
+import pytest
 
 from pipeline.sim import DrapeConfig, QualityThresholds
 
@@ -31,6 +32,7 @@ def _unlabelled_skirt_file(tmp_path, small_body, body_model):
     return path, joints
 
 
+@pytest.mark.slow  # 20 s, two drapes (the default suite's 15-minute bar)
 def test_an_unlabelled_imported_skirt_hangs_from_its_waist(tmp_path, small_body, body_model):
     from model.body.spaces import POSE_JOINTS
     from pipeline.patterns import imported_box_mesh, landmarks_from_joints
