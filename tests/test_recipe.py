@@ -85,4 +85,4 @@ def test_the_recipe_runs_every_step_and_resumes_a_call_cut_off(tmp_path):
     assert any(n.endswith("eval/eval.json") for n in names) and any(n.endswith("train.log") for n in names)
     again = recipe(env)  # everything complete: every step skipped
     assert again.returncode == 0, again.stdout + again.stderr
-    assert "recipe: data (" not in again.stdout and "recipe: train (" not in again.stdout
+    assert not [step for step in ("data", "train", "export", "eval") if f"recipe: {step} (" in again.stdout], again.stdout
