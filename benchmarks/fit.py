@@ -118,42 +118,28 @@ def _summary(rows: list[dict]) -> dict:
 MODES = ("clothed", "body_only")
 
 
-def fit_modes(model, body, data, terms, steps: tuple[int, int, int], refine: int, resolution: int,
+def fit_modes(model, body, data, steps: tuple[int, int, int], refine: int, resolution: int,
               reference: np.ndarray | None = None, out: Path | None = None) -> dict[str, dict]:
     """Fit one input (`model.fit.FitInput`) with the clothing space and with the body alone at
-    the same step budget, each refined too when refine > 0 (a layer over the fit, reported
-    apart): {mode: {"seconds", metrics...}} against `reference` points (default: the input).
-    out: write each fit's `nabc model fit` folder as out/<mode>."""
-    import dataclasses
-    import time
+    the same step budget (`model.fit.run.fit_input`, as `nabc model fit` runs it), each refined
+    too when refine > 0 (a layer over the fit, reported apart): {mode: {"seconds", metrics...}}
+    against `reference` points (default: the input). out: write each fit's `nabc model fit`
+    folder as out/<mode>."""
+    from model.fit.optimise import FitConfig
+    from model.fit.outputs import input_frames, write_fit
+    from model.fit.run import fit_input
 
-    from model.fit.optimise import FitConfig, fit_meshes, fit_points
-    from model.fit.outputs import fit_metrics, input_frames, write_fit
-    from model.fit.refine import RefineConfig, refine_meshes
-
-    frames = input_frames(data) if reference is None else None
     rows = {}
     for mode in MODES:
-        started = time.monotonic()
         cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), steps)))
-        if terms is not None:  # a depth camera sees the person's front
-            cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
-        res = fit_points(model, body, data.points, cfg, depth=terms)
-        fit = fit_meshes(model, body, res, resolution, clothing=mode == "clothed")
-        rows[mode] = {"seconds": time.monotonic() - started,
-                      **fit_metrics(fit.body, fit.garment, data, reference, frames=frames)}
-        refined = None
-        if refine:
-            started = time.monotonic()
-            b, g, rep = refine_meshes(fit.body, fit.garment, data.points, RefineConfig(steps=refine),
-                                      depth=terms, camera=data.camera)
-            rows[f"{mode}_refined"] = {"seconds": rows[mode]["seconds"] + time.monotonic() - started,
-                                       **fit_metrics(b, g, data, reference, frames=frames)}
-            refined = (b, g, {**rep, "after": rows[f"{mode}_refined"]})
+        run = fit_input(model, body, data, cfg, resolution=resolution, refine=refine, reference=reference)
+        rows[mode] = {"seconds": run.seconds, **run.metrics}
+        if run.refined is not None:
+            rows[f"{mode}_refined"] = {"seconds": run.seconds + run.refined[2]["seconds"], **run.refined[2]["after"]}
         if out is not None:
-            write_fit(out / mode, data, res, fit.body, fit.garment, rows[mode],
-                      {"body_only": mode == "body_only", "steps": dict(cfg.steps)}, refined=refined,
-                      pushed_out=fit.pushed_out, frames=frames if frames is not None else input_frames(data))
+            write_fit(out / mode, data, run.result, run.meshes.body, run.meshes.garment, run.metrics,
+                      {"body_only": mode == "body_only", "steps": dict(run.cfg.steps)}, refined=run.refined,
+                      pushed_out=run.meshes.pushed_out, frames=run.frames or input_frames(data))
     return rows
 
 
@@ -164,7 +150,6 @@ def synthetic_rows(model, body, args, rng: np.random.Generator) -> dict[str, dic
     from PIL import Image
 
     from model.fit import load_depth, load_scan
-    from model.fit.depth_terms import DepthTerms
 
     rows = {kind: {} for kind in args.inputs}
     with tempfile.TemporaryDirectory() as tmp:
@@ -177,14 +162,12 @@ def synthetic_rows(model, body, args, rng: np.random.Generator) -> dict[str, dic
                     # the loader re-centres the scan (a first placement guess): the same map takes
                     # the clean ground truth (in the file's units and axes) into the fit's frame
                     gt_file = np.stack([gt[:, 0], gt[:, 2], -gt[:, 1]], 1) * 100.0
-                    terms = None
                 else:
                     depth_mm, mask, gt_file = as_depth_map(gt, rng)
                     Image.fromarray(depth_mm).save(Path(tmp) / "depth.png")
                     data = load_depth(Path(tmp) / "depth.png", intrinsics=DEPTH_K, mask=mask)
-                    terms = DepthTerms.from_input(data)
                 gt_here = gt_file @ data.to_ours[:3, :3].T + data.to_ours[:3, 3]
-                for mode, row in fit_modes(model, body, data, terms, args.steps, args.refine, args.resolution,
+                for mode, row in fit_modes(model, body, data, args.steps, args.refine, args.resolution,
                                            gt_here).items():
                     rows[kind].setdefault(mode, []).append({"sample": sid, **row})
     return rows
@@ -222,7 +205,6 @@ def print_fetch(entries: list[dict], data: Path) -> None:
 def real_rows(model, body, args) -> tuple[dict[str, dict[str, dict]], list[str], dict[str, str]]:
     """({input name: {mode: row}}, names whose file is missing, {name: the reader's refusal})."""
     from model.fit import FitInputError, load_depth, load_scan
-    from model.fit.depth_terms import DepthTerms
 
     rows, missing, refused = {}, [], {}
     for e in read_manifest(Path(args.real)):
@@ -232,17 +214,16 @@ def real_rows(model, body, args) -> tuple[dict[str, dict[str, dict]], list[str],
             continue
         try:
             if e["kind"] == "scan":
-                data, terms = load_scan(path, **opts), None
+                data = load_scan(path, **opts)
             else:
                 if "mask" in opts:
                     opts["mask"] = Path(args.data) / opts["mask"]
                 data = load_depth(path, **{k: tuple(v) if isinstance(v, list) else v for k, v in opts.items()})
-                terms = DepthTerms.from_input(data)
         except FitInputError as exc:  # a refusal is a result too: the reader says why
             refused[e["name"]] = str(exc)
             continue
         out = Path(args.out) / e["name"] if args.out else None
-        rows[e["name"]] = fit_modes(model, body, data, terms, args.steps, args.refine, args.resolution, out=out)
+        rows[e["name"]] = fit_modes(model, body, data, args.steps, args.refine, args.resolution, out=out)
     return rows, missing, refused
 
 

@@ -337,18 +337,14 @@ def fit(
     take it), fit.json (how the input was read; the metrics: chamfer both ways in cm, normal
     consistency, F@1cm, and for depth maps the silhouette IoU and the depth error in the mask),
     fit.png, and for depth maps residual.png. The folder appears only when the fit is complete."""
-    import dataclasses
-    import time
-
     import torch
 
     from model.body import BodyModel
     from model.fit import FitInputError, load_depth, load_scan
-    from model.fit.depth_terms import DepthTerms
-    from model.fit.optimise import FitConfig, fit_meshes, fit_points
-    from model.fit.outputs import fit_metrics, input_frames, write_fit
+    from model.fit.optimise import FitConfig
+    from model.fit.outputs import write_fit
     from model.fit.progress import FitProgress
-    from model.fit.refine import RefineConfig, refine_meshes
+    from model.fit.run import fit_input
     from model.train.checkpoint import CheckpointError, load_model
 
     is_depth = intrinsics is not None
@@ -365,32 +361,19 @@ def fit(
                                     "needs --intrinsics fx fy cx cy")
             data = load_scan(input, units=units, up=up, facing=facing)
         cfg = FitConfig(clothing=not body_only, steps=dict(zip(("rigid", "body", "clothed"), steps)), seed=seed)
-        terms = DepthTerms.from_input(data) if is_depth else None
-        if is_depth:  # a depth camera sees the person's front: no turned-round candidate
-            cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
-        started = time.monotonic()
-        body = BodyModel()
-        result = fit_points(model, body, data.points, cfg, depth=terms, progress=FitProgress(enabled=progress))
-        meshes = fit_meshes(model, body, result, resolution, clothing=not body_only)
-        seconds = time.monotonic() - started
-        frames = input_frames(data)  # the input's normals and spacings: shared by every metric and picture
-        metrics = fit_metrics(meshes.body, meshes.garment, data, frames=frames)
-        refined = None
-        if refine:
-            started = time.monotonic()
-            rb, rg, rep = refine_meshes(meshes.body, meshes.garment, data.points, RefineConfig(steps=refine, seed=seed),
-                                        depth=terms, camera=data.camera)
-            refined = (rb, rg, {**rep, "seconds": round(time.monotonic() - started, 2), "after": fit_metrics(rb, rg, data, frames=frames)})
+        run = fit_input(model, BodyModel(), data, cfg, resolution=resolution, refine=refine, seed=seed,
+                        progress=FitProgress(enabled=progress))
     except (CheckpointError, FitInputError, ValueError, OSError) as exc:
         _fail(str(exc))
     folder = out or input.parent / f"{input.stem}_fit"
-    write_fit(folder, data, result, meshes.body, meshes.garment, metrics,
-              {"seconds": round(seconds, 2), "body_only": body_only, "steps": dict(cfg.steps), "threads": threads},
-              refined=refined, pushed_out=meshes.pushed_out, frames=frames)
+    metrics, refined = run.metrics, run.refined
+    write_fit(folder, data, run.result, run.meshes.body, run.meshes.garment, metrics,
+              {"seconds": round(run.seconds, 2), "body_only": body_only, "steps": dict(cfg.steps), "threads": threads},
+              refined=refined, pushed_out=run.meshes.pushed_out, frames=run.frames)
     for key in ("units", "up", "facing"):  # how the input was read: the normalisation is explicit
         if isinstance(data.report.get(key), dict):
             typer.echo(f"{key}: {data.report[key].get('value')} ({data.report[key].get('decided_by', '')})")
-    typer.echo(f"fit: {_fit_line(metrics)}, {seconds:.0f} s")
+    typer.echo(f"fit: {_fit_line(metrics)}, {run.seconds:.0f} s")
     if refined is not None:
         typer.echo(f"refined ({refine} steps): {_fit_line(refined[2]['after'])}, {refined[2]['seconds']:.0f} s")
     typer.echo(f"files in {folder}")
