@@ -321,7 +321,7 @@ def fit(
     depth_scale: Annotated[Optional[float], typer.Option(help="depth maps: metres per stored unit (PNG default 0.001)")] = None,
     max_depth: Annotated[Optional[float], typer.Option(help="depth maps without a mask: keep pixels closer (m)")] = None,
     body_only: Annotated[bool, typer.Option(help="fit the body alone (no clothing space): the baseline")] = False,
-    steps: Annotated[tuple[int, int, int], typer.Option(help="optimiser steps of the rigid, body and clothed stages")] = (100, 150, 150),
+    steps: Annotated[tuple[int, int, int], typer.Option(help="optimiser steps of the rigid, body and clothed stages")] = (100, 150, 120),
     refine: Annotated[int, typer.Option(min=0, help="steps of the non-rigid refinement of the fitted meshes toward the "
                                                     "input (0: none); writes fit_refined_*")] = 0,
     resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,

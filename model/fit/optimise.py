@@ -7,9 +7,11 @@ Unknowns: a global yaw, translation and scale; the pose theta (20, 3) rad; the s
 (sigmoid-parametrised, so it stays in [0, 1]); the identity code z_i; the clothing code z_c.
 Stages (step budgets, never seconds):
 1. `rigid`: yaw, translation and scale only (body at the mean shape), from each of
-   `yaw_candidates` (the input as read and turned round) and each of `start_poses`; each yaw's
-   best start goes through the first `candidate_steps` of the body stage, the best one kept;
-2. `body`: + pose and shape;
+   `yaw_candidates` (the input as read and turned round) and each of `start_poses`; after
+   `start_steps` only each yaw's best start goes on, and it goes through the first
+   `candidate_steps` of the body stage, the best one kept;
+2. `body`: + pose and shape (in a clothed fit without the pose-dependent displacement, whose
+   skinning weights then stay fixed: the clothed stage adds it);
 3. `clothed`: + both codes (skipped with `clothing=False`: the body-only baseline), the clothing
    code starting from the trained design that best explains the placed scan (`design_start`).
 Each step deforms samples of the current canonical surfaces (re-extracted every
@@ -40,7 +42,7 @@ from model.generate import compose
 from model.nets.model import FourSpaceModel
 
 STAGES = ("rigid", "body", "clothed")
-DEFAULT_STEPS = {"rigid": 100, "body": 150, "clothed": 150}
+DEFAULT_STEPS = {"rigid": 100, "body": 150, "clothed": 120}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -60,17 +62,19 @@ class FitConfig:
     `field_points` at their defaults, 3,000 and 3,000 against 4,000, 4,000, 200-step stages
     and the field at every scan point took a 108k-face scan's clothed fit from 72.7 to 44.6 s
     (one thread) at the same chamfer (1.035 and 1.037 cm)."""
-    reextract_every: int = 50
-    """Steps between re-extractions of the canonical surfaces in the `clothed` stage."""
+    reextract_every: int = 40
+    """Steps between re-extractions of the canonical surfaces in the `clothed` stage (the chamfer
+    drops at each: 120 steps with 40 between fitted three real scans as well as 150 with 50)."""
     resolution: int = 64
     """Extraction grid of the canonical surfaces while fitting."""
     covered_distance: float = 0.02
     """Body samples closer than this (m) to the canonical garment count as covered (invisible)."""
     field_weight: float = 1.0
     """Weight of the unified-field term at the canonicalised scan points."""
-    field_points: int = 1000
+    field_points: int = 500
     """Of a step's scan points, how many the unified-field term is evaluated at (the first ones
-    of the step's random draw)."""
+    of the step's random draw). 500 against 1,000: 1 s less of a 30 s fit, the chamfer of three
+    real scans within 0.03 cm."""
     code_prior_weight: float = 1e-2
     """Weight of ||z - z_mean||^2 (both codes)."""
     pose_prior_weight: float = 1e-3
@@ -84,10 +88,15 @@ class FitConfig:
     """Named poses (`model.body.poses`) the rigid stage starts from at each yaw; per yaw the
     start with the lowest rigid loss goes on to the body-stage probe. From the rest pose alone
     a person with raised arms was fitted turned round and twisted, the arms never raised."""
-    candidate_steps: int = 40
+    start_steps: int = 25
+    """Rigid steps every start gets before each yaw's best start is chosen (only it takes the rest
+    of the rigid budget). The rigid losses settle by then: on four real scans the order of the
+    starts at step 25 was the order at step 100, and the losers' 75 steps were a tenth of a fit."""
+    candidate_steps: int = 20
     """Body-stage steps each yaw's best start gets before the choice between the yaws: the rigid
     stage compares bodies whose pose has not moved yet. (On the raised-arms frame that was
-    fitted turned round, these steps alone did not fix it; the start poses did.)"""
+    fitted turned round, these steps alone did not fix it; the start poses did.) 20 against 40:
+    the same yaw chosen on four real scans, 1.5 s less."""
     design_start: bool = True
     """Start the `clothed` stage from the trained design whose clothing field best explains the
     placed scan (`_starting_design`), not from the mean code: the chamfer moves a code only
@@ -167,11 +176,14 @@ class _Surfaces:
     def __init__(self, model: FourSpaceModel, cfg: FitConfig, rng: np.random.Generator) -> None:
         self.model, self.cfg, self.rng = model, cfg, rng
         self.grid = GridConfig(resolution=cfg.resolution)
+        self._body: tuple[torch.Tensor, tuple] | None = None  # (z_i, its body mesh): the body stage keeps z_i
 
     def extract(self, z_i: torch.Tensor, z_c: torch.Tensor | None) -> None:
         from core.mesh import face_normals, sample_surface, surface_points
 
-        meshes = [compose.body_mesh(self.model, z_i, self.grid)]
+        if self._body is None or not torch.equal(self._body[0], z_i):
+            self._body = (z_i.clone(), compose.body_mesh(self.model, z_i, self.grid))
+        meshes = [self._body[1]]
         if z_c is not None:
             meshes.append(compose.garment_mesh(self.model, z_c, self.grid, z_i))
         areas = [max(_area(*m), 1e-9) for m in meshes]
@@ -185,6 +197,7 @@ class _Surfaces:
             face_n.append(face_normals(v, f)[0][face])
             part.append(np.full(len(pts[-1]), k))
         dev = self.model.device
+        self._weights = None
         self.points = torch.as_tensor(np.concatenate(pts), dtype=torch.float32, device=dev)
         self.part = torch.as_tensor(np.concatenate(part), device=dev)
         self.spacing = float(np.sqrt(sum(areas) / max(len(self.points), 1)))
@@ -202,6 +215,15 @@ class _Surfaces:
         if z_c is not None and bool((self.part == 1).any()):
             with torch.no_grad():
                 self.covered = self.model.garment_udf(body[None], z_c, z_i)[0] < self.cfg.covered_distance
+
+
+    def skinning_weights(self) -> torch.Tensor:
+        """(1, K, 20) skinning weights of `points` (for the stages that do not move them),
+        computed once per extraction."""
+        if self._weights is None:
+            with torch.no_grad():
+                self._weights = self.model.skinning(self.points[None])
+        return self._weights
 
 
 def _area(v: np.ndarray, f: np.ndarray) -> float:
@@ -253,19 +275,27 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
     #    the input is the one mistake its reading can make that a local fit cannot undo) and
     #    start pose; each yaw's best start through the first body steps; the best one kept.
     tail = lambda losses: float(np.mean(losses[-10:])) if losses else 0.0  # noqa: E731
-    starts: dict[float, tuple] = {}  # per yaw, its best start: (rigid loss, its report, unknowns, losses)
+    starts: dict[float, tuple] = {}  # per yaw, its best start: (rigid loss, its report, unknowns, losses[, optimiser])
     report = []
+    first = min(cfg.start_steps, cfg.steps.get("rigid", 0))
     for yaw in cfg.yaw_candidates:
         for name in cfg.start_poses:
             unk = _Unknowns(model, np.zeros(3))
             with torch.no_grad():
                 unk.yaw.fill_(yaw)
                 unk.theta.copy_(torch.as_tensor(named_pose(name), dtype=torch.float32))
+            opt = _optimiser(unk, "rigid", cfg)
             rigid = _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth, progress,
-                               f"rigid (yaw {yaw:.2f}, {name})")
+                               f"rigid (yaw {yaw:.2f}, {name})", steps=first, opt=opt)
             report.append({"yaw": yaw, "pose": name, "rigid_loss": tail(rigid)})
             if yaw not in starts or tail(rigid) < starts[yaw][0]:
-                starts[yaw] = (tail(rigid), report[-1], unk, rigid)
+                starts[yaw] = (tail(rigid), report[-1], unk, rigid, opt)
+    for yaw, (loss, entry, unk, rigid, opt) in list(starts.items()):  # the rest of the budget: each yaw's best
+        rigid = rigid + _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth, progress,
+                                   f"rigid (yaw {yaw:.2f}, {entry['pose']})", steps=cfg.steps.get("rigid", 0) - first,
+                                   opt=opt)
+        entry["rigid_loss"] = tail(rigid)
+        starts[yaw] = (tail(rigid), entry, unk, rigid)
     probe = min(cfg.candidate_steps, cfg.steps.get("body", 0)) if len(starts) > 1 else 0
     candidates = []
     for yaw, (_, entry, unk, rigid) in starts.items():
@@ -306,17 +336,18 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
 
 def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
                cfg: FitConfig, stage: str, gen: torch.Generator, depth: DepthTerms | None,
-               progress: ProgressFn | None = None, label: str = "", steps: int | None = None) -> list[float]:
+               progress: ProgressFn | None = None, label: str = "", steps: int | None = None,
+               opt: torch.optim.Optimizer | None = None) -> list[float]:
     """One stage's Adam steps (`steps`, default the stage's budget); the loss after each (also
-    to `progress`, as `label`)."""
+    to `progress`, as `label`). opt: an optimiser to go on with (a stage run in two parts)."""
     clothed = stage == "clothed"
     steps = cfg.steps.get(stage, 0) if steps is None else steps
-    opt = torch.optim.Adam(unk.groups(stage), lr=cfg.lr[stage])
+    opt = opt or _optimiser(unk, stage, cfg)
     # the rigid stage moves only the placement: the deformed samples are the same every step
     fixed = None
     if stage == "rigid" and steps:
         with torch.no_grad():
-            fixed = _deformed(model, body, unk, surfaces.points)
+            fixed = _deformed(model, body, unk, surfaces.points, full=False, surfaces=surfaces)
     losses = []
     for step in range(steps):
         if clothed and step and step % cfg.reextract_every == 0:
@@ -332,11 +363,20 @@ def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
     return losses
 
 
-def _deformed(model: FourSpaceModel, body, unk: _Unknowns, x: torch.Tensor) -> dict[str, torch.Tensor]:
-    """`model.deform` of canonical samples x (K, 3) at the current shape, pose and codes."""
+def _optimiser(unk: _Unknowns, stage: str, cfg: FitConfig) -> torch.optim.Optimizer:
+    return torch.optim.Adam(unk.groups(stage), lr=cfg.lr[stage])
+
+
+def _deformed(model: FourSpaceModel, body, unk: _Unknowns, x: torch.Tensor, full: bool = True,
+              surfaces: "_Surfaces | None" = None) -> dict[str, torch.Tensor]:
+    """`model.deform` of canonical samples x (K, 3) at the current shape, pose and codes. full
+    False (the rigid and body stages): without the pose-dependent displacement, so the samples'
+    skinning weights are those of x itself, computed once per extraction (`surfaces.weights`)."""
     beta = unk.beta_s
     joints = body.rest_joints(beta.cpu()).float().to(beta.device)  # the body model lives on the CPU
-    return model.deform(x[None], unk.z_i, unk.z_c, beta, unk.theta[None], joints)
+    weights = None if full or surfaces is None else surfaces.skinning_weights()
+    return model.deform(x[None], unk.z_i, unk.z_c, beta, unk.theta[None], joints, pose_displacement=full,
+                        weights=weights)
 
 
 def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
@@ -351,7 +391,11 @@ def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
         sdf = model.body_sdf(x[is_body][None], unk.z_i)[0]
         x[is_body] = x[is_body] - sdf[:, None] * surfaces.body_normals
     # 2. Posed, shaped, placed.
-    out = fixed if fixed is not None else _deformed(model, body, unk, x)
+    # the body stage of a clothed fit poses without the pose-dependent displacement (its samples
+    # keep their skinning weights: 40% of a step), which the clothed stage then adds; the body-only
+    # fit (the baseline) has no later stage and keeps it throughout
+    full = clothed or not cfg.clothing
+    out = fixed if fixed is not None else _deformed(model, body, unk, x, full=full, surfaces=surfaces)
     rot, scale = unk.rotation(), torch.exp(unk.log_scale)
     world = scale * out["x_p"][0] @ rot.T + unk.translation
     # 3. Chamfer between the scan and the visible samples.

@@ -100,7 +100,7 @@ class FourSpaceModel(nn.Module):
     # --- deformation ---------------------------------------------------------------------------
     def deform(self, x: torch.Tensor, z_i: torch.Tensor, z_c: torch.Tensor, beta_s: torch.Tensor,
                theta: torch.Tensor | None, rest_joints: torch.Tensor | None,
-               pose_displacement: bool = True) -> dict[str, torch.Tensor]:
+               pose_displacement: bool = True, weights: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Canonical points to the posed, shaped body (see the module docstring).
 
         Args:
@@ -108,6 +108,8 @@ class FourSpaceModel(nn.Module):
             theta: (B, 20, 3) rad, or None for the rest pose (no pose displacement, no LBS).
             rest_joints: (B, 20, 3) rest joints (m) of the shapes beta_s (needed with theta).
             pose_displacement: False skips dx_p (pure LBS of the shaped point).
+            weights: (B, N, 20) skinning weights of x_d computed before (with pose_displacement
+                False, x_d = x: a fit whose samples stay put reuses them across its steps).
         Returns dict: dx_p, x_d, dx_s, x_s (B, N, 3), weights (B, N, 20), transforms
         (B, 20, 4, 4) (when posed) and x_p (B, N, 3) posed points (= x_s at rest).
         """
@@ -122,7 +124,7 @@ class FourSpaceModel(nn.Module):
         out["dx_s"] = self.shape(out["x_d"], beta_s)
         out["x_s"] = out["x_d"] + out["dx_s"]
         # 3. Skinning with the body's joint transforms at (beta_s, theta).
-        out["weights"] = self.skinning(out["x_d"])
+        out["weights"] = self.skinning(out["x_d"]) if weights is None else weights
         if theta is None:
             out["x_p"] = out["x_s"]
             return out

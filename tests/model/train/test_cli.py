@@ -226,6 +226,43 @@ def test_raised_arms_are_fitted_from_a_raised_arms_start(model_dir):
     assert abs(np.angle(np.exp(1j * res.yaw))) < 0.3, res.yaw
 
 
+def test_only_each_yaws_best_start_takes_the_whole_rigid_budget(model_dir):
+    """Every start gets `start_steps` rigid steps; only each yaw's best goes on to the rest of the
+    rigid budget and the body probe. The body stage of a clothed fit poses with skinning weights
+    fixed per extraction, and they are recomputed when the clothed stage re-extracts."""
+    import numpy as np
+    import torch
+
+    from model.body import BodyModel
+    from model.fit.optimise import FitConfig, _Surfaces, fit_points
+    from model.train.checkpoint import load_model
+
+    model, body = load_model(model_dir), BodyModel()
+    counts: dict[str, int] = {}
+    progress = lambda label, step, steps, loss: counts.__setitem__(label, counts.get(label, 0) + 1)  # noqa: E731
+    cfg = FitConfig(steps={"rigid": 12, "body": 6, "clothed": 4}, start_steps=4, candidate_steps=3,
+                    scan_points=300, surface_points=300, resolution=32, reextract_every=2)
+    scan = np.random.default_rng(0).normal(scale=[0.15, 0.1, 0.45], size=(2000, 3))
+    res = fit_points(model, body, scan, cfg, progress=progress)
+    rigid = {k: n for k, n in counts.items() if k.startswith("rigid")}
+    assert len(rigid) == len(cfg.yaw_candidates) * len(cfg.start_poses)
+    assert sorted(rigid.values()) == [4] * 4 + [12] * 2, rigid
+    assert all(counts[f"body (yaw {y:.2f}, {p})"] == 3 for k, n in rigid.items() if n == 12
+               for y, p in [(float(k.split()[2].rstrip(",")), k.split()[3].rstrip(")"))])
+    assert len(res.history["rigid"]) == 12 and len(res.history["body"]) == 6 and len(res.history["clothed"]) == 4
+    assert all(np.isfinite(v).all() for v in res.history.values())
+
+    surfaces = _Surfaces(model, cfg, np.random.default_rng(0))
+    codes = model.identity_codes.codes.detach()
+    surfaces.extract(codes[:1], None)
+    first = surfaces.skinning_weights()
+    with torch.no_grad():
+        assert torch.allclose(first, model.skinning(surfaces.points[None]))
+    surfaces.extract(codes[-1:], model.garment_codes.codes.detach()[:1])
+    with torch.no_grad():
+        assert torch.allclose(surfaces.skinning_weights(), model.skinning(surfaces.points[None]))
+
+
 def test_the_fit_command_defaults_to_the_optimiser_step_budgets():
     """`nabc model fit --steps` defaults to `FitConfig`'s budgets (a literal there, so that the
     CLI's start-up does not import torch)."""
