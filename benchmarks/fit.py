@@ -13,6 +13,8 @@ the clean posed points (for depth: the points the camera sees, and the faces of 
 GT-to-fit and fit-to-GT (cm), their mean, F-score at 1 cm; for depth also the silhouette IoU and
 the depth error inside the mask (against the noisy observed depth); seconds per fit. Medians
 over the samples; `clothed_vs_body` is the ratio of the mean chamfers (issue 17's target: <= 0.5).
+`split` says where the residual lives: the reference points divided by the clothed fit's nearer
+part (garment or bare skin), each part's distance to the clothed and to the body-only fit.
 
 Real third-party inputs (`--real MANIFEST`, e.g. `benchmarks/real_inputs.toml`): every input the
 manifest lists whose file is in `--data` (none ship with the project: the manifest says where
@@ -129,18 +131,47 @@ def fit_modes(model, body, data, steps: tuple[int, int, int], refine: int, resol
     from model.fit.outputs import input_frames, write_fit
     from model.fit.run import fit_input
 
-    rows = {}
+    rows, meshes = {}, {}
     for mode in MODES:
         cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), steps)))
         run = fit_input(model, body, data, cfg, resolution=resolution, refine=refine, reference=reference)
-        rows[mode] = {"seconds": run.seconds, **run.metrics}
+        rows[mode], meshes[mode] = {"seconds": run.seconds, **run.metrics}, run.meshes
         if run.refined is not None:
             rows[f"{mode}_refined"] = {"seconds": run.seconds + run.refined[2]["seconds"], **run.refined[2]["after"]}
         if out is not None:
             write_fit(out / mode, data, run.result, run.meshes.body, run.meshes.garment, run.metrics,
                       {"body_only": mode == "body_only", "steps": dict(run.cfg.steps)}, refined=run.refined,
                       pushed_out=run.meshes.pushed_out, frames=run.frames or input_frames(data))
+    rows["split"] = residual_split(meshes["clothed"], meshes["body_only"].body, data.points if reference is None else reference)
     return rows
+
+
+def residual_split(clothed, body_only, points: np.ndarray, samples: int = 60000) -> dict:
+    """Where the residual lives: the input points (N, 3) split by which part of the clothed fit
+    (`compose.ClothedBody`) is nearer, its garment or its bare skin; per part, the mean distance
+    (cm) from those points to the clothed fit and to the body-only fit's body (mesh). The clothing
+    space can only lower the garment part's; the skin part's is the body space's."""
+    from scipy.spatial import cKDTree
+
+    from core.mesh import sample_surface, surface_points
+
+    rng = np.random.default_rng(0)
+
+    def distance(mesh) -> np.ndarray:
+        v, f = mesh
+        if len(f) == 0:
+            return np.full(len(points), np.inf)
+        face, bary = sample_surface(v, f, samples, rng)
+        return cKDTree(surface_points(v, f, face, bary)).query(points)[0]
+
+    skin, garment, alone = distance(clothed.body), distance(clothed.garment), distance(body_only)
+    on_garment = garment < skin
+    out = {"garment_share": round(float(on_garment.mean()), 3)}
+    for part, sel in (("garment", on_garment), ("skin", ~on_garment)):
+        if sel.any():
+            out[part] = {"clothed_cm": round(100 * float(np.minimum(skin, garment)[sel].mean()), 2),
+                         "body_only_cm": round(100 * float(alone[sel].mean()), 2)}
+    return out
 
 
 def synthetic_rows(model, body, args, rng: np.random.Generator) -> dict[str, dict[str, list[dict]]]:
@@ -167,8 +198,9 @@ def synthetic_rows(model, body, args, rng: np.random.Generator) -> dict[str, dic
                     Image.fromarray(depth_mm).save(Path(tmp) / "depth.png")
                     data = load_depth(Path(tmp) / "depth.png", intrinsics=DEPTH_K, mask=mask)
                 gt_here = gt_file @ data.to_ours[:3, :3].T + data.to_ours[:3, 3]
-                for mode, row in fit_modes(model, body, data, args.steps, args.refine, args.resolution,
-                                           gt_here).items():
+                fitted = fit_modes(model, body, data, args.steps, args.refine, args.resolution, gt_here)
+                rows[kind].setdefault("split", []).append({"sample": sid, **fitted.pop("split")})
+                for mode, row in fitted.items():
                     rows[kind].setdefault(mode, []).append({"sample": sid, **row})
     return rows
 
@@ -262,7 +294,9 @@ def main() -> None:
     if args.dataset:
         out["samples"] = args.count
         for kind, by_mode in synthetic_rows(model, body, args, np.random.default_rng(0)).items():
+            splits = by_mode.pop("split", [])
             out[kind] = {mode: _summary(r) for mode, r in by_mode.items() if r}
+            out[kind]["split"] = splits
             if by_mode.get("clothed"):
                 out[kind]["clothed_vs_body"] = round(out[kind]["clothed"]["chamfer_cm"]
                                                      / max(out[kind]["body_only"]["chamfer_cm"], 1e-9), 3)
@@ -271,8 +305,11 @@ def main() -> None:
     if args.real:
         rows, missing, refused = real_rows(model, body, args)
         keys = ("chamfer_cm", "pred_to_ref_cm", "ref_to_pred_cm", "f_score", "silhouette_iou", "seconds")
+        splits = {name: by_mode.pop("split") for name, by_mode in rows.items()}
         out["real"] = {name: {mode: {k: round(float(r[k]), 3) for k in keys if k in r} for mode, r in by_mode.items()}
                        for name, by_mode in rows.items()}
+        for name, split in splits.items():
+            out["real"][name]["split"] = split
         for name, by_mode in rows.items():
             out["real"][name]["clothed_vs_body"] = round(by_mode["clothed"]["chamfer_cm"]
                                                          / max(by_mode["body_only"]["chamfer_cm"], 1e-9), 3)
