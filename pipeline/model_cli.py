@@ -321,6 +321,8 @@ def fit(
     depth_scale: Annotated[Optional[float], typer.Option(help="depth maps: metres per stored unit (PNG default 0.001)")] = None,
     max_depth: Annotated[Optional[float], typer.Option(help="depth maps without a mask: keep pixels closer (m)")] = None,
     body_only: Annotated[bool, typer.Option(help="fit the body alone (no clothing space): the baseline")] = False,
+    cleanup: Annotated[bool, typer.Option(help="scans: merge duplicate vertices, drop non-manifold edges and small "
+                                               "floating shells, decimate over 400k faces (each step in fit.json)")] = True,
     steps: Annotated[tuple[int, int, int], typer.Option(help="optimiser steps of the rigid, body and clothed stages")] = (100, 150, 120),
     refine: Annotated[int, typer.Option(min=0, help="steps of the non-rigid refinement of the fitted meshes toward the "
                                                     "input (0: none); writes fit_refined_*")] = 0,
@@ -341,6 +343,7 @@ def fit(
 
     from model.body import BodyModel
     from model.fit import FitInputError, load_depth, load_scan
+    from model.fit.cleanup import CleanupConfig
     from model.fit.optimise import FitConfig
     from model.fit.outputs import write_fit
     from model.fit.progress import FitProgress
@@ -359,7 +362,7 @@ def fit(
             if mask is not None or depth_scale is not None or max_depth is not None:
                 raise FitInputError(f"{input}: --mask, --depth-scale and --max-depth are for depth maps; a depth map "
                                     "needs --intrinsics fx fy cx cy")
-            data = load_scan(input, units=units, up=up, facing=facing)
+            data = load_scan(input, units=units, up=up, facing=facing, cleanup=CleanupConfig(enabled=cleanup))
         cfg = FitConfig(clothing=not body_only, steps=dict(zip(("rigid", "body", "clothed"), steps)), seed=seed)
         run = fit_input(model, BodyModel(), data, cfg, resolution=resolution, refine=refine, seed=seed,
                         progress=FitProgress(enabled=progress))

@@ -18,7 +18,7 @@ if str(REPO) not in sys.path:
 #: The project's required dependencies (pyproject.toml), by import name. A missing one fails the
 #: test run at start, naming it: a broken install must not pass as skipped tests. Only what is
 #: truly optional may skip (a GPU, openssl for a test certificate).
-REQUIRED = ("torch", "numpy", "dask", "distributed", "typer", "tqdm", "anny", "roma", "scipy", "igl", "trimesh", "PIL",
+REQUIRED = ("torch", "numpy", "dask", "distributed", "typer", "tqdm", "anny", "roma", "scipy", "igl", "trimesh", "pymeshlab", "PIL",
             "warp", "newton", "safetensors", "bpy")
 #: What the gpu-marked tests need (`NABC_TEST_PROFILE=gpu`, the GPU machine: Python 3.12, no
 #: Blender, the README's GPU wheels): everything but bpy and the CLI's and the DAG's packages.

@@ -6,7 +6,9 @@ Scans (`load_scan`): meshes (.ply with faces, .obj, .stl, .off, .glb / .gltf) an
 without faces, .npy (N, 3) or (N, 6) with normals, .xyz text). PLY, OBJ and glTF go through our
 readers (PLY's per-vertex normals, OBJ's line-level errors, glTF's skins at their static pose);
 STL, OFF and PLY variants our reader refuses go through trimesh. Steps:
-1. read; drop non-finite rows (and the faces that use them); refuse what is left empty;
+1. read; drop non-finite rows (and the faces that use them); refuse what is left empty; clean
+   up (`model.fit.cleanup`: duplicate vertices, non-manifold edges, small floating shells,
+   decimation of very large meshes, each counted in the report);
 2. up = the axis of largest robust extent (0.1-99.9 % quantiles), its sign from occupancy: the
    upper half of a standing person (torso, head, arms) fills more voxels than the lower (legs);
 3. units = the one of m / cm / mm that makes that extent a standing adult (1.0-2.3 m);
@@ -29,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from core import mesh as meshops
+from model.fit.cleanup import CleanupConfig, clean_scan
 
 SOLE_Z = -0.819  # the mean body's soles (metres, our frame)
 HEIGHT_RANGE = (1.0, 2.3)  # a standing adult, metres
@@ -418,7 +421,7 @@ def _components(points: np.ndarray, faces: np.ndarray | None, voxel: float = 0.0
     counts = np.bincount(lab) if len(lab) else np.zeros(1, int)
     counts = counts[counts > 0]
     return {"count": len(counts), "largest_fraction": round(float(counts.max() / counts.sum()), 4), "method": method,
-            "note": "nothing dropped: small components are noise or loose garment parts"}
+            "note": "after the clean-up (`cleanup`: it removes only shells under its size bar)"}
 
 
 def _scan_points(v, f, n, max_points, rng):
@@ -437,7 +440,7 @@ def _scan_points(v, f, n, max_points, rng):
 
 
 def load_scan(path: Path | str, *, units: str | None = None, up=None, facing=None, max_points: int = 200_000,
-              seed: int = 0) -> FitInput:
+              seed: int = 0, cleanup: CleanupConfig = CleanupConfig()) -> FitInput:
     """A clothed scan in our frame (see the module docstring for the steps).
 
     Args:
@@ -445,6 +448,7 @@ def load_scan(path: Path | str, *, units: str | None = None, up=None, facing=Non
         units: "m" | "cm" | "mm" or None (detected from the height).
         up, facing: file axes ("y", "-z", ... or 3-vectors) or None (detected, see the report).
         max_points: subsample above this (area-weighted for meshes, uniform for clouds), `seed`ed.
+        cleanup: the clean-up's settings (`CleanupConfig(enabled=False)`: the scan as read).
     """
     path, rng = Path(path), np.random.default_rng(seed)
     v, f, n, fmt = read_scan_file(path)
@@ -452,6 +456,9 @@ def load_scan(path: Path | str, *, units: str | None = None, up=None, facing=Non
     v, f, n, dropped = _drop_nonfinite(v, f, n)
     if len(v) < 10:
         raise FitInputError(f"{path}: {len(v)} points after dropping {dropped} NaN/Inf rows of {n_read}; is it empty?")
+    v, f, n, cleaned = clean_scan(v, f, n, cleanup)
+    if f is not None and len(f) == 0:
+        raise FitInputError(f"{path}: no faces left after the clean-up ({cleaned}); pass --no-cleanup to fit it as read")
     meas = _measure_set(v, f, rng)
     if up is None:
         up_v, up_info = detect_up(meas, path)
@@ -464,7 +471,7 @@ def load_scan(path: Path | str, *, units: str | None = None, up=None, facing=Non
     pts, nrm, how = _scan_points(v, f, n, max_points, rng)
     vertices = _apply(to_ours, v) if f is not None else None
     report = {"file": str(path), "format": fmt, "points_read": n_read, "dropped_nonfinite": dropped,
-              "points_kept": len(pts), "sampling": how, "faces": 0 if f is None else len(f),
+              "points_kept": len(pts), "sampling": how, "faces": 0 if f is None else len(f), "cleanup": cleaned,
               "units": unit_info, "up": up_info, "facing": facing_info, **place,
               "components": _components(vertices if f is not None else _apply(to_ours, v), f)}
     return FitInput(points=_apply(to_ours, pts), normals=_apply(to_ours, nrm, normals=True), faces=f,
