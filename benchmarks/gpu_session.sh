@@ -11,6 +11,10 @@
 #   pose       benchmarks/pose.py at 1, 8, 32 worlds, the first 8 of 32 posed alone too (batched = single?)
 #   tests      the gpu-marked tests (NABC_TEST_PROFILE=gpu)
 #   gpu_small  workflows/gpu_small.toml end to end, its report in $OUT/gpu_small.json
+#   fit        benchmarks/fit.py's real inputs on cuda (README "Real inputs"), its JSON in $OUT/fit.json;
+#              carry .gpufit: the model as .gpufit/model and the scans as .gpufit/real_inputs
+#              (from .benchdata/real_inputs; no pymeshlab there, so --no-cleanup). Wheels: anny, roma,
+#              trimesh, libigl (device-wheels prepare anny==0.6.2 roma==1.8.0 trimesh==5.2.5 libigl==2.6.3)
 # .benchdata/tshirts must travel (carry it): python benchmarks/drape.py --write-set .benchdata/tshirts --count 8
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -42,6 +46,9 @@ for name in "$@"; do
       python -m pip install -q --no-deps --no-build-isolation --no-index --ignore-requires-python -e . >/dev/null 2>&1
       step gpu_small 560 python -m pipeline.cli data run workflows/gpu_small.toml --no-progress
       cp runs/gpu_small/_runs/latest.json "$out/gpu_small.json" 2>/dev/null ;;
-    *) echo "unknown step $name (profile drape drape_mp pose tests gpu_small)"; exit 2 ;;
+    fit) step fit 300 sh -c "python benchmarks/fit.py .gpufit/model --real benchmarks/real_inputs.toml \
+           --data .gpufit/real_inputs --device cuda --no-cleanup --steps 100 150 120 --refine 100 --resolution 128 \
+           > '$out/fit.json'" ;;
+    *) echo "unknown step $name (profile drape drape_mp pose tests gpu_small fit)"; exit 2 ;;
   esac
 done
