@@ -3,6 +3,12 @@ per-vertex scalar or vector attributes. Deterministic bytes (same arrays, same f
 
 Read with any PLY reader (Blender, MeshLab, trimesh); `read_ply` reads what `write_ply` writes and
 plain ASCII/binary triangle PLYs from other tools, with errors that name the file.
+
+`write_mesh` writes the user-facing outputs (`nabc model ... --mesh-format`) in any of
+`MESH_FORMATS`: PLY through `write_ply`, the others through trimesh. Our PLY writer stays for
+PLY because the pipeline's artifacts carry per-vertex properties trimesh does not write back as
+given (a box mesh's `panel_id` and `uv_0`/`uv_1` columns), and because their bytes must be a
+function of the arrays alone (the store's content hashes).
 """
 from __future__ import annotations
 
@@ -49,6 +55,30 @@ def write_ply(path: Path | str, vertices: np.ndarray, faces: np.ndarray,
         fh.write(("\n".join(header) + "\n").encode("ascii"))
         fh.write(vert_block.astype("<f4").tobytes())
         fh.write(face_block.tobytes())
+
+
+MESH_FORMATS = ("ply", "obj", "stl", "off", "glb")
+
+
+def write_mesh(path: Path | str, vertices: np.ndarray, faces: np.ndarray) -> Path:
+    """Write a triangle mesh (vertices (V, 3) metres, faces (F, 3)) atomically in the format of
+    its suffix, one of `MESH_FORMATS`; returns the path."""
+    path = Path(path)
+    fmt = path.suffix.lower().lstrip(".")
+    if fmt not in MESH_FORMATS:
+        raise ValueError(f"{path}: unknown mesh format {fmt!r}; write one of {', '.join(MESH_FORMATS)}")
+    if fmt == "ply":
+        write_ply(path, vertices, faces)
+        return path
+    import trimesh
+
+    v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+    if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3 or not np.isfinite(v).all():
+        raise ValueError(f"{path}: need finite vertices (V,3) and faces (F,3), got {v.shape} and {f.shape}")
+    data = trimesh.Trimesh(v, f, process=False).export(file_type=fmt)
+    with atomic_writer(path) as fh:
+        fh.write(data.encode() if isinstance(data, str) else data)
+    return path
 
 
 def _parse_header(path: Path, fh) -> tuple[str, list[tuple[str, int, list]]]:

@@ -23,6 +23,19 @@ ModelOutArgs = Annotated[list[Path], typer.Argument(
 Resolution = Annotated[int, typer.Option(help="extraction grid points along the longest side")]
 Device = Annotated[str, typer.Option(help="cpu or cuda")]
 Seed = Annotated[int, typer.Option(help="seed of random codes")]
+_MESH_FORMATS = ("ply", "obj", "stl", "off", "glb")  # core.meshio.MESH_FORMATS (a literal: start-up imports no numpy)
+
+
+def _mesh_format(value: str) -> str:
+    """Checked before any work: a fit must not run for half a minute and then fail to write."""
+    if value.lower() not in _MESH_FORMATS:
+        raise typer.BadParameter(f"{value!r} is not a mesh format; use one of {', '.join(_MESH_FORMATS)}")
+    return value.lower()
+
+
+MeshFormat = Annotated[str, typer.Option("--mesh-format", callback=_mesh_format,
+                                         help="mesh files as ply, obj, stl, off or glb (PLY through our writer, "
+                                              "the others through trimesh)")]
 
 
 def _fail(message: str) -> None:
@@ -157,13 +170,13 @@ def generate(
     count: Annotated[int, typer.Option(help="samples to draw (random codes differ per sample)")] = 1,
     unified: Annotated[bool, typer.Option(help="also write <stem>_clothed.ply: the clothed body as one surface of "
                                                "the unified field min(|f_i|, f_c), deformed to the sample")] = False,
-    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0, mesh_format: MeshFormat = "ply",
 ) -> None:
     """Generate clothed bodies (body and garment .ply, a picture each) from codes, shapes and poses;
     garment vertices inside the body are pushed out (the collision fix)."""
     import numpy as np
 
-    from core.meshio import write_ply
+    from core.meshio import write_mesh
     from model.generate import compose
     from model.generate.render import render_sample_png
     from model.generate.session import write_sample
@@ -172,15 +185,14 @@ def generate(
     for k in range(count):
         s = _resolve(model, sample, seed + k)
         meshes = mesher.meshes(s)
-        paths = write_sample(meshes, out, f"sample{k:03d}")
+        paths = write_sample(meshes, out, f"sample{k:03d}", mesh_format)
         paths.append(render_sample_png(meshes.body, meshes.garment, out / f"sample{k:03d}.png"))
         if unified:
             v, f = compose.unified_mesh(model, s.z_i, s.z_c, mesher.grid)
             posed = not np.allclose(s.theta, 0.0)
             v = compose.deform_vertices(model, v, s.z_i, s.z_c, s.beta_s, s.theta if posed else None,
                                         mesher.rest_joints(s.beta_s) if posed else None)
-            paths.append(out / f"sample{k:03d}_clothed.ply")
-            write_ply(paths[-1], v, f)
+            paths.append(write_mesh(out / f"sample{k:03d}_clothed.{mesh_format}", v, f))
         typer.echo("\n".join(str(p) for p in paths))
 
 
@@ -191,7 +203,7 @@ def interpolate(
     a: Annotated[str, typer.Option(help="sample JSON at t = 0")] = "{}",
     b: Annotated[str, typer.Option(help="sample JSON at t = 1 (only SPACE is taken from it)")] = '{"identity": 1}',
     steps: Annotated[int, typer.Option(min=2, help="number of samples, ends included")] = 5,
-    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0, mesh_format: MeshFormat = "ply",
 ) -> None:
     """Walk one space linearly between two samples: meshes per step and a picture strip."""
     from model.generate.render import render_strip_png
@@ -204,7 +216,7 @@ def interpolate(
     frames = []
     for k in range(steps):
         m = mesher.meshes(sa.mix(sb, space, k / (steps - 1)))
-        write_sample(m, out, f"{space}_{k:02d}")
+        write_sample(m, out, f"{space}_{k:02d}", mesh_format)
         frames.append((m.body, m.garment))
     typer.echo(str(render_strip_png(frames, out / f"interpolate_{space}.png")))
 
@@ -215,7 +227,7 @@ def edit(
     a: Annotated[str, typer.Option(help="sample JSON to edit")] = "{}",
     b: Annotated[str, typer.Option(help="sample JSON to take codes from")] = '{"identity": 1, "garment": 1}',
     swap: Annotated[list[str], typer.Option(help="space(s) to take from B: identity, clothing, shape, pose")] = ["clothing"],
-    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0, mesh_format: MeshFormat = "ply",
 ) -> None:
     """Swap codes between two samples: writes A, B, and A with B's chosen spaces (+ a strip)."""
     from model.generate.render import render_strip_png
@@ -232,7 +244,7 @@ def edit(
     frames = []
     for stem, s in (("a", sa), ("b", sb), ("a_with_b_" + "_".join(swap), edited)):
         m = mesher.meshes(s)
-        write_sample(m, out, stem)
+        write_sample(m, out, stem, mesh_format)
         frames.append((m.body, m.garment))
     typer.echo(str(render_strip_png(frames, out / "edit.png")))
 
@@ -245,7 +257,7 @@ def animate(
     every: Annotated[int, typer.Option(min=1, help="keep every k-th frame")] = 1,
     fps: Annotated[Optional[float], typer.Option(help="resample the BVH to this rate first")] = None,
     sample: Annotated[Optional[str], typer.Option(help="sample JSON (its pose is ignored)")] = None,
-    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0, mesh_format: MeshFormat = "ply",
 ) -> None:
     """Pose one clothed body along a motion: meshes per frame and a strip of up to 8 frames."""
     import numpy as np
@@ -266,7 +278,7 @@ def animate(
     for k, theta in enumerate(thetas[::every]):
         base.theta = theta
         m = mesher.meshes(base)
-        write_sample(m, out, f"frame{k:04d}")
+        write_sample(m, out, f"frame{k:04d}", mesh_format)
         frames.append((m.body, m.garment))
     pick = np.linspace(0, len(frames) - 1, min(8, len(frames))).round().astype(int)
     typer.echo(str(render_strip_png([frames[i] for i in pick], out / "animation.png")))
@@ -326,7 +338,7 @@ def fit(
     steps: Annotated[tuple[int, int, int], typer.Option(help="optimiser steps of the rigid, body and clothed stages")] = (100, 150, 120),
     refine: Annotated[int, typer.Option(min=0, help="steps of the non-rigid refinement of the fitted meshes toward the "
                                                     "input (0: none); writes fit_refined_*")] = 0,
-    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0,
+    resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0, mesh_format: MeshFormat = "ply",
     progress: Annotated[bool, typer.Option(help="stage, step and loss while fitting (a bar on a terminal, "
                                                 "a line every 50 steps otherwise; on stderr)")] = True,
     threads: Annotated[int, typer.Option(min=1, help="torch CPU threads. 1 by default: beside other work on 2 cores, "
@@ -372,7 +384,7 @@ def fit(
     metrics, refined = run.metrics, run.refined
     write_fit(folder, data, run.result, run.meshes.body, run.meshes.garment, metrics,
               {"seconds": round(run.seconds, 2), "body_only": body_only, "steps": dict(cfg.steps), "threads": threads},
-              refined=refined, pushed_out=run.meshes.pushed_out, frames=run.frames)
+              refined=refined, pushed_out=run.meshes.pushed_out, frames=run.frames, mesh_format=mesh_format)
     for key in ("units", "up", "facing"):  # how the input was read: the normalisation is explicit
         if isinstance(data.report.get(key), dict):
             typer.echo(f"{key}: {data.report[key].get('value')} ({data.report[key].get('decided_by', '')})")

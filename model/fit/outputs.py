@@ -101,15 +101,11 @@ def depth_residual_png(observed: np.ndarray, fitted: np.ndarray, mask: np.ndarra
     return path
 
 
-def _write_meshes(out: Path, prefix: str, body: Mesh, garment: Mesh) -> list[Path]:
-    from core.meshio import write_ply
+def _write_meshes(out: Path, prefix: str, body: Mesh, garment: Mesh, mesh_format: str = "ply") -> list[Path]:
+    from core.meshio import write_mesh
 
-    paths = []
-    for name, (v, f) in (("clothed", union([body, garment])), ("body", body), ("garment", garment)):
-        if len(f):
-            paths.append(out / f"{prefix}_{name}.ply")
-            write_ply(paths[-1], v, f)
-    return paths
+    return [write_mesh(out / f"{prefix}_{name}.{mesh_format}", v, f)
+            for name, (v, f) in (("clothed", union([body, garment])), ("body", body), ("garment", garment)) if len(f)]
 
 
 def _comparison(out: Path, name: str, body: Mesh, garment: Mesh, data: FitInput,
@@ -125,7 +121,7 @@ def _comparison(out: Path, name: str, body: Mesh, garment: Mesh, data: FitInput,
 def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, garment: Mesh,
               metrics: dict[str, float], extra: dict[str, Any] | None = None,
               refined: tuple[Mesh, Mesh, dict] | None = None, pushed_out: int = 0,
-              frames: tuple[np.ndarray, np.ndarray] | None = None) -> list[Path]:
+              frames: tuple[np.ndarray, np.ndarray] | None = None, mesh_format: str = "ply") -> list[Path]:
     """Write the files listed in the module doc into out (replacing a previous fit there);
     refined: the refinement's (body, garment, report with its "after" metrics); frames: the
     input's `input_frames`, if computed already. Returns the final paths."""
@@ -134,7 +130,7 @@ def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, ga
     tmp = out.parent / f".{out.name}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    names = [p.name for p in _write_meshes(tmp, "fit", body, garment)]
+    names = [p.name for p in _write_meshes(tmp, "fit", body, garment, mesh_format)]
     np.save(tmp / "pose.npy", result.theta.astype(np.float32))
     sample = {"identity": result.z_i[0].tolist(), "garment": result.z_c[0].tolist(),
               "shape": result.beta_s.tolist(), "pose": str(out / "pose.npy")}
@@ -153,7 +149,7 @@ def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, ga
         names.append(depth_residual_png(data.depth, fitted, data.mask, tmp / "residual.png").name)
     if refined is not None:
         rb, rg, rep = refined
-        names += [p.name for p in _write_meshes(tmp, "fit_refined", rb, rg)]
+        names += [p.name for p in _write_meshes(tmp, "fit_refined", rb, rg, mesh_format)]
         names.append(_comparison(tmp, "fit_refined.png", rb, rg, data, frames).name)
         report["refinement"] = {"before": metrics, **rep,
                                 "note": "fit_refined_*.ply move vertex by vertex beyond the codes; sample.json "

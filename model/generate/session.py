@@ -90,14 +90,11 @@ class Mesher:
                                     canonical=self.canonical(s))
 
 
-def write_sample(sample: compose.ClothedBody, out: Path, stem: str) -> list[Path]:
-    """<stem>_body.ply and <stem>_garment.ply (empty meshes are skipped)."""
-    from core.meshio import write_ply
+def write_sample(sample: compose.ClothedBody, out: Path, stem: str, mesh_format: str = "ply") -> list[Path]:
+    """<stem>_body.<mesh_format> and <stem>_garment.<mesh_format> (`core.meshio.MESH_FORMATS`;
+    empty meshes are skipped)."""
+    from core.meshio import write_mesh
 
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for part, (v, f) in (("body", sample.body), ("garment", sample.garment)):
-        if len(f):
-            paths.append(out / f"{stem}_{part}.ply")
-            write_ply(paths[-1], v, f)
-    return paths
+    return [write_mesh(out / f"{stem}_{part}.{mesh_format}", v, f)
+            for part, (v, f) in (("body", sample.body), ("garment", sample.garment)) if len(f)]

@@ -38,3 +38,32 @@ def test_bad_files_name_the_file(tmp_path):
         write_ply(tmp_path / "n.ply", np.full((3, 3), np.nan), np.array([[0, 1, 2]]))
     with pytest.raises(ValueError, match="out of range"):
         write_ply(tmp_path / "n.ply", np.zeros((3, 3)), np.array([[0, 1, 3]]))
+
+
+@pytest.mark.parametrize("fmt", ["ply", "obj", "stl", "off", "glb"])
+def test_write_mesh_in_every_format_reads_back_through_the_scan_reader(tmp_path, fmt):
+    """`write_mesh` (ours for PLY, trimesh for the rest) gives files the fit's scan reader (ours
+    and trimesh's) reads back to the same surface; the same arrays give the same bytes."""
+    from core.meshio import MESH_FORMATS, write_mesh
+    from model.fit.inputs import read_scan_file
+    from pipeline.model_cli import _MESH_FORMATS
+
+    assert _MESH_FORMATS == MESH_FORMATS  # the CLI's literal (its start-up imports no numpy)
+    rng = np.random.default_rng(0)
+    v = rng.random((30, 3))
+    f = np.array([[i, (i + 1) % 30, (i + 2) % 30] for i in range(0, 30, 3)])
+    a, b = write_mesh(tmp_path / f"a.{fmt}", v, f), write_mesh(tmp_path / f"b.{fmt}", v, f)
+    assert a.read_bytes() == b.read_bytes()
+    rv, rf, _, _ = read_scan_file(a)
+    tri = np.sort(rv[rf].reshape(-1, 3), axis=0)
+    assert len(rf) == len(f) and np.allclose(tri, np.sort(v[f].reshape(-1, 3), axis=0), atol=1e-6)
+
+
+def test_write_mesh_refuses_an_unknown_format_and_bad_arrays(tmp_path):
+    from core.meshio import write_mesh
+
+    with pytest.raises(ValueError, match=r"x\.dae: unknown mesh format 'dae'; write one of ply, obj"):
+        write_mesh(tmp_path / "x.dae", np.zeros((3, 3)), np.array([[0, 1, 2]]))
+    with pytest.raises(ValueError, match=r"x\.obj: need finite vertices"):
+        write_mesh(tmp_path / "x.obj", np.full((3, 3), np.nan), np.array([[0, 1, 2]]))
+    assert not any(tmp_path.iterdir())

@@ -50,6 +50,14 @@ def test_generate_interpolate_edit_animate(model_dir, tmp_path):
     assert res.exit_code == 0, res.output
     assert (tmp_path / "a" / "frame0001_body.ply").is_file()
     _assert_garment_outside(tmp_path / "a" / "frame0001")
+    res = runner.invoke(app, ["animate", str(model_dir), str(tmp_path / "o"), "--poses", "walk", "--resolution", "40",
+                              "--mesh-format", "OBJ"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "o" / "frame0000_body.obj").read_text().count("\nf ") > 100
+    res = runner.invoke(app, ["generate", str(model_dir), str(tmp_path / "x"), "--mesh-format", "dae"])
+    said = " ".join(res.output.replace("│", " ").split())  # rich wraps the message in a box
+    assert res.exit_code == 2 and "'dae' is not a mesh format; use one of ply, obj" in said, res.output
+    assert not (tmp_path / "x").exists()
 
 
 def _assert_garment_outside(stem) -> None:
