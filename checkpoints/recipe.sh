@@ -46,9 +46,11 @@ collect() {  # what a call hands back: the logs, the run reports, the model once
   mkdir -p "$OUT"
   [ -f "$model_out/model.safetensors" ] && cp "$model_out/model.safetensors" "$OUT/"
   local root; root=$(python3 -c "import sys,tomllib; print(tomllib.load(open(sys.argv[1],'rb'))['run']['root'])" "$workflow")
+  # the finished samples' manifests too (timings, attempts, gate metrics): a cut-off run has no report,
+  # and they say where a loan's time went (the 2026-12-25 loan left only "drape 3 of 27")
   tar -czf "$OUT/recipe.tar.gz" --exclude=model.safetensors --exclude=checkpoints \
     "$logs" $(ls -d "$root/_runs" "$model_out" "${run:-/nonexistent}"/{curves.png,history.json,train_config.json} \
-    2>/dev/null) 2>/dev/null
+    "$root"/{bodies,patterns,drape,pose,canon,fields}/*/manifest.json 2>/dev/null) 2>/dev/null
 }
 
 run_step() {  # name command...: run it within the time left; 3 when cut off

@@ -83,6 +83,7 @@ def test_the_recipe_runs_every_step_and_resumes_a_call_cut_off(tmp_path):
     with tarfile.open(out / "recipe.tar.gz") as tar:
         names = tar.getnames()
     assert any(n.endswith("eval/eval.json") for n in names) and any(n.endswith("train.log") for n in names)
+    assert any("/drape/" in n and n.endswith("manifest.json") for n in names)  # where a cut-off loan's time went
     again = recipe(env)  # everything complete: every step skipped
     assert again.returncode == 0, again.stdout + again.stderr
     assert not [step for step in ("data", "train", "export", "eval") if f"recipe: {step} (" in again.stdout], again.stdout
