@@ -70,9 +70,15 @@ def shape_terms(model: FourSpaceModel, batch: dict, cfg: ShapeStage) -> dict[str
 
 
 def skinning_terms(model: FourSpaceModel, batch: dict, cfg: SkinningStage) -> dict[str, torch.Tensor]:
-    """weights: sum over joints of |W(x) - w|, mean over points."""
-    w = model.skinning(batch["points"])
-    return {"weights": (w - batch["weights"]).abs().sum(-1).mean()}
+    """weights: KL(w || W(x)) = sum over joints of w log(w / W(x)), mean over points (0 when the
+    predicted weights are the targets). Not the L1 |W(x) - w|: through the softmax its gradient
+    vanishes for joints the prediction has given up on, and the demo's skinning field settled on
+    the pelvis for the whole body (feet weighted 0.93 pelvis; L1 error 0.81 of 2) where KL, from
+    the same start and steps, learns the limbs."""
+    logits = model.skinning.net(batch["points"]).float()
+    target = batch["weights"].float()
+    log_p = torch.log_softmax(logits, dim=-1)
+    return {"weights": (target * (torch.log(target.clamp_min(1e-12)) - log_p)).sum(-1).mean()}
 
 
 def _nearest(query: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
