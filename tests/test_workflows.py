@@ -64,7 +64,7 @@ def test_midgrid_holds_out_a_split_and_its_recipe_loads(tmp_path):
 
 def test_open_model_recipe_plans_every_type_and_trains_the_paper_size_networks(tmp_path):
     """The shipped checkpoint's dataset (checkpoints/recipe.sh): 3 designs of each of the 9 types
-    on 2 bodies each, a held-out split, fields off the GPU worker; its training config the
+    on 1 body each, a held-out split, fields off the GPU worker; its training config the
     paper-size networks with a relu clothing UDF."""
     import dataclasses
     from collections import Counter
@@ -85,7 +85,7 @@ def test_open_model_recipe_plans_every_type_and_trains_the_paper_size_networks(t
     assert held.identities > 0 and held.designs > 0 and not wf.stages["fields"].config.gpu
     wf = dataclasses.replace(wf, run=dataclasses.replace(wf.run, root=str(tmp_path / "store"), device="cpu"))
     counts = {s: r["to_run"] for s, r in run_workflow(wf, RunOptions(progress=False, dry_run=True))["stages"].items()}
-    assert counts == {"bodies": 12, "patterns": 54, "drape": 54, "pose": 54, "canon": 54, "fields": 66, "shards": 1}
+    assert counts == {"bodies": 12, "patterns": 27, "drape": 27, "pose": 27, "canon": 27, "fields": 39, "shards": 1}
     recipe = build_config(TrainConfig, _config_data(WORKFLOWS / "open_model_train.toml"))
     paper = ModelConfig()
     assert recipe.model.identity == paper.identity and recipe.model.clothing.hidden == paper.clothing.hidden

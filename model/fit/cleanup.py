@@ -16,6 +16,11 @@ counted in the report, which `load_scan` puts in `fit.json` (`cleanup`):
 Point clouds get step 1 only (coincident points merged). Vertex normals from the file are kept
 where the mesh did not change; they are recomputed from the faces otherwise (None is returned).
 Units do not matter: every threshold is relative to the scan's own size.
+
+pymeshlab runs in a child process (`python -m model.fit.cleanup`): its bundled libraries (an
+older Embree among them) shadow bpy's once loaded, and `import bpy` then fails in that process
+("undefined symbol: rtcGetSceneTraversable"), so a process that cleaned a scan could no longer
+rig or export. The child costs about a second per scan.
 """
 from __future__ import annotations
 
@@ -43,6 +48,35 @@ def clean_scan(vertices: np.ndarray, faces: np.ndarray | None, normals: np.ndarr
     (vertices (V, 3) in its own units, faces (F, 3) int or None for a point cloud)."""
     if not cfg.enabled:
         return vertices, faces, normals, {"enabled": False}
+    import dataclasses
+    import json
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory(prefix="nabc_cleanup_") as tmp:
+        src, dst = Path(tmp) / "in.npz", Path(tmp) / "out.npz"
+        np.savez(src, vertices=np.asarray(vertices, np.float64),
+                 **({} if faces is None else {"faces": np.asarray(faces, np.int64)}))
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[2]),
+                                                            os.environ.get("PYTHONPATH", "")])}
+        done = subprocess.run([sys.executable, "-m", "model.fit.cleanup", str(src), str(dst),
+                               json.dumps(dataclasses.asdict(cfg))], capture_output=True, text=True, env=env)
+        if done.returncode != 0:
+            raise RuntimeError(f"the scan clean-up (pymeshlab, in a child process) failed: "
+                               f"{done.stderr.strip()[-800:]}; pass --no-cleanup to fit the scan as read")
+        with np.load(dst) as z:
+            out_v = z["vertices"]
+            out_f = z["faces"] if "faces" in z else None
+        report = json.loads(done.stdout)
+    return out_v, out_f, normals if not report["changed"] else None, report
+
+
+def _clean(vertices: np.ndarray, faces: np.ndarray | None, cfg: CleanupConfig
+           ) -> tuple[np.ndarray, np.ndarray | None, dict]:
+    """The clean-up itself (the child process's work; see `clean_scan`)."""
     import pymeshlab
 
     v = np.ascontiguousarray(vertices, np.float64)
@@ -81,7 +115,7 @@ def clean_scan(vertices: np.ndarray, faces: np.ndarray | None, normals: np.ndarr
     unchanged = len(out_v) == len(v) and (faces is None or len(out_f) == len(faces))
     report["vertices_out"], report["faces_out"] = len(out_v), 0 if out_f is None else len(out_f)
     report["changed"] = not unchanged
-    return out_v, out_f, normals if unchanged else None, report
+    return out_v, out_f, report
 
 
 def _remove_small_shells(ms, cfg: CleanupConfig) -> dict:
@@ -104,3 +138,22 @@ def _remove_small_shells(ms, cfg: CleanupConfig) -> dict:
         info["kept_because"] = (f"they hold {small_faces / faces:.1%} of the faces, over "
                                 f"{cfg.max_shell_faces_removed:.0%}: a scan in pieces, not noise")
     return info
+
+
+def _main(argv: list[str]) -> None:
+    """python -m model.fit.cleanup IN.npz OUT.npz CONFIG_JSON: the cleaned arrays to OUT, the
+    report as JSON on stdout."""
+    import json
+
+    src, dst, cfg = argv
+    with np.load(src) as z:
+        v, f = z["vertices"], (z["faces"] if "faces" in z else None)
+    out_v, out_f, report = _clean(v, f, CleanupConfig(**json.loads(cfg)))
+    np.savez(dst, vertices=out_v, **({} if out_f is None else {"faces": out_f}))
+    print(json.dumps(report))
+
+
+if __name__ == "__main__":
+    import sys
+
+    _main(sys.argv[1:])

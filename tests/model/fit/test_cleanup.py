@@ -45,6 +45,9 @@ def test_duplicates_fins_and_floating_shells_are_cleaned_and_counted(body):
     # what is left is the body, within one face of it, and nothing 40 cm in front of it
     assert abs(len(out_f) - len(f)) <= 2 and abs(len(out_v) - len(v)) <= 2, (len(out_f), len(f))
     assert out_v[:, 1].min() > v[:, 1].min() - 0.01
+    # pymeshlab ran in a child process: loaded here, its libraries break a later `import bpy`
+    import sys
+    assert "pymeshlab" not in sys.modules
 
 
 def test_a_clean_mesh_is_left_alone_and_large_ones_are_decimated(body):
