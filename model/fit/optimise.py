@@ -177,6 +177,7 @@ class _Surfaces:
         self.model, self.cfg, self.rng = model, cfg, rng
         self.grid = GridConfig(resolution=cfg.resolution)
         self._body: tuple[torch.Tensor, tuple] | None = None  # (z_i, its body mesh): the body stage keeps z_i
+        self._weights: torch.Tensor | None = None  # skinning weights of `points`, per extraction
 
     def extract(self, z_i: torch.Tensor, z_c: torch.Tensor | None) -> None:
         from core.mesh import face_normals, sample_surface, surface_points
@@ -215,7 +216,6 @@ class _Surfaces:
         if z_c is not None and bool((self.part == 1).any()):
             with torch.no_grad():
                 self.covered = self.model.garment_udf(body[None], z_c, z_i)[0] < self.cfg.covered_distance
-
 
     def skinning_weights(self) -> torch.Tensor:
         """(1, K, 20) skinning weights of `points` (for the stages that do not move them),
@@ -290,7 +290,7 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
             report.append({"yaw": yaw, "pose": name, "rigid_loss": tail(rigid)})
             if yaw not in starts or tail(rigid) < starts[yaw][0]:
                 starts[yaw] = (tail(rigid), report[-1], unk, rigid, opt)
-    for yaw, (loss, entry, unk, rigid, opt) in list(starts.items()):  # the rest of the budget: each yaw's best
+    for yaw, (_, entry, unk, rigid, opt) in list(starts.items()):  # the rest of the budget: each yaw's best
         rigid = rigid + _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth, progress,
                                    f"rigid (yaw {yaw:.2f}, {entry['pose']})", steps=cfg.steps.get("rigid", 0) - first,
                                    opt=opt)
@@ -342,7 +342,7 @@ def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
     to `progress`, as `label`). opt: an optimiser to go on with (a stage run in two parts)."""
     clothed = stage == "clothed"
     steps = cfg.steps.get(stage, 0) if steps is None else steps
-    opt = opt or _optimiser(unk, stage, cfg)
+    opt = opt if opt is not None else _optimiser(unk, stage, cfg)
     # the rigid stage moves only the placement: the deformed samples are the same every step
     fixed = None
     if stage == "rigid" and steps:
@@ -371,7 +371,7 @@ def _deformed(model: FourSpaceModel, body, unk: _Unknowns, x: torch.Tensor, full
               surfaces: "_Surfaces | None" = None) -> dict[str, torch.Tensor]:
     """`model.deform` of canonical samples x (K, 3) at the current shape, pose and codes. full
     False (the rigid and body stages): without the pose-dependent displacement, so the samples'
-    skinning weights are those of x itself, computed once per extraction (`surfaces.weights`)."""
+    skinning weights are those of x itself, computed once per extraction (`surfaces.skinning_weights`)."""
     beta = unk.beta_s
     joints = body.rest_joints(beta.cpu()).float().to(beta.device)  # the body model lives on the CPU
     weights = None if full or surfaces is None else surfaces.skinning_weights()
