@@ -88,10 +88,10 @@ class ShapeStage(StageConfig):
 
 @dataclass(frozen=True, kw_only=True)
 class SkinningStage(StageConfig):
-    """Skinning field: L1 between predicted and true weights (summed over joints)."""
+    """Skinning field: KL divergence from the true weights to the predicted ones (`losses.skinning_terms`)."""
 
     weights_weight: float = 1.0
-    """Sum over joints of |W(x) - w|, mean over points."""
+    """Weight of sum over joints of w log(w / W(x)), mean over points."""
 
 
 @dataclass(frozen=True, kw_only=True)
