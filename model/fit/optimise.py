@@ -275,7 +275,7 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
     #    the input is the one mistake its reading can make that a local fit cannot undo) and
     #    start pose; each yaw's best start through the first body steps; the best one kept.
     tail = lambda losses: float(np.mean(losses[-10:])) if losses else 0.0  # noqa: E731
-    starts: dict[float, tuple] = {}  # per yaw, its best start: (rigid loss, its report, unknowns, losses[, optimiser])
+    starts: dict[float, tuple] = {}  # per yaw, its best start: (rigid loss, its report, unknowns, losses, optimiser)
     report = []
     first = min(cfg.start_steps, cfg.steps.get("rigid", 0))
     for yaw in cfg.yaw_candidates:
@@ -295,10 +295,10 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
                                    f"rigid (yaw {yaw:.2f}, {entry['pose']})", steps=cfg.steps.get("rigid", 0) - first,
                                    opt=opt)
         entry["rigid_loss"] = tail(rigid)
-        starts[yaw] = (tail(rigid), entry, unk, rigid)
+        starts[yaw] = (tail(rigid), entry, unk, rigid, opt)
     probe = min(cfg.candidate_steps, cfg.steps.get("body", 0)) if len(starts) > 1 else 0
     candidates = []
-    for yaw, (_, entry, unk, rigid) in starts.items():
+    for yaw, (_, entry, unk, rigid, _) in starts.items():
         posed = _run_stage(model, body, unk, surfaces, scan, cfg, "body", gen, depth, progress,
                            f"body (yaw {yaw:.2f}, {entry['pose']})", steps=probe)
         if posed:

@@ -94,3 +94,7 @@ class SkinningField(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # float32 softmax even under autocast: weights must sum to 1 to keep LBS affine-exact.
         return torch.softmax(self.net(x).float(), dim=-1)
+
+    def log_weights(self, x: torch.Tensor) -> torch.Tensor:
+        """log W(x): (B, N, 20), in float32 (the training loss's stable form, `losses.skinning_terms`)."""
+        return torch.log_softmax(self.net(x).float(), dim=-1)

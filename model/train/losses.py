@@ -75,9 +75,8 @@ def skinning_terms(model: FourSpaceModel, batch: dict, cfg: SkinningStage) -> di
     vanishes for joints the prediction has given up on, and the demo's skinning field settled on
     the pelvis for the whole body (feet weighted 0.93 pelvis; L1 error 0.81 of 2) where KL, from
     the same start and steps, learns the limbs."""
-    logits = model.skinning.net(batch["points"]).float()
+    log_p = model.skinning.log_weights(batch["points"])
     target = batch["weights"].float()
-    log_p = torch.log_softmax(logits, dim=-1)
     return {"weights": (target * (torch.log(target.clamp_min(1e-12)) - log_p)).sum(-1).mean()}
 
 
