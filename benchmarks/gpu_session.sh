@@ -15,6 +15,8 @@
 #              carry .gpufit: the model as .gpufit/model and the scans as .gpufit/real_inputs
 #              (from .benchdata/real_inputs; no pymeshlab there, so --no-cleanup). Wheels: anny, roma,
 #              trimesh, libigl (device-wheels prepare anny==0.6.2 roma==1.8.0 trimesh==5.2.5 libigl==2.6.3)
+#   fit_profile  benchmarks/fit_profile.py on the polo scan in .gpufit/real_inputs, on cuda and on one
+#              CPU thread of that machine (where a fit's time goes: stages, kernels, host waits)
 # .benchdata/tshirts must travel (carry it): python benchmarks/drape.py --write-set .benchdata/tshirts --count 8
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -49,6 +51,11 @@ for name in "$@"; do
     fit) step fit 300 sh -c "python benchmarks/fit.py .gpufit/model --real benchmarks/real_inputs.toml \
            --data .gpufit/real_inputs --device cuda --no-cleanup --steps 100 150 120 --refine 100 --resolution 128 \
            > '$out/fit.json'" ;;
-    *) echo "unknown step $name (profile drape drape_mp pose tests gpu_small fit)"; exit 2 ;;
+    fit_profile)
+      polo=.gpufit/real_inputs/wangsen1312__unsupervised3dhuman__poloshort_ATUsquat.000110.obj
+      step fit_profile 300 sh -c "python benchmarks/fit_profile.py .gpufit/model $polo --device cuda \
+           > '$out/fit_profile.json' && python benchmarks/fit_profile.py .gpufit/model $polo --top 8 \
+           > '$out/fit_profile_cpu.json'" ;;
+    *) echo "unknown step $name (profile drape drape_mp pose tests gpu_small fit fit_profile)"; exit 2 ;;
   esac
 done

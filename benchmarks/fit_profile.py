@@ -1,0 +1,114 @@
+"""Where a fit's time goes (issue 34's GPU target: a clothed fit of a real scan in 5 s): prints
+one JSON line.
+
+One input (a scan file, read as `nabc model fit` reads it, without the pymeshlab clean-up) is
+fitted three times with the same budget: a warm-up (kernel caches, allocator), a timed fit whose
+stages are clocked through the progress callback (seconds and the median step of each stage),
+and a fit under `torch.profiler` whose operators are summed: the top operators by their own
+time on the device and on the host, how many kernels were launched and how many times the host
+waited for the device (`aten::_local_scalar_dense`, an `.item()`). The named baseline is the
+timed fit itself: `profiled_over_timed` says how much the profiler distorted it.
+
+    python benchmarks/fit_profile.py MODEL SCAN [--device cuda] [--steps 100 150 120] [--top 15]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+
+
+class StageClock:
+    """A progress callback that records when each step of each stage ended."""
+
+    def __init__(self, sync) -> None:
+        self.sync, self.ends = sync, {}
+
+    def __call__(self, label: str, step: int, total: int, loss: float) -> None:
+        self.sync()
+        self.ends.setdefault(label, []).append(time.perf_counter())
+
+    def summary(self, started: float) -> dict[str, dict]:
+        out, last = {}, started
+        for label, ends in self.ends.items():
+            steps = np.diff([last, *ends])
+            out[label] = {"steps": len(ends), "seconds": round(float(steps.sum()), 3),
+                          "median_step_ms": round(float(np.median(steps)) * 1e3, 2)}
+            last = ends[-1]
+        return out
+
+
+def top_ops(prof, key: str, top: int) -> list[dict]:
+    """The `top` operators by `key` (an attribute of torch's averaged events), in ms and calls."""
+    events = sorted(prof.key_averages(), key=lambda e: getattr(e, key, 0.0), reverse=True)[:top]
+    return [{"op": e.key[:60], "ms": round(getattr(e, key, 0.0) / 1e3, 2), "calls": e.count} for e in events]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("model")
+    ap.add_argument("scan", help="a scan file (nabc model fit's reader; no clean-up)")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--steps", type=int, nargs=3, default=(100, 150, 120), metavar=("RIGID", "BODY", "CLOTHED"))
+    ap.add_argument("--resolution", type=int, default=128)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--top", type=int, default=15)
+    args = ap.parse_args()
+
+    import torch
+    from torch.profiler import ProfilerActivity, profile
+
+    from model.body import BodyModel
+    from model.fit import load_scan
+    from model.fit.cleanup import CleanupConfig
+    from model.fit.optimise import FitConfig
+    from model.fit.run import fit_input
+    from model.train.checkpoint import load_model
+
+    torch.set_num_threads(args.threads)
+    cuda = args.device.startswith("cuda")
+    sync = torch.cuda.synchronize if cuda else (lambda: None)
+    model, body = load_model(args.model, args.device), BodyModel()
+    data = load_scan(args.scan, cleanup=CleanupConfig(enabled=False))
+    cfg = FitConfig(clothing=True, steps=dict(zip(("rigid", "body", "clothed"), args.steps)))
+
+    fit_input(model, body, data, cfg, resolution=args.resolution)  # warm-up
+    clock = StageClock(sync)
+    sync()
+    timed_start = started = time.perf_counter()
+    timed = fit_input(model, body, data, cfg, resolution=args.resolution, progress=clock)
+    sync()
+    total = time.perf_counter() - started
+
+    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if cuda else [])
+    with profile(activities=activities) as prof:
+        started = time.perf_counter()
+        fit_input(model, body, data, cfg, resolution=args.resolution)
+        sync()
+        profiled = time.perf_counter() - started
+    averages = prof.key_averages()
+    count = {e.key: e.count for e in averages}
+    device_key = "self_device_time_total" if cuda else "self_cpu_time_total"
+    out = {"benchmark": "fit_profile", "device": torch.cuda.get_device_name() if cuda else "cpu",
+           "threads": args.threads, "input": Path(args.scan).name, "steps": list(args.steps),
+           "seconds": round(total, 3), "fit_seconds": round(timed.seconds, 3),
+           "chamfer_cm": round(float(timed.metrics["chamfer_cm"]), 3),
+           "stages": (stages := clock.summary(timed_start)),
+           "outside_steps_seconds": round(total - sum(s["seconds"] for s in stages.values()), 3),
+           "profiled_over_timed": round(profiled / total, 3),
+           "kernel_launches": count.get("cudaLaunchKernel", 0) + count.get("cuLaunchKernel", 0),
+           "host_waits": count.get("aten::_local_scalar_dense", 0),
+           "top_device": top_ops(prof, device_key, args.top),
+           "top_host": top_ops(prof, "self_cpu_time_total", args.top)}
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
