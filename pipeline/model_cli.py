@@ -317,8 +317,9 @@ def default_cmd() -> None:
 
 @app.command()
 def fit(
-    input: Annotated[Path, typer.Argument(help="a scan (.ply/.obj/.glb mesh, .ply/.npy/.xyz points) or a depth map "
-                                               "(16-bit .png in mm, or float .npy in m; needs --intrinsics)")],
+    input: Annotated[Path, typer.Argument(help="a scan (.ply/.obj/.stl/.off/.glb mesh, .ply/.npy/.xyz/.pcd points) or "
+                                               "a depth map (16-bit .png in mm, or float .npy in m, with --intrinsics; "
+                                               "or an organised .pcd frame)")],
     model_dir: Annotated[Optional[Path], typer.Option(
         "--model", help="trained model folder (model.safetensors + model.json; default: the shipped checkpoint, "
                         "checkpoints/open_model, or $NABC_MODEL)")] = None,
@@ -326,10 +327,14 @@ def fit(
     units: Annotated[Optional[str], typer.Option(help="scan units m, cm or mm (default: from its height)")] = None,
     up: Annotated[Optional[str], typer.Option(help="the input's up axis, e.g. y or -z (default: detected)")] = None,
     facing: Annotated[Optional[str], typer.Option(help="the direction the person faces in the input, e.g. -y or +z "
-                                                       "(default: detected from the feet)")] = None,
+                                                       "(default: detected from the feet); depth maps: camera "
+                                                       "(default) or away (seen from behind)")] = None,
     intrinsics: Annotated[Optional[tuple[float, float, float, float]],
                           typer.Option(help="depth maps: pinhole fx fy cx cy (pixels)")] = None,
     mask: Annotated[Optional[Path], typer.Option(help="depth maps: a PNG, nonzero where the person is")] = None,
+    box: Annotated[Optional[tuple[int, int, int, int]], typer.Option(
+        help="depth maps without a mask: u0 v0 u1 v1, pixels around the person (a detector's box); the person is "
+             "the largest region above the floor in it")] = None,
     depth_scale: Annotated[Optional[float], typer.Option(help="depth maps: metres per stored unit (PNG default 0.001)")] = None,
     max_depth: Annotated[Optional[float], typer.Option(help="depth maps without a mask: keep pixels closer (m)")] = None,
     body_only: Annotated[bool, typer.Option(help="fit the body alone (no clothing space): the baseline")] = False,
@@ -362,18 +367,21 @@ def fit(
     from model.fit.run import fit_input
     from model.train.checkpoint import CheckpointError, load_model
 
-    is_depth = intrinsics is not None
+    from core.pcd import pcd_is_organised
+
+    is_depth = intrinsics is not None or box is not None or (input.suffix.lower() == ".pcd" and pcd_is_organised(input))
     torch.set_num_threads(threads)
     if model_dir is None:
         model_dir = _default_model()
     try:
         model = load_model(model_dir, device)
         if is_depth:
-            data = load_depth(input, intrinsics=intrinsics, mask=mask, depth_scale=depth_scale, up=up, max_depth=max_depth)
+            data = load_depth(input, intrinsics=intrinsics, mask=mask, box=box, depth_scale=depth_scale, up=up,
+                              facing=facing, max_depth=max_depth)
         else:
             if mask is not None or depth_scale is not None or max_depth is not None:
                 raise FitInputError(f"{input}: --mask, --depth-scale and --max-depth are for depth maps; a depth map "
-                                    "needs --intrinsics fx fy cx cy")
+                                    "needs --intrinsics fx fy cx cy (an organised .pcd carries its own)")
             data = load_scan(input, units=units, up=up, facing=facing, cleanup=CleanupConfig(enabled=cleanup))
         cfg = FitConfig(clothing=not body_only, steps=dict(zip(("rigid", "body", "clothed"), steps)), seed=seed)
         run = fit_input(model, BodyModel(), data, cfg, resolution=resolution, refine=refine, seed=seed,

@@ -1,5 +1,6 @@
 """Depth maps as fit inputs (`load_depth`): a 16-bit PNG (millimetres) or a float .npy (metres)
-with pinhole intrinsics, back-projected (OpenCV camera: x right, y down, z forward, pixel centres
+with pinhole intrinsics, or an organised PCD cloud (a depth sensor's frame as PCL writes it: its
+intrinsics are fitted to its own points), back-projected (OpenCV camera: x right, y down, z forward, pixel centres
 at integer coordinates), the camera's up (image -y) as our +Z, the camera looking along our +Y
 (the person faces it, so faces -Y), then placed as scans are (`model.fit.inputs.normalise_points`:
 centred horizontally, soles at z = -0.819 m). Normals come from the image gradients, toward the
@@ -22,6 +23,44 @@ from model.fit.inputs import (
     _name,
     normalise_points,
 )
+
+
+PINHOLE_RESIDUAL_PX = 0.5  # an organised cloud whose points miss one pinhole by more was moved
+
+
+def _pcd_depth(path: Path) -> tuple[np.ndarray, tuple[float, float, float, float], dict]:
+    """(depth (H, W) metres (z), 0 = no data; intrinsics fitted to the points; report) of an
+    organised PCD cloud in its sensor's frame: u = fx x / z + cx and v = fy y / z + cy by least
+    squares over the valid pixels."""
+    from core.pcd import PcdError, read_pcd
+
+    try:
+        cloud = read_pcd(path)
+    except PcdError as e:
+        raise FitInputError(f"{e}; pass an organised PCD (a depth sensor's frame), a 16-bit PNG or a float .npy") from None
+    if not cloud.organised:
+        raise FitInputError(f"{path}: an unorganised point cloud (HEIGHT 1); fit it as a scan: without --intrinsics "
+                            "or --box, an unorganised .pcd is read as one")
+    p = cloud.points
+    valid = np.isfinite(p).all(-1) & (p[..., 2] > 0)
+    if valid.sum() < 100:
+        raise FitInputError(f"{path}: {int(valid.sum())} valid points in the {p.shape[1]}x{p.shape[0]} cloud")
+    v, u = np.nonzero(valid)
+    fitted, residual = [], []
+    for pixel, ratio in ((u, p[..., 0][valid] / p[..., 2][valid]), (v, p[..., 1][valid] / p[..., 2][valid])):
+        design = np.stack([ratio, np.ones_like(ratio)], 1)
+        coef = np.linalg.lstsq(design, pixel.astype(np.float64), rcond=None)[0]
+        fitted.append(coef)
+        residual.append(float(np.sqrt(np.mean((design @ coef - pixel) ** 2))))
+    if max(residual) > PINHOLE_RESIDUAL_PX:
+        raise FitInputError(f"{path}: the cloud's points miss one pinhole camera by {max(residual):.2f} pixels (RMS): "
+                            "it is not in its sensor's frame (VIEWPOINT or a transform moved it); pass the cloud as "
+                            "the sensor wrote it, or its depth as a PNG with --intrinsics")
+    intrinsics = (float(fitted[0][0]), float(fitted[1][0]), float(fitted[0][1]), float(fitted[1][1]))
+    depth = np.where(valid, p[..., 2], 0.0)
+    return depth, intrinsics, {"format": f"organised PCD ({' '.join(cloud.header['DATA'])})",
+                               "depth_scale_m_per_unit": 1.0,
+                               "intrinsics_fit_residual_px": round(max(residual), 4)}
 
 
 def _read_depth(path: Path, depth_scale: float | None) -> tuple[np.ndarray, dict]:
@@ -49,7 +88,8 @@ def _read_depth(path: Path, depth_scale: float | None) -> tuple[np.ndarray, dict
                                     f"{a.shape}; pass a depth image")
             raw, fmt, default = a.astype(np.float64), f"{a.dtype} .npy", (1.0 if a.dtype.kind == "f" else 0.001)
         else:
-            raise FitInputError(f"{path}: unknown depth format {ext!r}; pass a 16-bit .png or a float .npy")
+            raise FitInputError(f"{path}: unknown depth format {ext!r}; pass a 16-bit .png, a float .npy or an "
+                                "organised .pcd")
     except OSError as e:
         raise FitInputError(f"{path}: cannot read: {e}") from None
     scale = default if depth_scale is None else float(depth_scale)
@@ -128,45 +168,76 @@ def image_normals(points: np.ndarray, max_jump: float = 0.05) -> np.ndarray:
     return np.where(np.isfinite(length) & (length > 0), n / np.where(length > 0, length, 1.0), ray)
 
 
-def load_depth(path: Path | str, *, intrinsics, mask=None, depth_scale: float | None = None, up=None,
-               max_depth: float | None = None, max_jump: float = 0.05, max_points: int = 200_000,
-               seed: int = 0) -> FitInput:
-    """A depth map of a person facing the camera, back-projected into our frame.
+FACINGS = ("camera", "away")
+
+
+def load_depth(path: Path | str, *, intrinsics=None, mask=None, box=None, depth_scale: float | None = None, up=None,
+               facing: str | None = None, max_depth: float | None = None, max_jump: float = 0.05,
+               max_points: int = 200_000, seed: int = 0) -> FitInput:
+    """A depth map of a person, back-projected into our frame.
 
     Args:
-        path: 16-bit greyscale PNG (0.001 m per unit unless depth_scale) or .npy (float: metres).
+        path: 16-bit greyscale PNG (0.001 m per unit unless depth_scale), .npy (float: metres)
+            or an organised .pcd (metres, its intrinsics fitted to its points unless given).
         intrinsics: (fx, fy, cx, cy) pixels, OpenCV pinhole. mask: PNG path or (H, W) array,
-            nonzero = person; else pixels closer than max_depth metres; else every valid pixel.
-        up: our +Z in camera axes (default "-y", image up); the camera looks along our +Y.
+            nonzero = person; else box (u0, v0, u1, v1) pixels around the person
+            (`model.fit.person.select_person`); else pixels closer than max_depth metres; else
+            every valid pixel.
+        up: our +Z in camera axes (default: the floor's normal when a box found a floor, else
+            "-y", the image's up).
+        facing: "camera" (default: the person faces it) or "away" (seen from behind).
         max_jump: metres of depth between neighbours beyond which normals ignore the neighbour.
     """
     path, rng = Path(path), np.random.default_rng(seed)
-    depth, read = _read_depth(path, depth_scale)
+    if path.suffix.lower() == ".pcd":
+        depth, fitted, read = _pcd_depth(path)
+        if depth_scale is not None:
+            depth, read["depth_scale_m_per_unit"] = depth * float(depth_scale), float(depth_scale)
+        if intrinsics is None:
+            intrinsics, read["intrinsics_from"] = fitted, "fitted to the cloud's points"
+    else:
+        depth, read = _read_depth(path, depth_scale)
+        if intrinsics is None:
+            raise FitInputError(f"{path}: a depth image needs its camera: pass --intrinsics fx fy cx cy (pixels)")
     h, w = depth.shape
     intr = _check_intrinsics(path, intrinsics, w, h)
+    if facing not in (None, *FACINGS):
+        raise FitInputError(f"{path}: facing={facing!r}; a depth input's person faces the 'camera' or 'away' from it")
+    up_c = _axis("-y" if up is None else up, path, "--up")
+    up_how = "given" if up is not None else "the image's up (camera -y); override with --up"
+    if abs(up_c[2]) > 0.99:
+        raise FitInputError(f"{path}: --up {up} is along the camera's view; pass the image's up, e.g. -y")
     valid = depth > 0
+    cloud = backproject(depth, intr)
+    selection = None
     if mask is not None:
         person, how = valid & _read_mask(mask, (h, w), path), "the mask"
+    elif box is not None:
+        from model.fit.person import select_person
+
+        person, selection = select_person(cloud, box, up_c, seed=seed, where=str(path))
+        how = f"the largest region above the floor in the box {selection['box']}"
+        if up is None and selection["floor"] is not None:  # a tilted camera: the floor says where up is
+            up_c, up_how = np.array(selection["floor"]["normal"], np.float64), "the floor's normal (from the box's frame)"
+        if max_depth is not None:
+            person &= depth < max_depth
     elif max_depth is not None:
         person, how = valid & (depth < max_depth), f"valid pixels closer than {max_depth} m"
     else:
         person, how = valid, "every valid pixel (no mask or max_depth: any background is kept)"
     if person.sum() < 50:
         raise FitInputError(f"{path}: {int(person.sum())} person pixels ({int(valid.sum())} of {h * w} have depth, "
-                            f"selected by {how}); pass --mask or a larger --max-depth, or check --depth-scale")
-    up_c = _axis("-y" if up is None else up, path, "--up")
-    if abs(up_c[2]) > 0.99:
-        raise FitInputError(f"{path}: --up {up} is along the camera's view; pass the image's up, e.g. -y")
-    cloud = backproject(depth, intr)
+                            f"selected by {how}); pass --mask, --box or a larger --max-depth, or check --depth-scale")
     pts = cloud[person]
     height = _extent(pts @ up_c)
     if not HEIGHT_RANGE[0] <= height <= HEIGHT_RANGE[1]:
         raise FitInputError(f"{path}: the person's points are {height:.3f} m tall along the camera's up; a standing "
                             f"adult is {HEIGHT_RANGE[0]}-{HEIGHT_RANGE[1]} m: check --depth-scale (now "
                             f"{read['depth_scale_m_per_unit']:g} m per unit) and --intrinsics (fx={intr[0]:g}, "
-                            f"fy={intr[1]:g}), or that the whole person is in view and --mask / --max-depth cut "
-                            "out the background")
-    to_ours, place = normalise_points(pts, _frame(up_c, np.array([0.0, 0.0, -1.0])), 1.0)
+                            f"fy={intr[1]:g}), or that the whole person is in view and --mask / --box / --max-depth "
+                            "cut out the background")
+    away = facing == "away"  # seen from behind, the person faces along the camera's view
+    to_ours, place = normalise_points(pts, _frame(up_c, np.array([0.0, 0.0, 1.0 if away else -1.0])), 1.0)
     normals = image_normals(cloud, max_jump)[person]
     pixels = np.argwhere(person)
     if len(pts) > max_points:
@@ -176,10 +247,12 @@ def load_depth(path: Path | str, *, intrinsics, mask=None, depth_scale: float | 
     report = {"file": str(path), **read, "image_size": [w, h], "intrinsics": list(intr),
               "pixels": {"image": h * w, "valid": int(valid.sum()), "person": int(person.sum()), "kept": len(pts),
                          "selected_by": how},
+              **({"person_selection": selection} if selection else {}),
               "depth_range_m": [round(float(depth[person].min()), 4), round(float(depth[person].max()), 4)],
-              "up": {"value": _name(up_c) + " (camera axes)", "decided_by": "given" if up is not None else
-                     "the image's up (camera -y); override with --up"},
-              "facing": {"value": "-y", "decided_by": "the person faces the camera, which looks along our +Y"},
+              "up": {"value": _name(up_c) + " (camera axes)", "decided_by": up_how},
+              "facing": {"value": "-y", "decided_by": ("given: away from the camera, which looks along our -Y" if away
+                                                        else "the person faces the camera, which looks along our +Y"
+                                                        + ("" if facing else " (override with --facing away)"))},
               "camera": {"position": np.round(to_ours[:3, 3], 6).tolist(),
                          "forward": np.round(to_ours[:3, 2], 6).tolist(),
                          "up": np.round(-to_ours[:3, 1], 6).tolist()}, **place}

@@ -3,7 +3,7 @@ they come, mapped into our frame (metres, right-handed, Z up, -Y forward, soles 
 by measured extents, never by assuming a frame. Every decision goes into `FitInput.report`.
 
 Scans (`load_scan`): meshes (.ply with faces, .obj, .stl, .off, .glb / .gltf) and point clouds (.ply
-without faces, .npy (N, 3) or (N, 6) with normals, .xyz text). PLY, OBJ and glTF go through our
+without faces, .npy (N, 3) or (N, 6) with normals, .xyz text, .pcd). PLY, OBJ and glTF go through our
 readers (PLY's per-vertex normals, OBJ's line-level errors, glTF's skins at their static pose);
 STL, OFF and PLY variants our reader refuses go through trimesh. Steps:
 1. read; drop non-finite rows (and the faces that use them); refuse what is left empty; clean
@@ -251,6 +251,15 @@ def read_scan_file(path: Path | str) -> tuple[np.ndarray, np.ndarray | None, np.
         if ext == ".npy":
             v, n = _read_columns(path, np.load(path, allow_pickle=False))
             return v, None, n, "npy point cloud"
+        if ext == ".pcd":
+            from core.pcd import PcdError, read_pcd
+
+            try:
+                cloud = read_pcd(path)
+            except PcdError as e:
+                raise FitInputError(f"{e}; pass the cloud as PCD (ascii, binary or binary_compressed), PLY or .xyz") from None
+            v = cloud.points.reshape(-1, 3)
+            return v, None, None, "pcd point cloud" + (" (organised: its image grid dropped)" if cloud.organised else "")
         if ext == ".xyz":
             a = np.loadtxt(path, comments="#", ndmin=2) if path.stat().st_size else np.zeros((0, 3))
             v, n = _read_columns(path, a)
@@ -263,9 +272,9 @@ def read_scan_file(path: Path | str) -> tuple[np.ndarray, np.ndarray | None, np.
         raise FitInputError(f"{path}: cannot read: {e}") from None
     if ext in (".png", ".tif", ".tiff", ".exr", ".pgm"):
         raise FitInputError(f"{path}: an image is read as a depth map, which needs --intrinsics fx fy cx cy (and "
-                            "--mask or --max-depth); a scan is a .ply, .obj, .stl, .off, .glb, .gltf, .npy or .xyz file")
-    raise FitInputError(f"{path}: unknown scan format {ext!r}; pass a .ply, .obj, .stl, .off, .glb, .gltf, .npy or "
-                        ".xyz file")
+                            "--mask or --max-depth); a scan is a .ply, .obj, .stl, .off, .glb, .gltf, .npy, .xyz or .pcd file")
+    raise FitInputError(f"{path}: unknown scan format {ext!r}; pass a .ply, .obj, .stl, .off, .glb, .gltf, .npy, "
+                        ".xyz or .pcd file")
 
 
 def _drop_nonfinite(v, f, n):
