@@ -202,6 +202,14 @@ def test_fit_refuses_unusable_input(model_dir, tmp_path):
                               str(tmp_path / "never"), "--intrinsics", "30", "30", "15", "20"])
     assert res.exit_code == 2 and "eight_bit.png: 8-bit greyscale PNG" in res.output
     assert not any(p.name.endswith("never") or "never" in p.name for p in tmp_path.iterdir())
+    # an organised .pcd is a depth frame without --intrinsics: its box is checked as one
+    from tests.model.fit.test_depth_frames import write_pcd
+
+    v, u = np.mgrid[0:40, 0:30]
+    z = np.full((40, 30), 2.0)
+    write_pcd(tmp_path / "frame.pcd", np.stack([(u - 14.5) * z / 30, (v - 19.5) * z / 30, z], -1), "binary")
+    res = runner.invoke(app, ["fit", str(tmp_path / "frame.pcd"), "--model", str(model_dir), "--box", "50", "0", "60", "9"])
+    assert res.exit_code == 2 and "frame.pcd: the box [50, 0, 60, 9] covers 0x9 pixels" in res.output, res.output
 
 
 def test_raised_arms_are_fitted_from_a_raised_arms_start(model_dir):
