@@ -334,7 +334,7 @@ def fit(
     mask: Annotated[Optional[Path], typer.Option(help="depth maps: a PNG, nonzero where the person is")] = None,
     box: Annotated[Optional[tuple[int, int, int, int]], typer.Option(
         help="depth maps without a mask: u0 v0 u1 v1, pixels around the person (a detector's box); the person is "
-             "the largest region above the floor in it")] = None,
+             "the depth-continuous region above the floor that fills the box's middle")] = None,
     depth_scale: Annotated[Optional[float], typer.Option(help="depth maps: metres per stored unit (PNG default 0.001)")] = None,
     max_depth: Annotated[Optional[float], typer.Option(help="depth maps without a mask: keep pixels closer (m)")] = None,
     body_only: Annotated[bool, typer.Option(help="fit the body alone (no clothing space): the baseline")] = False,

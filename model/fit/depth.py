@@ -216,7 +216,7 @@ def load_depth(path: Path | str, *, intrinsics=None, mask=None, box=None, depth_
         from model.fit.person import select_person
 
         person, selection = select_person(cloud, box, up_c, seed=seed, where=str(path))
-        how = f"the largest region above the floor in the box {selection['box']}"
+        how = f"the region above the floor filling the middle of the box {selection['box']}"
         if up is None and selection["floor"] is not None:  # a tilted camera: the floor says where up is
             up_c, up_how = np.array(selection["floor"]["normal"], np.float64), "the floor's normal (from the box's frame)"
         if max_depth is not None:

@@ -68,14 +68,21 @@ def _shifted(a: np.ndarray, dv: int, du: int, fill) -> np.ndarray:
     return out
 
 
-def _near_neighbour(keep: np.ndarray, depth: np.ndarray, max_jump: float, every: bool) -> np.ndarray:
-    """(H, W) bool: keep pixels whose 8 neighbours are all (every) or any (not every) in keep
-    and within max_jump of its depth."""
-    out = np.ones_like(keep) if every else np.zeros_like(keep)
+def _interior(keep: np.ndarray, depth: np.ndarray, max_jump: float) -> np.ndarray:
+    """(H, W) bool: the keep (H, W) pixels whose 8 neighbours are all in keep and within max_jump
+    metres of their depth (H, W): not on an edge."""
+    out = keep.copy()
     for dv, du in _NEIGHBOURS:
-        close = _shifted(keep, dv, du, False) & (np.abs(_shifted(depth, dv, du, _FAR) - depth) < max_jump)
-        out = (out & close) if every else (out | close)
-    return keep & out
+        out &= _shifted(keep, dv, du, False) & (np.abs(_shifted(depth, dv, du, _FAR) - depth) < max_jump)
+    return out
+
+
+def _beside(region: np.ndarray, depth: np.ndarray, max_jump: float) -> np.ndarray:
+    """(H, W) bool: the pixels with an 8-neighbour in region (H, W) within max_jump of their depth."""
+    out = np.zeros_like(region)
+    for dv, du in _NEIGHBOURS:
+        out |= _shifted(region, dv, du, False) & (np.abs(_shifted(depth, dv, du, _FAR) - depth) < max_jump)
+    return out
 
 
 def _regions(keep: np.ndarray, depth: np.ndarray, max_jump: float) -> np.ndarray:
@@ -143,7 +150,7 @@ def select_person(points: np.ndarray, box, up: np.ndarray, *, floor_gap: float =
     else:
         report["floor"] = None
     depth = np.where(valid, points[..., 2], _FAR)  # finite: no inf - inf below
-    interior = _near_neighbour(keep, depth, max_jump, every=True)
+    interior = _interior(keep, depth, max_jump)
     labels = _regions(interior, depth, max_jump)
     found, counts = np.unique(labels[(labels >= 0) & middle], return_counts=True)
     if len(found) == 0:
@@ -157,11 +164,7 @@ def select_person(points: np.ndarray, box, up: np.ndarray, *, floor_gap: float =
     ids, sizes = np.unique(touching, return_counts=True)
     small = ids[sizes < SMALL_REGION * core.sum()]
     core = core | np.isin(labels, small)
-    # the edge pixels beside the person, within max_jump of a person pixel next to them
-    beside = np.zeros_like(keep)
-    for dv, du in _NEIGHBOURS:
-        beside |= _shifted(core, dv, du, False) & (np.abs(_shifted(depth, dv, du, _FAR) - depth) < max_jump)
-    mask = core | (keep & ~interior & beside)
+    mask = core | (keep & ~interior & _beside(core, depth, max_jump))  # its edge pixels
     report["regions"] = {"in_middle_third": int(len(found)), "person_pixels": int(mask.sum()),
                          "small_regions_joined": int(len(small)), "edge_pixels_added": int(mask.sum() - core.sum()),
                          "person_pixels_in_middle": int(counts[order[0]]),
