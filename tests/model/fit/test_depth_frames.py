@@ -97,25 +97,26 @@ def camera() -> Camera:
 @pytest.fixture(scope="module")
 def frame(body):
     """(camera-frame points (H, W, 3) NaN = none, which object each pixel shows (H, W): 0 the
-    person, 1 a second person 25 cm nearer and 45 cm to the right, 2 the floor, 3 a wall, -1 none)."""
+    person, 1 a second person 25 cm nearer and 45 cm to the right, 2 the floor, 3 a wall, -1 none).
+    The people are rasterised; the floor (z at the soles) and the wall (y = 1.5 m) are hit by the
+    pixels' rays analytically (the rasteriser is slow on triangles that fill the image)."""
     v, f = body
     floor_z = v[:, 2].min()
-    other = v + np.array([0.45, -0.25, 0.0])
-    floor = np.array([[-3, -2.2, floor_z], [3, -2.2, floor_z], [3, 6, floor_z], [-3, 6, floor_z]], np.float64)
-    wall = np.array([[-3, 1.5, floor_z], [3, 1.5, floor_z], [3, 1.5, 3], [-3, 1.5, 3]], np.float64)
-    quad = np.array([[0, 1, 2], [0, 2, 3]])
-    parts = [(v, f), (other, f), (floor, quad), (wall, quad)]
-    verts, faces, owner, base = [], [], [], 0
-    for k, (pv, pf) in enumerate(parts):
-        verts.append(pv)
-        faces.append(pf + base)
-        owner.append(np.full(len(pf), k))
-        base += len(pv)
     cam = camera()
-    depth, face = render_depth_faces(np.concatenate(verts), np.concatenate(faces), cam)
-    which = np.where(face >= 0, np.concatenate(owner)[np.maximum(face, 0)], -1)
+    depth, face = render_depth_faces(np.concatenate([v, v + np.array([0.45, -0.25, 0.0])]),
+                                     np.concatenate([f, f + len(v)]), cam)
+    which = np.where(face >= 0, (face >= len(f)).astype(np.int64), -1)
     fx, fy, cx, cy = K
     vv, uu = np.mgrid[0:SIZE[1], 0:SIZE[0]]
+    ray = np.stack([(uu - cx) / fx, (vv - cy) / fy, np.ones(uu.shape)], -1) @ cam.pose[:3, :3].T  # ours, z_cam = 1
+    origin = cam.pose[:3, 3]
+    for label, axis, level in ((2, 2, floor_z), (3, 1, 1.5)):  # the plane ours[axis] = level
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (level - origin[axis]) / ray[..., axis]
+        hit = origin + t[..., None] * ray
+        inside = (t > 0) & ((hit[..., 1] < 1.5) if label == 2 else (hit[..., 2] > floor_z))
+        nearer = inside & ((depth == 0) | (t < depth))
+        depth, which = np.where(nearer, t, depth), np.where(nearer, label, which)
     z = np.where(depth > 0, depth, np.nan)
     return np.stack([(uu - cx) * z / fx, (vv - cy) * z / fy, z], -1).astype(np.float32), which
 
