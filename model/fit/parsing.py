@@ -4,6 +4,8 @@ parts the four-space model has, with the camera that saw it.
     parsed = load_parsing("person_parsing.png", labels="lip", intrinsics=(fx, fy, cx, cy))
     parsed.parts            # (H, W) uint8: BACKGROUND, SKIN, GARMENT or OTHER per pixel
     parsed.silhouette(GARMENT)
+    parts = render_parts(body_mesh, garment_mesh, camera)    # a record's perfect parsing
+    labels = parts_as_labels(parts, "lip", "dress")          # as that parser would write it
 
 A parsing map is a single-channel image of label indices, as open parsers write it (a palette or
 greyscale PNG; pixel value = class index), not the coloured picture made from it. The label sets
@@ -159,3 +161,37 @@ def load_parsing(path: Path | str, *, labels: str = "lip", intrinsics=None) -> P
         intr, distance = _check_intrinsics(path, intrinsics, w, h), None
         report["camera"] = {"kind": "pinhole", "intrinsics": list(intr), "decided_by": "given"}
     return ParsingInput(parts=parts, intrinsics=intr, distance_guess=distance, report=report)
+
+
+def render_parts(body: tuple[np.ndarray, np.ndarray], garment: tuple[np.ndarray, np.ndarray], camera) -> np.ndarray:
+    """(H, W) uint8 parts (BACKGROUND / SKIN / GARMENT) of a clothed body seen by a camera
+    (`model.fit.inputs.Camera`): the body (V, 3), (F, 3) and garment meshes, ours, rasterised
+    together, each pixel the part of the nearest face. The parsing map a perfect parser would
+    give of a record, for evaluating image fits against their own ground truth."""
+    from model.fit.camera import render_faces
+
+    bv, bf = np.asarray(body[0], np.float64), np.asarray(body[1], np.int64)
+    gv, gf = np.asarray(garment[0], np.float64), np.asarray(garment[1], np.int64)
+    face = render_faces(np.concatenate([bv, gv]), np.concatenate([bf, gf + len(bv)]), camera)
+    parts = np.full(face.shape, BACKGROUND, np.uint8)
+    parts[(face >= 0) & (face < len(bf))] = SKIN
+    parts[face >= len(bf)] = GARMENT
+    return parts
+
+
+def parts_as_labels(parts: np.ndarray, labels: str = "lip", garment_class: str = "upper-clothes",
+                    skin_class: str | None = None) -> np.ndarray:
+    """(H, W) uint8 label indices of `labels`' set for parts (H, W) (BACKGROUND / SKIN / GARMENT):
+    what that parser would write, every garment pixel `garment_class` and every skin pixel
+    `skin_class` (default: the set's first skin class). OTHER pixels are refused (their class is
+    not known)."""
+    names = LABEL_SETS[labels]
+    skin_class = skin_class or next(n for n in names if CLASS_PART[n] == SKIN)
+    for name, part in ((garment_class, GARMENT), (skin_class, SKIN)):
+        if name not in names or CLASS_PART[name] != part:
+            raise ValueError(f"parts_as_labels: {name!r} is not a {('garment', 'skin')[part == SKIN]} class of {labels}")
+    if (parts == OTHER).any():
+        raise ValueError("parts_as_labels: OTHER pixels have no single class")
+    table = np.zeros(4, np.uint8)
+    table[SKIN], table[GARMENT] = names.index(skin_class), names.index(garment_class)
+    return table[parts]

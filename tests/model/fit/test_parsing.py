@@ -108,3 +108,29 @@ def _png(path, array):
 
     Image.fromarray(array, mode="L").save(path)
     return path
+
+
+def test_a_clothed_record_renders_into_the_parsing_a_perfect_parser_gives(tmp_path, body):
+    """The real body with a real garment-like shell (the torso's skin pushed out 2 cm along its
+    normals) renders into skin and garment where each is nearer; written as LIP and as ATR maps,
+    both read back into the same parts."""
+    from PIL import Image
+
+    from core.mesh import vertex_normals
+    from model.fit.parsing import parts_as_labels, render_parts
+
+    v, f = body
+    z = (v[:, 2] - v[:, 2].min()) / (v[:, 2].max() - v[:, 2].min())
+    torso = np.nonzero(((z[f] > 0.5) & (z[f] < 0.8) & (np.abs(v[f][..., 0]) < 0.2)).all(1))[0]
+    shell = v + 0.02 * vertex_normals(v, f)
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = CAM_R.T, CAM_POS
+    parts = render_parts((v, f), (shell, f[torso]), Camera(pose=pose, intrinsics=K, size=SIZE))
+    person = render_faces(v, f, Camera(pose=pose, intrinsics=K, size=SIZE)) >= 0
+    assert (parts == GARMENT).sum() > 1000 and (parts == SKIN).sum() > 1000
+    assert ((parts != BACKGROUND) >= person).all()  # the shell only adds to the silhouette
+    for labels, garment in (("lip", "coat"), ("atr", "upper-clothes")):
+        Image.fromarray(parts_as_labels(parts, labels, garment), mode="L").save(tmp_path / f"{labels}.png")
+        np.testing.assert_array_equal(load_parsing(tmp_path / f"{labels}.png", labels=labels).parts, parts)
+    with pytest.raises(ValueError, match="'face' is not a garment class"):
+        parts_as_labels(parts, "lip", "face")
