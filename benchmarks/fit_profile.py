@@ -51,9 +51,9 @@ class StageClock:
         return out
 
 
-def top_ops(prof, key: str, top: int) -> list[dict]:
-    """The `top` operators by `key` (an attribute of torch's averaged events), in ms and calls."""
-    events = sorted(prof.key_averages(), key=lambda e: getattr(e, key, 0.0), reverse=True)[:top]
+def top_ops(averages, key: str, top: int) -> list[dict]:
+    """The `top` operators of torch's averaged events by `key` (one of their attributes), in ms and calls."""
+    events = sorted(averages, key=lambda e: getattr(e, key, 0.0), reverse=True)[:top]
     return [{"op": e.key[:60], "ms": round(getattr(e, key, 0.0) / 1e3, 2), "calls": e.count} for e in events]
 
 
@@ -103,7 +103,6 @@ def main() -> None:
         profiled = time.perf_counter() - started
     averages = prof.key_averages()
     count = {e.key: e.count for e in averages}
-    device_key = "self_device_time_total" if cuda else "self_cpu_time_total"
     out = {"benchmark": "fit_profile", "device": torch.cuda.get_device_name() if cuda else "cpu",
            "threads": args.threads, "input": Path(args.scan).name, "steps": list(args.steps),
            "seconds": round(total, 3), "fit_seconds": round(timed.seconds, 3),
@@ -114,8 +113,8 @@ def main() -> None:
            "profiled_step_over_timed": round((profiled / sum(args.profile_steps)) / (total / sum(args.steps)), 3),
            "kernel_launches": count.get("cudaLaunchKernel", 0) + count.get("cuLaunchKernel", 0),
            "host_waits": count.get("aten::_local_scalar_dense", 0),
-           "top_device": top_ops(prof, device_key, args.top),
-           "top_host": top_ops(prof, "self_cpu_time_total", args.top)}
+           **({"top_device": top_ops(averages, "self_device_time_total", args.top)} if cuda else {}),
+           "top_host": top_ops(averages, "self_cpu_time_total", args.top)}
     print(json.dumps(out))
 
 

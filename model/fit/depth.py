@@ -115,7 +115,7 @@ def _read_mask(mask, shape: tuple[int, int], path: Path) -> np.ndarray:
     return m
 
 
-def _check_intrinsics(path: Path, intrinsics, w: int, h: int) -> tuple[float, float, float, float]:
+def check_intrinsics(path: Path, intrinsics, w: int, h: int) -> tuple[float, float, float, float]:
     """fx, fy, cx, cy checked: finite, fx, fy > 0, the principal point in the image, a 5-170 deg view."""
     try:
         fx, fy, cx, cy = (float(x) for x in intrinsics)
@@ -200,7 +200,7 @@ def load_depth(path: Path | str, *, intrinsics=None, mask=None, box=None, depth_
         if intrinsics is None:
             raise FitInputError(f"{path}: a depth image needs its camera: pass --intrinsics fx fy cx cy (pixels)")
     h, w = depth.shape
-    intr = _check_intrinsics(path, intrinsics, w, h)
+    intr = check_intrinsics(path, intrinsics, w, h)
     if facing not in (None, *FACINGS):
         raise FitInputError(f"{path}: facing={facing!r}; a depth input's person faces the 'camera' or 'away' from it")
     up_c = _axis("-y" if up is None else up, path, "--up")

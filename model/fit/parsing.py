@@ -156,9 +156,9 @@ def load_parsing(path: Path | str, *, labels: str = "lip", intrinsics=None) -> P
                             "decided_by": f"the silhouette's {height_px:.0f} px as an adult's {ADULT_HEIGHT_M} m, "
                                           f"seen from {WEAK_DISTANCE_M} m (pass --intrinsics for a real camera)"}
     else:
-        from model.fit.depth import _check_intrinsics
+        from model.fit.depth import check_intrinsics
 
-        intr, distance = _check_intrinsics(path, intrinsics, w, h), None
+        intr, distance = check_intrinsics(path, intrinsics, w, h), None
         report["camera"] = {"kind": "pinhole", "intrinsics": list(intr), "decided_by": "given"}
     return ParsingInput(parts=parts, intrinsics=intr, distance_guess=distance, report=report)
 

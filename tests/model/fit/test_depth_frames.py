@@ -179,8 +179,8 @@ def test_bad_frames_name_the_file_and_the_fix(tmp_path, frame):
         load_depth(tmp_path / "frame.pcd", box=(500, 10, 600, 100))
     with pytest.raises(FitInputError, match="facing='left'"):
         load_depth(tmp_path / "frame.pcd", box=box_of(which, 0, 8), facing="left")
-    with pytest.raises(FitInputError, match="depth.png: a depth image needs its camera"):
-        from PIL import Image
+    from PIL import Image
 
-        Image.fromarray(np.zeros((4, 4), np.uint16)).save(tmp_path / "depth.png")
+    Image.fromarray(np.zeros((4, 4), np.uint16)).save(tmp_path / "depth.png")
+    with pytest.raises(FitInputError, match="depth.png: a depth image needs its camera"):
         load_depth(tmp_path / "depth.png")
