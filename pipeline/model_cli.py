@@ -317,9 +317,9 @@ def default_cmd() -> None:
 
 @app.command()
 def fit(
-    input: Annotated[Path, typer.Argument(help="a scan (.ply/.obj/.stl/.off/.glb mesh, .ply/.npy/.xyz/.pcd points) or "
+    input: Annotated[Path, typer.Argument(help="a scan (.ply/.obj/.stl/.off/.glb mesh, .ply/.npy/.xyz/.pcd points), "
                                                "a depth map (16-bit .png in mm, or float .npy in m, with --intrinsics; "
-                                               "or an organised .pcd frame)")],
+                                               "or an organised .pcd frame), or an image with --parsing")],
     model_dir: Annotated[Optional[Path], typer.Option(
         "--model", help="trained model folder (model.safetensors + model.json; default: the shipped checkpoint, "
                         "checkpoints/open_model, or $NABC_MODEL)")] = None,
@@ -330,7 +330,13 @@ def fit(
                                                        "(default: detected from the feet); depth maps: camera "
                                                        "(default) or away (seen from behind)")] = None,
     intrinsics: Annotated[Optional[tuple[float, float, float, float]],
-                          typer.Option(help="depth maps: pinhole fx fy cx cy (pixels)")] = None,
+                          typer.Option(help="depth maps and images: pinhole fx fy cx cy (pixels); an image without "
+                                            "it gets a weak-perspective camera")] = None,
+    parsing: Annotated[Optional[Path], typer.Option(
+        help="images: the human-parsing map of INPUT (a PNG of label indices, one per pixel, as a parser writes it; "
+             "or a person mask with --labels mask)")] = None,
+    labels: Annotated[str, typer.Option(help="images: the parsing's label set: lip, cihp, atr, pascal, mask, or a "
+                                             ".toml mapping label indices to background / skin / garment / other")] = "lip",
     mask: Annotated[Optional[Path], typer.Option(help="depth maps: a PNG, nonzero where the person is")] = None,
     box: Annotated[Optional[tuple[int, int, int, int]], typer.Option(
         help="depth maps without a mask: u0 v0 u1 v1, pixels around the person (a detector's box); the person is "
@@ -355,7 +361,9 @@ def fit(
     vertex. Writes the fitted meshes, the fit as a sample spec (sample.json: `edit` / `animate`
     take it), fit.json (how the input was read; the metrics: chamfer both ways in cm, normal
     consistency, F@1cm, and for depth maps the silhouette IoU and the depth error in the mask),
-    fit.png, and for depth maps residual.png. The folder appears only when the fit is complete."""
+    fit.png, and for depth maps residual.png. An image with its parsing map (--parsing) is fitted
+    to the silhouettes of its skin, garment and person: fit.json has their IoUs, overlay.png shows
+    them over the image. The folder appears only when the fit is complete."""
     import torch
 
     from model.body import BodyModel
@@ -369,13 +377,25 @@ def fit(
 
     from core.pcd import pcd_is_organised
 
-    is_depth = intrinsics is not None or box is not None or (input.suffix.lower() == ".pcd" and pcd_is_organised(input))
+    is_image = parsing is not None
+    is_depth = not is_image and (intrinsics is not None or box is not None
+                                 or (input.suffix.lower() == ".pcd" and pcd_is_organised(input)))
     torch.set_num_threads(threads)
     if model_dir is None:
         model_dir = _default_model()
     try:
         model = load_model(model_dir, device)
-        if is_depth:
+        if is_image:
+            from model.fit.image import load_image
+
+            given = [flag for flag, value in (("--mask", mask), ("--box", box), ("--depth-scale", depth_scale),
+                                              ("--max-depth", max_depth), ("--units", units), ("--up", up)) if value]
+            if given or refine:
+                raise FitInputError(f"{input}: {', '.join(given) or '--refine'} not for an image fit (--parsing): an "
+                                    "image has no depth; its camera is --intrinsics or a weak-perspective guess")
+            data = load_image(None if input.resolve() == parsing.resolve() else input, parsing, labels=labels,
+                              intrinsics=intrinsics, facing=facing)
+        elif is_depth:
             data = load_depth(input, intrinsics=intrinsics, mask=mask, box=box, depth_scale=depth_scale, up=up,
                               facing=facing, max_depth=max_depth)
         else:
@@ -393,7 +413,7 @@ def fit(
     write_fit(folder, data, run.result, run.meshes.body, run.meshes.garment, metrics,
               {"seconds": round(run.seconds, 2), "body_only": body_only, "steps": dict(cfg.steps), "threads": threads},
               refined=refined, pushed_out=run.meshes.pushed_out, frames=run.frames, mesh_format=mesh_format)
-    for key in ("units", "up", "facing"):  # how the input was read: the normalisation is explicit
+    for key in ("units", "up", "facing", "distance_m"):  # how the input was read: the normalisation is explicit
         if isinstance(data.report.get(key), dict):
             typer.echo(f"{key}: {data.report[key].get('value')} ({data.report[key].get('decided_by', '')})")
     typer.echo(f"fit: {_fit_line(metrics)}, {run.seconds:.0f} s")
@@ -404,6 +424,9 @@ def fit(
 
 def _fit_line(m: dict) -> str:
     """One line of a fit's metrics (chamfer both ways, F; for depth maps IoU and depth error)."""
+    if "iou_garment" in m:  # an image fit: silhouettes only
+        return (f"silhouette IoU {m['silhouette_iou']:.3f} (skin {m['iou_skin']:.3f}, garment "
+                f"{m['iou_garment']:.3f})")
     line = (f"chamfer {m.get('chamfer_cm', float('nan')):.2f} cm (fit to input {m.get('pred_to_ref_cm', float('nan')):.2f}, "
             f"input to fit {m.get('ref_to_pred_cm', float('nan')):.2f}), F@1cm {m.get('f_score', float('nan')):.3f}")
     if "silhouette_iou" in m:

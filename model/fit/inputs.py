@@ -63,12 +63,14 @@ class FitInput:
     faces: np.ndarray | None  # (F, 3) int64 indexing `vertices` (meshes only)
     vertices: np.ndarray | None  # (V, 3) the mesh's vertices (== points unless subsampled)
     to_ours: np.ndarray  # (4, 4) input coordinates (input units; camera frame for depth) -> ours
-    source: str  # "scan" | "depth"
+    source: str  # "scan" | "depth" | "image"
     report: dict = field(default_factory=dict)  # JSON-able: every decision and how it was made
-    camera: Camera | None = None  # depth only
-    mask: np.ndarray | None = None  # (H, W) bool, the pixels the points come from (depth only)
+    camera: Camera | None = None  # depth and image only
+    mask: np.ndarray | None = None  # (H, W) bool, the person's pixels (depth: those the points come from; image)
     depth: np.ndarray | None = None  # (H, W) float64 metres, 0 where no data (depth only)
     pixels: np.ndarray | None = None  # (N, 2) int64 (row, col) of each point (depth only)
+    parts: np.ndarray | None = None  # (H, W) uint8 `model.fit.parsing` parts per pixel (image only; no points)
+    picture: np.ndarray | None = None  # (H, W, 3) uint8 the image the parsing was made of (image only)
 
 
 # ---------------------------------------------------------------- shared geometry

@@ -26,6 +26,13 @@ SDF normal, x - f_i(x) n) to the posed world, then minimises
 - for a depth map (`depth=DepthTerms`): the visible samples are further only those the camera
   sees (facing it, not occluded), and every sample pays the free-space term (outside the
   silhouette, or in front of the observed depth).
+- for a parsed image (`image=ImageTerms`, no points): the depth terms of its camera (visibility,
+  free space outside the person), and in place of the chamfer the 2D chamfer of the seen samples
+  against the silhouettes (`model.fit.image_terms`): the person's in the rigid and body stages,
+  the skin's and the garment's apart in `clothed`; no unified-field term (no points to carry
+  back); the clothing code starts from the design whose rendered garment best overlaps the
+  parsed one (`model.fit.image.starting_design`); the distance to the camera and the global scale
+  stay as placed (an image cannot tell them apart from the body's size).
 """
 from __future__ import annotations
 
@@ -37,6 +44,7 @@ import torch
 from model.body.poses import NAMED_POSES_DEG, named_pose
 from model.extract.grid import GridConfig
 from model.fit.depth_terms import DepthTerms
+from model.fit.image_terms import GARMENT_LABEL, SKIN_LABEL, ImageTerms
 from model.fit.progress import ProgressFn
 from model.generate import compose
 from model.nets.model import FourSpaceModel
@@ -139,7 +147,7 @@ class FitResult:
 
 
 class _Unknowns(torch.nn.Module):
-    def __init__(self, model: FourSpaceModel, translation: np.ndarray) -> None:
+    def __init__(self, model: FourSpaceModel, translation: np.ndarray, image_plane: bool = False) -> None:
         super().__init__()
         dev = model.device
         self.z_mean_i = model.identity_codes.codes.detach().mean(0, keepdim=True)
@@ -151,11 +159,19 @@ class _Unknowns(torch.nn.Module):
         self.shape_logit = torch.nn.Parameter(torch.zeros(6, device=dev))
         self.z_i = torch.nn.Parameter(self.z_mean_i.clone())
         self.z_c = torch.nn.Parameter(self.z_mean_c.clone())
+        self.image_plane = image_plane
+        if image_plane:  # an image fit: no gradient to the distance along the view (our Y) or the scale
+            keep = torch.tensor([1.0, 0.0, 1.0], device=dev)
+            self.translation.register_hook(lambda g: g * keep)
+            self.log_scale.register_hook(torch.zeros_like)
 
     def groups(self, stage: str) -> list[torch.nn.Parameter]:
         rigid = [self.yaw, self.translation, self.log_scale]
         body = rigid + [self.theta, self.shape_logit]
-        return {"rigid": rigid, "body": body, "clothed": body + [self.z_i, self.z_c]}[stage]
+        # an image fit keeps the design it starts from: its silhouettes reach z_c only through the
+        # deformation fields, and 40 steps of that took a record's garment to a code whose
+        # extraction doubled the loss
+        return {"rigid": rigid, "body": body, "clothed": body + [self.z_i] + ([] if self.image_plane else [self.z_c])}[stage]
 
     @property
     def beta_s(self) -> torch.Tensor:
@@ -250,12 +266,15 @@ def _nearest(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tens
 
 
 def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig = FitConfig(),
-               depth: DepthTerms | None = None, progress: ProgressFn | None = None) -> FitResult:
+               depth: DepthTerms | None = None, progress: ProgressFn | None = None,
+               image: ImageTerms | None = None) -> FitResult:
     """Fit the model to points (N, 3) m in our frame (roughly placed: `model.fit.inputs`).
 
     body: the body model (model.body.BodyModel) for the rest joints of a shape. depth: for a
     depth map's points, its camera terms (`DepthTerms.from_input`): only the samples the camera
-    sees are matched to the points, and every sample pays the free-space term. progress: called
+    sees are matched to the points, and every sample pays the free-space term. image: a parsed
+    image's terms (`ImageTerms.from_input`; points then empty): the silhouettes take the points'
+    place (module doc). progress: called
     after every step with the stage, the step and the loss (`model.fit.progress.FitProgress`).
     Returns the parameters and the per-stage loss history; `fit_meshes` turns them into meshes.
     """
@@ -263,14 +282,20 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
     model.requires_grad_(False)
     rng = np.random.default_rng(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
-    scan = torch.as_tensor(np.asarray(points), dtype=torch.float32, device=model.device)
+    scan = torch.as_tensor(np.asarray(points), dtype=torch.float32, device=model.device).reshape(-1, 3)
+    if image is not None:
+        image = image.to(model.device)
+        depth = image.camera
     if depth is not None:
         depth = depth.to(model.device)
-    if len(scan) == 0 or not torch.isfinite(scan).all():
+    if (len(scan) == 0 and image is None) or not torch.isfinite(scan).all():
         raise ValueError("fit_points: the input points are empty or not finite")
     surfaces = _Surfaces(model, cfg, rng)
+    # an image fit places and poses the body alone: the mean code's garment is no design, and in a
+    # silhouette its pieces pulled a record's body 12 cm up (a scan's points hold it in place)
+    mean_garment = cfg.clothing and image is None
     surfaces.extract(model.identity_codes.codes.detach().mean(0, keepdim=True),
-                     model.garment_codes.codes.detach().mean(0, keepdim=True) if cfg.clothing else None)
+                     model.garment_codes.codes.detach().mean(0, keepdim=True) if mean_garment else None)
     # 1. The rigid stage from each yaw candidate (facing and its reverse: a front/back flip of
     #    the input is the one mistake its reading can make that a local fit cannot undo) and
     #    start pose; each yaw's best start through the first body steps; the best one kept.
@@ -280,18 +305,18 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
     first = min(cfg.start_steps, cfg.steps.get("rigid", 0))
     for yaw in cfg.yaw_candidates:
         for name in cfg.start_poses:
-            unk = _Unknowns(model, np.zeros(3))
+            unk = _Unknowns(model, np.zeros(3), image_plane=image is not None)
             with torch.no_grad():
                 unk.yaw.fill_(yaw)
                 unk.theta.copy_(torch.as_tensor(named_pose(name), dtype=torch.float32))
             opt = _optimiser(unk, "rigid", cfg)
-            rigid = _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth, progress,
+            rigid = _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth, image, progress,
                                f"rigid (yaw {yaw:.2f}, {name})", steps=first, opt=opt)
             report.append({"yaw": yaw, "pose": name, "rigid_loss": tail(rigid)})
             if yaw not in starts or tail(rigid) < starts[yaw][0]:
                 starts[yaw] = (tail(rigid), report[-1], unk, rigid, opt)
     for yaw, (_, entry, unk, rigid, opt) in list(starts.items()):  # the rest of the budget: each yaw's best
-        rigid = rigid + _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth, progress,
+        rigid = rigid + _run_stage(model, body, unk, surfaces, scan, cfg, "rigid", gen, depth, image, progress,
                                    f"rigid (yaw {yaw:.2f}, {entry['pose']})", steps=cfg.steps.get("rigid", 0) - first,
                                    opt=opt)
         entry["rigid_loss"] = tail(rigid)
@@ -299,7 +324,7 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
     probe = min(cfg.candidate_steps, cfg.steps.get("body", 0)) if len(starts) > 1 else 0
     candidates = []
     for yaw, (_, entry, unk, rigid, _) in starts.items():
-        posed = _run_stage(model, body, unk, surfaces, scan, cfg, "body", gen, depth, progress,
+        posed = _run_stage(model, body, unk, surfaces, scan, cfg, "body", gen, depth, image, progress,
                            f"body (yaw {yaw:.2f}, {entry['pose']})", steps=probe)
         if posed:
             entry["probe_loss"] = tail(posed)
@@ -312,7 +337,11 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
     for stage in STAGES[1:]:
         if stage == "clothed" and not cfg.clothing:
             continue
-        if stage == "clothed" and cfg.design_start:
+        if stage == "clothed" and cfg.design_start and image is not None:
+            from model.fit.image import starting_design
+
+            clothing_start = starting_design(model, body, unk, image)
+        elif stage == "clothed" and cfg.design_start:
             scan_pick = scan[torch.randint(len(scan), (min(cfg.scan_points, len(scan)),), generator=gen).to(scan.device)]
             best, scores = _starting_design(model, body, unk, surfaces, scan_pick)
             if best is not None:
@@ -321,11 +350,11 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
                 names = model.garment_codes.names
                 clothing_start = {"design": names[best], "unified_field_m": dict(zip(names, scores))}
         if stage == "body":  # the candidates' surfaces are the mean ones still
-            history[stage] = posed + _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth, progress,
-                                                stage, steps=cfg.steps.get(stage, 0) - len(posed))
+            history[stage] = posed + _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth, image,
+                                                progress, stage, steps=cfg.steps.get(stage, 0) - len(posed))
             continue
         surfaces.extract(unk.z_i.detach(), unk.z_c.detach() if cfg.clothing else None)
-        history[stage] = _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth, progress, stage)
+        history[stage] = _run_stage(model, body, unk, surfaces, scan, cfg, stage, gen, depth, image, progress, stage)
     return FitResult(z_i=unk.z_i.detach().cpu(), z_c=unk.z_c.detach().cpu(),
                      beta_s=unk.beta_s.detach()[0].cpu().numpy().astype(np.float64),
                      theta=unk.theta.detach().cpu().numpy().astype(np.float64), yaw=float(unk.yaw.detach()),
@@ -336,7 +365,7 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
 
 def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
                cfg: FitConfig, stage: str, gen: torch.Generator, depth: DepthTerms | None,
-               progress: ProgressFn | None = None, label: str = "", steps: int | None = None,
+               image: ImageTerms | None = None, progress: ProgressFn | None = None, label: str = "", steps: int | None = None,
                opt: torch.optim.Optimizer | None = None) -> list[float]:
     """One stage's Adam steps (`steps`, default the stage's budget); the loss after each (also
     to `progress`, as `label`). opt: an optimiser to go on with (a stage run in two parts)."""
@@ -352,8 +381,9 @@ def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
     for step in range(steps):
         if clothed and step and step % cfg.reextract_every == 0:
             surfaces.extract(unk.z_i.detach(), unk.z_c.detach())
-        pick = torch.randint(len(scan), (min(cfg.scan_points, len(scan)),), generator=gen).to(scan.device)
-        loss = _step_loss(model, body, unk, surfaces, scan[pick], cfg, clothed, depth, fixed)
+        pick = (torch.randint(len(scan), (min(cfg.scan_points, len(scan)),), generator=gen).to(scan.device)
+                if len(scan) else slice(None))  # an image fit has no points
+        loss = _step_loss(model, body, unk, surfaces, scan[pick], cfg, clothed, depth, fixed, image, gen)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -381,7 +411,8 @@ def _deformed(model: FourSpaceModel, body, unk: _Unknowns, x: torch.Tensor, full
 
 def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
                cfg: FitConfig, clothed: bool, depth: DepthTerms | None,
-               fixed: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
+               fixed: dict[str, torch.Tensor] | None = None, image: ImageTerms | None = None,
+               gen: torch.Generator | None = None) -> torch.Tensor:
     """One step's objective (see the module doc); fixed: the samples' deformation when only the
     placement moves (the rigid stage), computed once."""
     # 1. Canonical samples; body samples follow the identity code along their SDF normal.
@@ -411,14 +442,19 @@ def _step_loss(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces,
         loss_free = cfg.free_space_weight * depth.free_space(world)
         seen_now = visible & depth.visible(world.detach(), torch.nn.functional.normalize(normals, dim=-1), surfaces.spacing)
         visible = seen_now if int(seen_now.sum()) >= 16 else visible  # a placement off the image: match all
-    seen = world[visible]
-    d_sm, _ = _nearest(seen, scan)
-    d_ms, nearest = _nearest(scan, seen)
-    loss = d_sm.mean() + d_ms.mean()
-    if depth is not None:
+    if image is not None:  # 3'. the silhouettes in place of the points (the parts' apart once clothed)
+        labels = torch.where(is_body, SKIN_LABEL, GARMENT_LABEL)
+        loss = image.silhouette_loss(world, labels, visible, by_part=clothed and cfg.clothing, generator=gen)
         loss = loss + loss_free
+    else:
+        seen = world[visible]
+        d_sm, _ = _nearest(seen, scan)
+        d_ms, nearest = _nearest(scan, seen)
+        loss = d_sm.mean() + d_ms.mean()
+        if depth is not None:
+            loss = loss + loss_free
     # 4. The unified field at the canonicalised scan points (moves the codes).
-    if clothed and cfg.field_weight > 0:
+    if clothed and cfg.field_weight > 0 and image is None:
         k = min(cfg.field_points, len(scan))
         q = _canonicalise(scan[:k], x, out, torch.nonzero(visible)[:, 0][nearest[:k]], unk)
         unified = torch.minimum(model.body_sdf(q[None], unk.z_i)[0].abs(), model.garment_udf(q[None], unk.z_c, unk.z_i)[0])

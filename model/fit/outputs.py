@@ -14,6 +14,8 @@ out_dir/fit.json                 the input report (units, axes, facing and how e
                                  the depth error inside the mask
 out_dir/fit.png                  the fit coloured by its distance to the input | the input points
 out_dir/residual.png             depth maps: observed | fitted | fitted - observed inside the mask
+out_dir/overlay.png              images (in place of fit.png): the fitted silhouettes over the image |
+                                 the parsing against the fit
 out_dir/fit_refined_*.ply, fit_refined.png   with the non-rigid refinement (`model.fit.refine`);
                                  fit.json's "refinement" has its metrics before and after
 """
@@ -47,7 +49,11 @@ def fit_metrics(body: Mesh, garment: Mesh, data: FitInput, reference: np.ndarray
     """Metrics of a clothed fit: surface metrics against `reference` points (default: the input's
     points and normals; `frames`: their `input_frames`, if computed already); for a depth map on
     the faces the camera sees, plus the image metrics (`model.fit.camera.depth_metrics`) against
-    the input's depth and mask."""
+    the input's depth and mask; for an image, its silhouettes' IoUs (`model.fit.image.image_metrics`)."""
+    if data.source == "image":
+        from model.fit.image import image_metrics
+
+        return image_metrics(body, garment, data)
     v, f = union([body, garment])
     ref, normals = (data.points, data.normals) if reference is None else (reference, None)
     ref_frames = frames if reference is None else None
@@ -125,7 +131,8 @@ def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, ga
     """Write the files listed in the module doc into out (replacing a previous fit there);
     refined: the refinement's (body, garment, report with its "after" metrics); frames: the
     input's `input_frames`, if computed already. Returns the final paths."""
-    frames = input_frames(data) if frames is None else frames
+    image = data.source == "image"
+    frames = input_frames(data) if frames is None and not image else frames
     out = Path(out).resolve()
     tmp = out.parent / f".{out.name}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -141,7 +148,12 @@ def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, ga
               "losses": {s: {"first": h[0], "last": h[-1], "steps": len(h)} for s, h in result.history.items() if h},
               "clothing_start": result.clothing_start, "placement_start": result.placement_start,
               "pushed_out": int(pushed_out), **(extra or {})}
-    names.append(_comparison(tmp, "fit.png", body, garment, data, frames).name)
+    if image:  # no points to colour by distance: the silhouettes over the image
+        from model.fit.image import overlay_png
+
+        names.append(overlay_png(body, garment, data, tmp / "overlay.png").name)
+    else:
+        names.append(_comparison(tmp, "fit.png", body, garment, data, frames).name)
     if data.source == "depth":
         from model.fit.camera import render_depth
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from model.fit.depth_terms import DepthTerms
+from model.fit.image_terms import ImageTerms
 from model.fit.inputs import FitInput
 from model.fit.optimise import FitConfig, FitResult, fit_meshes, fit_points
 from model.fit.outputs import fit_metrics, input_frames
@@ -35,16 +36,21 @@ class FitRun:
 
 def fit_input(model, body, data: FitInput, cfg: FitConfig, *, resolution: int = 128, refine: int = 0,
               seed: int = 0, reference: np.ndarray | None = None, progress: ProgressFn | None = None) -> FitRun:
-    """Fit `data` (a scan or a depth map, `model.fit.inputs`) with `cfg`; metrics against
-    `reference` points (default: the input itself); refine > 0 also refines the fitted meshes."""
+    """Fit `data` (a scan, a depth map or a parsed image, `model.fit.inputs`) with `cfg`; metrics
+    against `reference` points (default: the input itself; an image's metrics are its silhouettes');
+    refine > 0 also refines the fitted meshes (not an image's: it has no points to refine toward)."""
     terms = DepthTerms.from_input(data) if data.source == "depth" else None
-    if terms is not None:  # a depth camera sees the person's front: no turned-round candidate
+    image = ImageTerms.from_input(data) if data.source == "image" else None
+    if image is not None and refine:
+        raise ValueError("fit_input: an image has no 3D points to refine toward; pass refine=0 (--refine 0)")
+    if data.source != "scan":  # the camera sees the person's front (or back, as read): no turned-round candidate
         cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
     started = time.monotonic()
-    result = fit_points(model, body, data.points, cfg, depth=terms, progress=progress)
+    result = fit_points(model, body, data.points, cfg, depth=terms, progress=progress, image=image)
     meshes = fit_meshes(model, body, result, resolution, clothing=cfg.clothing)
     seconds = time.monotonic() - started
-    frames = input_frames(data) if reference is None else None  # shared by every metric and picture
+    # the input's normals and spacings, shared by every metric and picture (an image has no points)
+    frames = input_frames(data) if reference is None and data.source != "image" else None
     run = FitRun(cfg, result, meshes, fit_metrics(meshes.body, meshes.garment, data, reference, frames=frames),
                  seconds, frames)
     if refine:

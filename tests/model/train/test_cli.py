@@ -108,6 +108,45 @@ def test_train_reads_a_toml_config_and_names_a_bad_one(tmp_path):
     assert res.exit_code == 2 and "stepz" in res.output
 
 
+def test_fit_an_image_by_its_parsing_map(model_dir, tmp_path):
+    """A clothed body the model generates, rendered into the parsing map a perfect parser would
+    write (LIP labels), is fitted through `fit IMAGE --parsing` (a few steps per stage): the
+    silhouettes' IoUs in fit.json, the design start chosen by the rendered overlap, the overlay,
+    a sample spec; and the refusals of what an image cannot take."""
+    import numpy as np
+    from PIL import Image
+
+    from core.meshio import read_ply
+    from model.fit.inputs import Camera
+    from model.fit.parsing import parts_as_labels, render_parts
+
+    res = runner.invoke(app, ["generate", str(model_dir), str(tmp_path / "g"), "--sample",
+                              json.dumps({"garment": 0, "pose": "a_pose"}), "--resolution", "40"])
+    assert res.exit_code == 0, res.output
+    body, garment = (read_ply(tmp_path / "g" / f"sample000_{part}.ply")[:2] for part in ("body", "garment"))
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = [[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]], [0.0, -3.0, 0.0]
+    intrinsics = (300.0, 300.0, 79.5, 119.5)
+    parts = render_parts(body, garment, Camera(pose=pose, intrinsics=intrinsics, size=(160, 240)))
+    Image.fromarray(parts_as_labels(parts, "lip")).save(tmp_path / "person.png")
+    out = tmp_path / "fit"
+    args = ["fit", str(tmp_path / "person.png"), "--parsing", str(tmp_path / "person.png"), "--model", str(model_dir),
+            "--intrinsics", *map(str, intrinsics), "--steps", "20", "20", "10", "--resolution", "32", "--out", str(out)]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "silhouette IoU" in res.output and "distance_m: " in res.output
+    report = json.loads((out / "fit.json").read_text())
+    m, start = report["metrics"], report["clothing_start"]
+    assert m["silhouette_iou"] > 0.6 and 0 <= m["iou_skin"] <= 1 and 0 <= m["iou_garment"] <= 1, m
+    assert start["design"] == max(start["iou"], key=start["iou"].get) and len(start["iou"]) == 2
+    assert report["placement"]["scale"] == 1.0 and report["placement"]["translation_m"][1] == 0.0  # not seen
+    assert {"overlay.png", "sample.json", "fit_body.ply", "fit_garment.ply"} <= {p.name for p in out.iterdir()}
+    res = runner.invoke(app, args + ["--refine", "10"])
+    assert res.exit_code == 2 and "--refine not for an image fit" in res.output
+    res = runner.invoke(app, args + ["--labels", "nine"])
+    assert res.exit_code == 2 and "--labels 'nine'" in res.output
+
+
 def test_fit_a_foreign_scan_and_reuse_the_fit(model_dir, tmp_path):
     """A real posed body as a third party would hand it over (centimetres, Y up, noise) is read
     into our frame, fitted (a few steps per stage), and the fit comes back as meshes, metrics,

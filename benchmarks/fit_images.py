@@ -1,0 +1,139 @@
+"""Benchmark of fitting parsed images (`nabc model fit IMAGE --parsing`): prints one JSON line.
+
+Inputs are made from a DAG store's `canon` artifacts (each sample's posed body and garment
+meshes; the first pose of each): both meshes rendered together from 3.5 m in front into a
+384 x 512 pinhole camera (fx = fy = 600 px), each pixel the part of the nearest face
+(`model.fit.parsing.render_parts`: the parsing a perfect parser would give), written as a LIP
+label PNG and read back through `model.fit.image.load_image` with the camera's intrinsics. Each
+is fitted with the clothing space and with the body alone (the named baseline) at the same step
+budget. Metrics:
+- silhouette IoU per part (skin, garment) and of the person, the fit rendered into the camera;
+- 3D chamfer (cm, both ways) against the record's posed surfaces, after the one correction an
+  image cannot make: the fit scaled about the camera's centre (which leaves its image unchanged)
+  so that its centroid's distance matches the record's.
+Medians over the samples; `clothed_vs_body` is the ratio of the mean chamfers.
+
+    python benchmarks/fit_images.py MODEL STORE [--count 4] [--steps 100 150 120] [--out DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+
+SIZE, K, DISTANCE = (384, 512), (600.0, 600.0, 191.5, 255.5), 3.5
+MODES = ("clothed", "body_only")
+
+
+def canon_records(store: Path, count: int) -> list[tuple[str, tuple, tuple]]:
+    """(sample id, posed body (V, 3), (F, 3), posed garment (N, 3), (G, 3)) of up to `count`
+    canon artifacts of a DAG store, in sample order: their first pose."""
+    from pipeline.bodies.artifact import body_model
+
+    faces = np.asarray(body_model().faces, np.int64)
+    found = []
+    for d in sorted((store / "canon").iterdir()):
+        if (d / "manifest.json").is_file() and (d / "canon.npz").is_file():
+            sid = json.loads((d / "manifest.json").read_text())["sample_id"]
+            with np.load(d / "canon.npz") as c:
+                found.append((sid, (c["posed_body"][0].astype(np.float64), faces),
+                              (c["posed"][0].astype(np.float64), c["faces"].astype(np.int64))))
+    return sorted(found, key=lambda r: r[0])[:count]
+
+
+def record_camera(body, garment):
+    """The benchmark's camera: DISTANCE in front (our -Y) of the middle of the person, level."""
+    from model.fit.inputs import Camera
+
+    pts = np.concatenate([body[0], garment[0]])
+    mid = 0.5 * (pts.min(0) + pts.max(0))
+    pose = np.eye(4)
+    pose[:3, :3] = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # camera x, y, z -> ours X, -Z, +Y
+    pose[:3, 3] = mid - [0.0, DISTANCE, 0.0]
+    return Camera(pose=pose, intrinsics=K, size=SIZE)
+
+
+def chamfer_up_to_depth(fit, data, camera, reference: np.ndarray) -> dict:
+    """3D metrics of fitted meshes (ours, the fit's frame) against reference points (M, 3) of the
+    record (its frame), in the record camera's coordinates, the fit scaled about the camera."""
+    from model.eval.metrics import surface_metrics
+    from model.fit.camera import to_camera
+    from model.generate.compose import union_meshes
+
+    v, f = union_meshes([fit.body, fit.garment])
+    pc = to_camera(v, data.camera)  # the fit in its camera's coordinates: the same image as the record's
+    ref = to_camera(reference, camera)
+    s = float(ref.mean(0) @ pc.mean(0) / (pc.mean(0) @ pc.mean(0)))
+    m = surface_metrics(s * pc, f, ref)
+    return {"chamfer_cm": m["chamfer_cm"], "pred_to_ref_cm": m["pred_to_ref_cm"],
+            "ref_to_pred_cm": m["ref_to_pred_cm"], "depth_scale": round(s, 4)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("model")
+    ap.add_argument("store", help="a DAG store root with canon artifacts (e.g. runs/demo)")
+    ap.add_argument("--count", type=int, default=4)
+    ap.add_argument("--steps", type=int, nargs=3, default=(100, 150, 120))
+    ap.add_argument("--resolution", type=int, default=128)
+    ap.add_argument("--out", type=Path, help="write each fit's folder (overlay.png, fit.json) here")
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+    import tempfile
+
+    import torch
+    from PIL import Image
+
+    from core.mesh import sample_surface, surface_points
+    from model.body import BodyModel
+    from model.fit.image import load_image
+    from model.fit.optimise import FitConfig
+    from model.fit.outputs import write_fit
+    from model.fit.parsing import parts_as_labels, render_parts
+    from model.fit.run import fit_input
+    from model.train.checkpoint import load_model
+
+    torch.set_num_threads(args.threads)
+    model, body = load_model(Path(args.model)), BodyModel()
+    rows = {m: [] for m in MODES}
+    rng = np.random.default_rng(0)
+    records = canon_records(Path(args.store), args.count)
+    if not records:
+        raise SystemExit(f"{args.store}: no canon artifacts; run the DAG (nabc data run workflows/demo.toml) first")
+    with tempfile.TemporaryDirectory() as tmp:
+        for sid, rec_body, rec_garment in records:
+            camera = record_camera(rec_body, rec_garment)
+            png = Path(tmp) / f"{sid}.png"
+            Image.fromarray(parts_as_labels(render_parts(rec_body, rec_garment, camera), "lip")).save(png)
+            data = load_image(None, png, labels="lip", intrinsics=K)
+            reference = np.concatenate([surface_points(v, f, *sample_surface(v, f, 10000, rng))
+                                        for v, f in (rec_body, rec_garment)])
+            for mode in MODES:
+                cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), args.steps)))
+                started = time.monotonic()
+                run = fit_input(model, body, data, cfg, resolution=args.resolution)
+                row = {"sample": sid, "seconds": round(time.monotonic() - started, 1), **run.metrics,
+                       **chamfer_up_to_depth(run.meshes, data, camera, reference)}
+                rows[mode].append(row)
+                print(json.dumps(row), file=sys.stderr)
+                if args.out is not None:
+                    write_fit(args.out / sid / mode, data, run.result, run.meshes.body, run.meshes.garment,
+                              run.metrics, {"body_only": mode == "body_only", "steps": dict(run.cfg.steps)})
+    med = lambda rs, k: round(float(np.nanmedian([r[k] for r in rs])), 3)  # noqa: E731
+    keys = ("iou_skin", "iou_garment", "silhouette_iou", "chamfer_cm", "seconds")
+    summary = {m: {k: med(rs, k) for k in keys} for m, rs in rows.items()}
+    mean = {m: float(np.mean([r["chamfer_cm"] for r in rs])) for m, rs in rows.items()}
+    print(json.dumps({"benchmark": "fit_images", "samples": len(records), "steps": list(args.steps),
+                      "camera": {"size": SIZE, "intrinsics": K, "distance_m": DISTANCE}, **summary,
+                      "clothed_vs_body": round(mean["clothed"] / mean["body_only"], 3), "baseline": "body_only"}))
+
+
+if __name__ == "__main__":
+    main()
