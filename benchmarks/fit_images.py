@@ -2,16 +2,19 @@
 
 Inputs are made from a DAG store's `canon` artifacts (each sample's posed body and garment
 meshes; the first pose of each): both meshes rendered together from 3.5 m in front into a
-384 x 512 pinhole camera (fx = fy = 600 px), each pixel the part of the nearest face
-(`model.fit.parsing.render_parts`: the parsing a perfect parser would give), written as a LIP
-label PNG and read back through `model.fit.image.load_image` with the camera's intrinsics. Each
-is fitted with the clothing space and with the body alone (the named baseline) at the same step
-budget. Metrics:
+512 x 768 pinhole camera (fx = fy = 1200 px: the person about 580 px tall, a full-length
+photo), each pixel the part of the nearest face (`model.fit.parsing.render_parts`: the parsing
+a perfect parser would give), written as a LIP label PNG and read back through
+`model.fit.image.load_image` with the camera's intrinsics. Each is fitted with the clothing
+space and with the body alone (the named baseline) at the same step budget. Metrics:
 - silhouette IoU per part (skin, garment) and of the person, the fit rendered into the camera;
 - 3D chamfer (cm, both ways) against the record's posed surfaces, after the one correction an
   image cannot make: the fit scaled about the camera's centre (which leaves its image unchanged)
-  so that its centroid's distance matches the record's.
-Medians over the samples; `clothed_vs_body` is the ratio of the mean chamfers.
+  so that its centroid's distance matches the record's;
+- the same 3D chamfer of the fitted body alone against the record's body: the body under the
+  clothes, which a body-only fit has to guess from their outline.
+Medians over the samples; `clothed_vs_body` and `body_under_clothes_vs_body` are ratios of the
+mean chamfers (clothed fit over body-only fit).
 
     python benchmarks/fit_images.py MODEL STORE [--count 4] [--steps 100 150 120] [--out DIR]
 """
@@ -28,7 +31,7 @@ sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
 
-SIZE, K, DISTANCE = (384, 512), (600.0, 600.0, 191.5, 255.5), 3.5
+SIZE, K, DISTANCE = (512, 768), (1200.0, 1200.0, 255.5, 383.5), 3.5
 MODES = ("clothed", "body_only")
 
 
@@ -60,9 +63,11 @@ def record_camera(body, garment):
     return Camera(pose=pose, intrinsics=K, size=SIZE)
 
 
-def chamfer_up_to_depth(fit, data, camera, reference: np.ndarray) -> dict:
-    """3D metrics of fitted meshes (ours, the fit's frame) against reference points (M, 3) of the
-    record (its frame), in the record camera's coordinates, the fit scaled about the camera."""
+def chamfer_up_to_depth(fit, data, camera, reference: np.ndarray, reference_body: np.ndarray) -> dict:
+    """3D metrics of fitted meshes (ours, the fit's frame) against the record's surface points
+    (M, 3) and its body's alone (its frame), in the record camera's coordinates, the fit scaled
+    about the camera: chamfer_cm of the clothed surface, body_chamfer_cm of the body under the
+    clothes (the fitted body against the record's)."""
     from model.eval.metrics import surface_metrics
     from model.fit.camera import to_camera
     from model.generate.compose import union_meshes
@@ -72,8 +77,9 @@ def chamfer_up_to_depth(fit, data, camera, reference: np.ndarray) -> dict:
     ref = to_camera(reference, camera)
     s = float(ref.mean(0) @ pc.mean(0) / (pc.mean(0) @ pc.mean(0)))
     m = surface_metrics(s * pc, f, ref)
+    body = surface_metrics(s * to_camera(fit.body[0], data.camera), fit.body[1], to_camera(reference_body, camera))
     return {"chamfer_cm": m["chamfer_cm"], "pred_to_ref_cm": m["pred_to_ref_cm"],
-            "ref_to_pred_cm": m["ref_to_pred_cm"], "depth_scale": round(s, 4)}
+            "ref_to_pred_cm": m["ref_to_pred_cm"], "body_chamfer_cm": body["chamfer_cm"], "depth_scale": round(s, 4)}
 
 
 def main() -> None:
@@ -113,26 +119,30 @@ def main() -> None:
             png = Path(tmp) / f"{sid}.png"
             Image.fromarray(parts_as_labels(render_parts(rec_body, rec_garment, camera), "lip")).save(png)
             data = load_image(None, png, labels="lip", intrinsics=K)
-            reference = np.concatenate([surface_points(v, f, *sample_surface(v, f, 10000, rng))
-                                        for v, f in (rec_body, rec_garment)])
+            body_points, garment_points = (surface_points(v, f, *sample_surface(v, f, 10000, rng))
+                                           for v, f in (rec_body, rec_garment))
             for mode in MODES:
                 cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), args.steps)))
                 started = time.monotonic()
                 run = fit_input(model, body, data, cfg, resolution=args.resolution)
                 row = {"sample": sid, "seconds": round(time.monotonic() - started, 1), **run.metrics,
-                       **chamfer_up_to_depth(run.meshes, data, camera, reference)}
+                       **chamfer_up_to_depth(run.meshes, data, camera, np.concatenate([body_points, garment_points]),
+                                             body_points)}
                 rows[mode].append(row)
                 print(json.dumps(row), file=sys.stderr)
                 if args.out is not None:
                     write_fit(args.out / sid / mode, data, run.result, run.meshes.body, run.meshes.garment,
                               run.metrics, {"body_only": mode == "body_only", "steps": dict(run.cfg.steps)})
     med = lambda rs, k: round(float(np.nanmedian([r[k] for r in rs])), 3)  # noqa: E731
-    keys = ("iou_skin", "iou_garment", "silhouette_iou", "chamfer_cm", "seconds")
+    keys = ("iou_skin", "iou_garment", "silhouette_iou", "chamfer_cm", "body_chamfer_cm", "seconds")
     summary = {m: {k: med(rs, k) for k in keys} for m, rs in rows.items()}
     mean = {m: float(np.mean([r["chamfer_cm"] for r in rs])) for m, rs in rows.items()}
+    body_mean = {m: float(np.mean([r["body_chamfer_cm"] for r in rs])) for m, rs in rows.items()}
     print(json.dumps({"benchmark": "fit_images", "samples": len(records), "steps": list(args.steps),
                       "camera": {"size": SIZE, "intrinsics": K, "distance_m": DISTANCE}, **summary,
-                      "clothed_vs_body": round(mean["clothed"] / mean["body_only"], 3), "baseline": "body_only"}))
+                      "clothed_vs_body": round(mean["clothed"] / mean["body_only"], 3),
+                      "body_under_clothes_vs_body": round(body_mean["clothed"] / body_mean["body_only"], 3),
+                      "baseline": "body_only"}))
 
 
 if __name__ == "__main__":

@@ -70,6 +70,11 @@ class FitConfig:
     `field_points` at their defaults, 3,000 and 3,000 against 4,000, 4,000, 200-step stages
     and the field at every scan point took a 108k-face scan's clothed fit from 72.7 to 44.6 s
     (one thread) at the same chamfer (1.035 and 1.037 cm)."""
+    image_surface_points: int = 6000
+    """`surface_points` of an image fit (`fit_input` uses it): the silhouettes are matched by the
+    seen samples alone, about a third of them. On rendered records 6,000 against 3,000 took the
+    skin's IoU from 0.79-0.82 to 0.83-0.84 and the 3D chamfer from 4.0-5.4 to 3.4-3.6 cm; a fit
+    takes about twice as long."""
     reextract_every: int = 40
     """Steps between re-extractions of the canonical surfaces in the `clothed` stage (the chamfer
     drops at each: 120 steps with 40 between fitted three real scans as well as 150 with 50)."""
@@ -171,7 +176,8 @@ class _Unknowns(torch.nn.Module):
         # an image fit keeps the design it starts from: its silhouettes reach z_c only through the
         # deformation fields, and 40 steps of that took a record's garment to a code whose
         # extraction doubled the loss
-        return {"rigid": rigid, "body": body, "clothed": body + [self.z_i] + ([] if self.image_plane else [self.z_c])}[stage]
+        codes = [self.z_i] if self.image_plane else [self.z_i, self.z_c]
+        return {"rigid": rigid, "body": body, "clothed": body + codes}[stage]
 
     @property
     def beta_s(self) -> torch.Tensor:
@@ -365,8 +371,8 @@ def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig =
 
 def _run_stage(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Surfaces, scan: torch.Tensor,
                cfg: FitConfig, stage: str, gen: torch.Generator, depth: DepthTerms | None,
-               image: ImageTerms | None = None, progress: ProgressFn | None = None, label: str = "", steps: int | None = None,
-               opt: torch.optim.Optimizer | None = None) -> list[float]:
+               image: ImageTerms | None = None, progress: ProgressFn | None = None, label: str = "",
+               steps: int | None = None, opt: torch.optim.Optimizer | None = None) -> list[float]:
     """One stage's Adam steps (`steps`, default the stage's budget); the loss after each (also
     to `progress`, as `label`). opt: an optimiser to go on with (a stage run in two parts)."""
     clothed = stage == "clothed"

@@ -45,6 +45,8 @@ def fit_input(model, body, data: FitInput, cfg: FitConfig, *, resolution: int = 
         raise ValueError("fit_input: an image has no 3D points to refine toward; pass refine=0 (--refine 0)")
     if data.source != "scan":  # the camera sees the person's front (or back, as read): no turned-round candidate
         cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
+    if image is not None:
+        cfg = dataclasses.replace(cfg, surface_points=cfg.image_surface_points)
     started = time.monotonic()
     result = fit_points(model, body, data.points, cfg, depth=terms, progress=progress, image=image)
     meshes = fit_meshes(model, body, result, resolution, clothing=cfg.clothing)

@@ -15,7 +15,7 @@ from model.fit.camera import project
 from model.fit.image import image_metrics, load_image, overlay_png
 from model.fit.image_terms import GARMENT_LABEL, SKIN_LABEL, ImageTerms
 from model.fit.inputs import SOLE_Z, Camera, FitInputError
-from model.fit.parsing import GARMENT, SKIN, parts_as_labels, render_parts
+from model.fit.parsing import parts_as_labels, render_parts
 from tests.model.fit.test_inputs import body  # noqa: F401 (a fixture)
 
 SIZE, K = (240, 320), (400.0, 400.0, 119.5, 159.5)
@@ -31,9 +31,7 @@ def _camera(distance: float = 3.0) -> Camera:
 
 @pytest.fixture(scope="module")
 def dressed(body):
-    """(body mesh, garment mesh: the torso 2 cm out along the normals, LIP map PNG path)."""
-    from PIL import Image
-
+    """(body mesh, garment mesh: the torso 2 cm out along the normals, the parts a camera sees)."""
     from core.mesh import vertex_normals
 
     v, f = body
@@ -62,7 +60,8 @@ def test_the_camera_puts_the_person_where_a_fit_starts(parsing_png, dressed):
     u, v, z = project(np.array([[0.0, 0.0, SOLE_Z]]), data.camera)  # the soles' point under the start
     assert u[0] == pytest.approx(np.median(cols), abs=1e-6) and v[0] == pytest.approx(rows.max(), abs=1e-6)
     height = rows.max() - rows.min() + 1  # the silhouette is 1.7 m tall at that distance
-    assert z[0] == pytest.approx(K[1] * 1.7 / height) and data.report["distance_m"]["value"] == pytest.approx(z[0], abs=1e-4)
+    assert z[0] == pytest.approx(K[1] * 1.7 / height)
+    assert data.report["distance_m"]["value"] == pytest.approx(z[0], abs=1e-4)
     # the camera looks along our +Y, image up is our +Z
     np.testing.assert_allclose(data.camera.pose[:3, 2], [0, 1, 0], atol=1e-12)
     np.testing.assert_allclose(data.camera.pose[:3, 1], [0, 0, -1], atol=1e-12)
@@ -90,7 +89,8 @@ def _terms_and_samples(dressed, parsing_png, count: int = 4000):
     true_cam, cam = _camera(), data.camera
     pc = (world - true_cam.pose[:3, 3]) @ true_cam.pose[:3, :3]
     world = pc @ cam.pose[:3, :3].T + cam.pose[:3, 3]
-    return data, ImageTerms.from_input(data), torch.as_tensor(world, dtype=torch.float32), torch.as_tensor(np.concatenate(labels))
+    return (data, ImageTerms.from_input(data), torch.as_tensor(world, dtype=torch.float32),
+            torch.as_tensor(np.concatenate(labels)))
 
 
 def test_the_silhouette_objective_is_least_at_the_truth_and_pulls_back(dressed, parsing_png):
@@ -100,7 +100,8 @@ def test_the_silhouette_objective_is_least_at_the_truth_and_pulls_back(dressed, 
     at_truth = float(terms.silhouette_loss(world, labels, seen, by_part=True, generator=gen))
     for shift in ([0.04, 0, 0], [0, 0, -0.04]):  # 4 cm sideways, 4 cm down: both in the image plane
         t = torch.tensor(shift, dtype=torch.float32, requires_grad=True)
-        loss = terms.silhouette_loss(world + t, labels, seen, by_part=True, generator=gen) + terms.camera.free_space(world + t)
+        loss = (terms.silhouette_loss(world + t, labels, seen, by_part=True, generator=gen)
+                + terms.camera.free_space(world + t))
         (g,) = torch.autograd.grad(loss, t)
         assert float(loss.detach()) > at_truth + 0.005  # metres: the shift is seen
         assert float(g @ t.detach()) > 0  # descending moves it back toward the truth
