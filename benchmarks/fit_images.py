@@ -16,7 +16,13 @@ space and with the body alone (the named baseline) at the same step budget. Metr
 Medians over the samples; `clothed_vs_body` and `body_under_clothes_vs_body` are ratios of the
 mean chamfers (clothed fit over body-only fit).
 
+A real frame (`--frame FRAME.pcd --box u0 v0 u1 v1`, an organised RGB-D cloud such as PCL's
+five_people.pcd, see benchmarks/real_inputs.toml): its colour image, and the person selected
+from its depth as `nabc model fit FRAME.pcd --box` selects them, as a plain mask (`--labels
+mask`: no parts), fitted with the cloud's fitted intrinsics; the person IoU of both fits.
+
     python benchmarks/fit_images.py MODEL STORE [--count 4] [--steps 100 150 120] [--out DIR]
+    python benchmarks/fit_images.py MODEL --frame FRAME.pcd --box 355 95 475 470 --facing away [--out DIR]
 """
 from __future__ import annotations
 
@@ -82,10 +88,47 @@ def chamfer_up_to_depth(fit, data, camera, reference: np.ndarray, reference_body
             "ref_to_pred_cm": m["ref_to_pred_cm"], "body_chamfer_cm": body["chamfer_cm"], "depth_scale": round(s, 4)}
 
 
+def real_frame(model, body, args) -> None:
+    """The --frame run (module doc): one JSON line with both fits' person IoU."""
+    from PIL import Image
+
+    from core.pcd import read_pcd
+    from model.fit import load_depth
+    from model.fit.image import load_image
+    from model.fit.optimise import FitConfig
+    from model.fit.outputs import write_fit
+    from model.fit.run import fit_input
+
+    depth = load_depth(args.frame, box=tuple(args.box), facing=args.facing)
+    colours = read_pcd(args.frame).colours
+    if colours is None:
+        raise SystemExit(f"{args.frame}: no rgb / rgba field: the image fit needs the frame's colours")
+    out = args.out or Path("runs/fit_images_frame")
+    out.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(colours).save(out / "frame.png")
+    Image.fromarray(depth.mask.astype(np.uint8) * 255).save(out / "mask.png")
+    data = load_image(out / "frame.png", out / "mask.png", labels="mask",
+                      intrinsics=tuple(depth.report["intrinsics"]), facing=args.facing)
+    rows = {}
+    for mode in MODES:
+        cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), args.steps)))
+        started = time.monotonic()
+        run = fit_input(model, body, data, cfg, resolution=args.resolution)
+        rows[mode] = {"silhouette_iou": round(run.metrics["silhouette_iou"], 4),
+                      "seconds": round(time.monotonic() - started, 1), "design": run.result.clothing_start.get("design")}
+        write_fit(out / mode, data, run.result, run.meshes.body, run.meshes.garment, run.metrics,
+                  {"body_only": mode == "body_only", "steps": dict(run.cfg.steps)})
+    print(json.dumps({"benchmark": "fit_images", "frame": str(args.frame), "box": args.box, "labels": "mask",
+                      "person_pixels": int(depth.mask.sum()), **rows, "baseline": "body_only"}))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("model")
-    ap.add_argument("store", help="a DAG store root with canon artifacts (e.g. runs/demo)")
+    ap.add_argument("store", nargs="?", help="a DAG store root with canon artifacts (e.g. runs/demo)")
+    ap.add_argument("--frame", type=Path, help="an organised RGB-D .pcd: its image and depth-selected person mask")
+    ap.add_argument("--box", type=int, nargs=4, help="with --frame: u0 v0 u1 v1 around the person")
+    ap.add_argument("--facing", default=None, help="with --frame: camera or away")
     ap.add_argument("--count", type=int, default=4)
     ap.add_argument("--steps", type=int, nargs=3, default=(100, 150, 120))
     ap.add_argument("--resolution", type=int, default=128)
@@ -108,8 +151,12 @@ def main() -> None:
 
     torch.set_num_threads(args.threads)
     model, body = load_model(Path(args.model)), BodyModel()
+    if args.frame is not None:
+        return real_frame(model, body, args)
     rows = {m: [] for m in MODES}
     rng = np.random.default_rng(0)
+    if args.store is None:
+        raise SystemExit("pass a DAG store (e.g. runs/demo) or --frame FRAME.pcd --box ...")
     records = canon_records(Path(args.store), args.count)
     if not records:
         raise SystemExit(f"{args.store}: no canon artifacts; run the DAG (nabc data run workflows/demo.toml) first")

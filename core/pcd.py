@@ -1,9 +1,10 @@
-"""Point Cloud Library PCD files (v0.5-0.7): the header, and the x y z fields of its points in
-any of its three encodings (ascii; binary, one record per point; binary_compressed, LZF over
+"""Point Cloud Library PCD files (v0.5-0.7): the header, and the x y z fields of its points (and
+their colours, where an `rgb` / `rgba` field packs them) in any of its three encodings (ascii; binary, one record per point; binary_compressed, LZF over
 one array per field). An *organised* cloud (HEIGHT > 1, as depth sensors write it) keeps its
 image grid: points (HEIGHT, WIDTH, 3), NaN where the sensor saw nothing.
 
     cloud = read_pcd("frame.pcd")      # cloud.points (H, W, 3) or (N, 3) float64, cloud.organised
+    cloud.colours                      # (H, W, 3) or (N, 3) uint8 RGB, or None
 """
 from __future__ import annotations
 
@@ -22,6 +23,14 @@ class PointCloud:
     points: np.ndarray  # (H, W, 3) when organised, else (N, 3); float64, file units, NaN = no data
     organised: bool
     header: dict  # the header's fields as read (FIELDS, SIZE, TYPE, COUNT, WIDTH, HEIGHT, DATA, ...)
+    colours: np.ndarray | None = None  # like points, (..., 3) uint8 RGB from an rgb / rgba field; None without
+
+
+def _colours(column: np.ndarray) -> np.ndarray:
+    """(N, 3) uint8 RGB of a PCD rgb / rgba column (N,): 4 bytes per point, 0x00RRGGBB as PCL packs
+    them (stored as a float or an unsigned integer, the same bytes either way)."""
+    packed = np.ascontiguousarray(column).view("<u4").astype(np.uint32)
+    return np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], 1).astype(np.uint8)
 
 
 _NUMPY_TYPE = {("F", 4): "<f4", ("F", 8): "<f8", ("U", 1): "u1", ("U", 2): "<u2", ("U", 4): "<u4", ("U", 8): "<u8",
@@ -120,6 +129,9 @@ def read_pcd(path: Path | str) -> PointCloud:
         table = np.array(text[:n * per_point], dtype=np.float64).reshape(n, per_point)
         first = np.cumsum([0] + counts)
         xyz = np.stack([table[:, first[names.index(k)]] for k in "xyz"], 1)
+        # ascii writes the packed colour bytes as the float or integer they make
+        arrays = {k: table[:, first[names.index(k)]].astype(dict(zip(names, dtypes))[k])
+                  for k in ("rgb", "rgba") if k in names}
     elif encoding == "binary":
         record = np.dtype([(name, dt, (c,)) for name, dt, c in columns])
         if len(raw) - offset < n * record.itemsize:
@@ -127,6 +139,7 @@ def read_pcd(path: Path | str) -> PointCloud:
                            "the file is cut short")
         rec = np.frombuffer(raw, record, count=n, offset=offset)
         xyz = np.stack([rec[k][:, 0] for k in "xyz"], 1).astype(np.float64)
+        arrays = {k: rec[k][:, 0] for k in ("rgb", "rgba") if k in names}
     elif encoding == "binary_compressed":
         if len(raw) - offset < 8:
             raise PcdError(f"{path}: no compressed block after the header")
@@ -138,10 +151,14 @@ def read_pcd(path: Path | str) -> PointCloud:
             arrays[name] = np.frombuffer(body, dt, count=n * c, offset=at).reshape(n, c)
             at += nbytes
         xyz = np.stack([arrays[k][:, 0] for k in "xyz"], 1).astype(np.float64)
+        arrays = {k: arrays[k][:, 0] for k in ("rgb", "rgba") if k in arrays}
     else:
         raise PcdError(f"{path}: DATA {encoding!r}; PCD data is ascii, binary or binary_compressed")
     organised = height > 1
-    return PointCloud(points=xyz.reshape(height, width, 3) if organised else xyz, organised=organised, header=head)
+    shape = (height, width, 3) if organised else (n, 3)
+    colour = next((arrays[k] for k in ("rgb", "rgba") if k in arrays), None)
+    colours = None if colour is None else _colours(colour).reshape(shape)
+    return PointCloud(points=xyz.reshape(shape), organised=organised, header=head, colours=colours)
 
 
 def pcd_is_organised(path: Path | str) -> bool:

@@ -4,7 +4,11 @@ that finds everything done. The
 final checks assert invariants of the data, in the manner of a physics example's final check:
 finite, outside the body, signs that agree with the winding number, unit gradients, weights that
 sum to one, and two samples that never share random draws (the cross-sample bug a one-body run
-cannot show)."""
+cannot show).
+
+The whole module is `slow` (about 5 minutes, a third of the default suite): CI runs it after the
+default suite (`.ci/run`), and `bash dev.sh test tests/test_end_to_end.py -m "not gpu"` runs it
+alone. The stages it chains each keep their own default-suite tests."""
 from __future__ import annotations
 
 import json
@@ -20,6 +24,8 @@ from pipeline.dag import RunOptions, load_workflow, run_workflow
 from pipeline.dag.report import store_status
 from pipeline.sim import ClothMesh
 from tests.workflows import write_workflow
+
+pytestmark = pytest.mark.slow
 
 WORKFLOW = (
     '[stages.bodies]\nmode = "explicit"\npreview = false\n'

@@ -109,8 +109,8 @@ def _outline(mask: np.ndarray) -> np.ndarray:
 def overlay_png(body, garment, data: FitInput, path: Path | str) -> Path:
     """The input image (or its parsing, coloured) with the fitted garment's outline in red and the
     fitted skin's in green | the parsing against the fit: agreeing pixels in their part's colour,
-    the fit where the parsing has none in green, the parsing the fit misses in black. Framed on
-    the person, at least 360 pixels high."""
+    the fit where the parsing has none in green, the parsing the fit misses in black (a person
+    pixel of no part: grey). Framed on the person, at least 360 pixels high."""
     from PIL import Image
 
     fitted = render_parts(body, garment, data.camera)
@@ -119,7 +119,8 @@ def overlay_png(body, garment, data: FitInput, path: Path | str) -> Path:
     base = data.picture.copy() if data.picture is not None else colour[parts]
     base[_outline(fitted == SKIN)] = (40, 200, 60)
     base[_outline(fitted == GARMENT)] = (220, 40, 40)
-    agree = colour[np.where(fitted == parts, parts, BACKGROUND)]
+    # a person pixel of unknown part (a plain mask's, hair, shoes) agrees with any part of the fit
+    agree = colour[np.where((fitted == parts) | ((parts == OTHER) & (fitted != BACKGROUND)), fitted, BACKGROUND)]
     agree[(fitted != BACKGROUND) & (parts == BACKGROUND)] = (60, 170, 75)
     agree[(fitted != parts) & (parts != BACKGROUND) & (parts != OTHER)] = (0, 0, 0)
     agree[(parts == OTHER) & (fitted == BACKGROUND)] = PART_COLOURS[OTHER]
@@ -137,16 +138,16 @@ def overlay_png(body, garment, data: FitInput, path: Path | str) -> Path:
 def starting_design(model, body, unk, image, resolution: int = 64) -> dict:
     """Start an image fit's clothing code from the trained design whose garment, extracted at
     `resolution`, dressed on the placed body and rendered into the camera, best overlaps the
-    parsed parts (the mean of the garment's and the skin's IoU): an image has no points to carry
-    into the canonical space, where the scan fit's `_starting_design` asks the clothing field.
-    Sets unk.z_c in place; returns {"design", "iou": per design} ({} with fewer than two
-    designs or no garment pixels)."""
+    parsed parts (the mean of the garment's and the skin's IoU; a plain mask's: the person's
+    IoU): an image has no points to carry into the canonical space, where the scan fit's
+    `_starting_design` asks the clothing field. Sets unk.z_c in place; returns {"design",
+    "iou": per design} ({} with fewer than two designs)."""
     import torch
 
     from model.fit.optimise import FitResult, fit_meshes
 
     codes = model.garment_codes.codes.detach()
-    if len(codes) < 2 or not image.has_parts:
+    if len(codes) < 2:
         return {}
     data = FitInput(points=np.zeros((0, 3)), normals=None, faces=None, vertices=None, to_ours=image.view.pose,
                     source="image", camera=image.view, parts=image.parts)
@@ -159,11 +160,12 @@ def starting_design(model, body, unk, image, resolution: int = 64) -> dict:
         result = FitResult(z_i=unk.z_i.detach().cpu(), z_c=codes[k:k + 1].cpu(), **placed)
         meshes = fit_meshes(model, body, result, resolution)
         m = image_metrics(meshes.body, meshes.garment, data)
-        scores.append(0.5 * (m["iou_garment"] + m["iou_skin"]))
+        scores.append(0.5 * (m["iou_garment"] + m["iou_skin"]) if image.has_parts else m["silhouette_iou"])
     best = int(np.nanargmax(scores))
     with torch.no_grad():
         unk.z_c.copy_(codes[best:best + 1])
     names = model.garment_codes.names
     return {"design": names[best], "iou": dict(zip(names, [round(float(s), 4) for s in scores])),
-            "decided_by": "the best mean of the garment's and the skin's silhouette IoU, each design rendered"}
+            "decided_by": ("the best mean of the garment's and the skin's silhouette IoU" if image.has_parts
+                           else "the best person silhouette IoU (a mask has no parts)") + ", each design rendered"}
 

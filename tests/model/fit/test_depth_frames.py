@@ -78,9 +78,10 @@ def test_every_encoding_reads_the_same_points(tmp_path, encoding):
     cloud = read_pcd(tmp_path / "c.pcd")
     assert cloud.organised and cloud.points.shape == (6, 5, 3) and pcd_is_organised(tmp_path / "c.pcd")
     np.testing.assert_array_equal(cloud.points, pts.astype(np.float64))
+    assert cloud.colours.shape == (6, 5, 3) and (cloud.colours == [255, 128, 0]).all()  # 0x00FF8000, PCL's packing
     write_pcd(tmp_path / "u.pcd", pts.reshape(-1, 3), encoding, extra_rgb=False)
     flat = read_pcd(tmp_path / "u.pcd")
-    assert not flat.organised and not pcd_is_organised(tmp_path / "u.pcd")
+    assert not flat.organised and not pcd_is_organised(tmp_path / "u.pcd") and flat.colours is None
     np.testing.assert_array_equal(flat.points, pts.reshape(-1, 3).astype(np.float64))
 
 
