@@ -1,4 +1,5 @@
-"""Atomic file writes and checksums, the one implementation both top packages use.
+"""Atomic file writes and folder replacement, and checksums: the one implementation both top
+packages use.
 
 A write goes to a temporary file beside the target (same filesystem), is flushed and fsynced,
 then `os.replace`d over the target: a reader sees the old file or the new one, never half, and a
@@ -66,3 +67,21 @@ def file_sha256(path: Path | str, chunk: int = 1 << 20) -> str:
         while block := fh.read(chunk):
             h.update(block)
     return h.hexdigest()
+
+
+def replace_folder(tmp: Path | str, out: Path | str) -> Path:
+    """Move the complete folder `tmp` to `out`, replacing a previous `out` whole (renamed aside,
+    then removed), so that `out` is never a mix of two runs nor missing for longer than two
+    renames. Returns out."""
+    import shutil
+
+    tmp, out = Path(tmp), Path(out)
+    if out.exists():
+        old = out.parent / f".{out.name}.old"
+        shutil.rmtree(old, ignore_errors=True)
+        out.rename(old)
+        tmp.rename(out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        tmp.rename(out)
+    return out

@@ -257,15 +257,36 @@ def animate(
     every: Annotated[int, typer.Option(min=1, help="keep every k-th frame")] = 1,
     fps: Annotated[Optional[float], typer.Option(help="resample the BVH to this rate first")] = None,
     sample: Annotated[Optional[str], typer.Option(help="sample JSON (its pose is ignored)")] = None,
+    physics: Annotated[Optional[str], typer.Option(
+        "--physics", metavar="SAMPLE",
+        help="simulate the sample's garment (a sample JSON file or text, or a fit's folder with sample.json) "
+             "with the pose stage's Newton cloth on its body moving along --bvh, frame by frame, and judge "
+             "every frame by the pose gates: frames/, physics.json, physics_strip.png, physics_vs_pose.png")] = None,
+    self_contact: Annotated[bool, typer.Option(
+        help="--physics: cloth self-contact (1.7-2.3x slower per frame)")] = False,
+    chunk_frames: Annotated[int, typer.Option(min=1, help="--physics: clip frames simulated per chunk (a progress "
+                                                          "line each)")] = 60,
     resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0, mesh_format: MeshFormat = "ply",
 ) -> None:
-    """Pose one clothed body along a motion: meshes per frame and a strip of up to 8 frames."""
+    """Pose one clothed body along a motion: meshes per frame and a strip of up to 8 frames. With
+    --physics the sample's garment is simulated on its moving body instead, every frame judged by
+    the pose stage's gates and compared with this pose-space animation."""
     import numpy as np
 
     from model.generate import codes
     from model.generate.render import render_strip_png
     from model.generate.session import write_sample
 
+    if physics is not None:
+        if sample is not None:
+            _fail("give the sample once: --physics SAMPLE takes it, leave out --sample")
+        if bvh is None or poses is not None:
+            _fail("--physics simulates along a clip: give --bvh CLIP.bvh (not --poses)")
+        if fps is not None:
+            _fail("--physics runs at the simulator's frame rate (60 fps, the pose stage's frame_dt); leave out "
+                  "--fps and use --every K to write every K-th frame")
+        _animate_physics(paths, physics, bvh, every, self_contact, chunk_frames, resolution, device, seed, mesh_format)
+        return
     if (bvh is None) == (poses is None):
         _fail("give exactly one of --bvh or --poses")
     try:
@@ -282,6 +303,70 @@ def animate(
         frames.append((m.body, m.garment))
     pick = np.linspace(0, len(frames) - 1, min(8, len(frames))).round().astype(int)
     typer.echo(str(render_strip_png([frames[i] for i in pick], out / "animation.png")))
+
+
+def _physics_sample(text: str) -> tuple[str, dict]:
+    """(where it came from, the spec) of --physics: a fit's folder (its sample.json), a JSON file or
+    JSON text; it must name a garment."""
+    from model.generate.session import parse_spec
+
+    path = Path(text)
+    if path.is_dir():
+        path = path / "sample.json"
+        if not path.is_file():
+            _fail(f"{path.parent}: no sample.json there; give a fit's output folder (`nabc model fit ... --out DIR` "
+                  "writes DIR/sample.json) or a sample JSON file")
+        text = str(path)
+    elif not text.lstrip().startswith("{") and not path.is_file():
+        _fail(f"{text}: no such sample file; give a sample JSON file, a fit's folder or JSON text such as "
+              "'{\"identity\": 0, \"garment\": 0}'")
+    try:
+        spec = parse_spec(text)
+    except (ValueError, OSError) as exc:  # json.JSONDecodeError is a ValueError
+        _fail(f"{text}: not a sample spec ({exc})")
+    if "garment" not in spec:
+        _fail(f"{text}: the sample has no \"garment\" code, and --physics simulates a garment; use a clothed fit's "
+              "sample.json (a --body-only fit has none) or add \"garment\": 0 (a training garment) to the sample")
+    spec.pop("pose", None)  # the clip poses the body (a fit's pose.npy need not travel with its sample.json)
+    return (str(path) if path.is_file() else "json"), spec
+
+
+def _animate_physics(paths, text, bvh, every, self_contact, chunk_frames, resolution, device, seed, mesh_format):
+    """`animate --physics`: the sample's garment simulated along the clip
+    (`pipeline.sim.physics_animate.animate_physics`; its module doc lists the files)."""
+    import numpy as np
+
+    from model.body.retarget import load_bvh
+    from model.generate.session import resolve
+    from pipeline.sim.config import SolverConfig
+    from pipeline.sim.fitted import GarmentError
+    from pipeline.sim.physics_animate import PhysicsConfig, animate_physics
+
+    source, spec = _physics_sample(text)
+    rate = 1.0 / SolverConfig().frame_dt
+    try:
+        thetas = load_bvh(bvh, fps=rate).theta
+    except (ValueError, OSError) as exc:
+        _fail(f"{bvh}: cannot read the clip ({exc}); give a BVH file with CMU or Mixamo joint names")
+    model, _, out = _setup(paths, resolution, device)
+    try:
+        s = resolve(model, spec, np.random.default_rng(seed))
+        cfg = PhysicsConfig(self_contact=self_contact, chunk_frames=chunk_frames, every=every, resolution=resolution)
+        report = animate_physics(model, s, thetas, out, cfg, device=device, mesh_format=mesh_format,
+                                 progress=lambda line: typer.echo(line, err=True),
+                                 clip={"bvh": str(bvh), "frames": int(len(thetas)), "fps": rate, "sample": source})
+    except GarmentError as exc:
+        _fail(f"{source}: {exc}")
+    except ValueError as exc:
+        _fail(str(exc))
+    m, t = report["summary"], report["timings"]
+    typer.echo(f"physics: {m['passed']}/{m['frames']} frames pass the pose gate ({m['passed_raw']} before the "
+               f"collision push), largest stretch {m['max_stretch']:.2f}, self-intersection "
+               f"{m['max_self_intersection_ratio']:.3f} pairs per triangle, {m['max_penetrating_raw']} vertices inside "
+               f"at most; pose-space difference {m['pose_space_mean_m'] * 100:.1f} cm mean, "
+               f"{m['pose_space_max_m'] * 100:.1f} cm largest; {t['total_s']:.0f} s"
+               + (f"; stopped: {m['failure']}" if m["failure"] else ""))
+    typer.echo(f"files in {out}")
 
 
 @app.command()

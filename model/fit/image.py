@@ -144,7 +144,7 @@ def starting_design(model, body, unk, image, resolution: int = 64) -> dict:
     "iou": per design} ({} with fewer than two designs)."""
     import torch
 
-    from model.fit.optimise import FitResult, fit_meshes
+    from model.fit.result import FitResult, fit_meshes
 
     codes = model.garment_codes.codes.detach()
     if len(codes) < 2:

@@ -16,7 +16,7 @@ The data term is a 2D chamfer per target, in metres (pixels times the sample's d
   something the model lacks hides the part, a sample is not wrong to project);
 - pixels -> samples: each of up to `pixel_draw` of the target's pixels drawn per step is charged
   its distance to the nearest projected seen sample of that label (the pairs found without
-  autograd, the distances differentiated: `optimise._nearest`).
+  autograd, the distances differentiated: `result.nearest`).
 Targets: always the person (every seen sample against the person's pixels; the pixels to cover
 are the skin and garment ones, a plain mask's every person pixel); when the fit matches parts,
 also the garment (label GARMENT, both ways) and the bare skin's pixels (to be covered by body
@@ -89,7 +89,7 @@ class ImageTerms:
         """The 2D chamfer (module doc), metres: samples world (N, 3) ours, labels (N,) SKIN_LABEL /
         GARMENT_LABEL, seen (N,) bool (the samples the camera sees); by_part: the skin and garment
         targets (when the image has both), else the person target."""
-        from model.fit.optimise import _nearest
+        from model.fit.result import nearest
 
         u, v, z = self.camera.project(world)
         fx = self.camera.intrinsics[0]
@@ -111,6 +111,6 @@ class ImageTerms:
             pix = self.pixels[k]
             if len(pix) > self.pixel_draw:
                 pix = pix[torch.randint(len(pix), (self.pixel_draw,), generator=generator).to(pix.device)]
-            d, nearest = _nearest(pix, uv)
-            loss = loss + (d * depth[nearest]).mean() / fx
+            d, near = nearest(pix, uv)
+            loss = loss + (d * depth[near]).mean() / fx
         return loss

@@ -46,6 +46,8 @@ from model.extract.grid import GridConfig
 from model.fit.depth_terms import DepthTerms
 from model.fit.image_terms import GARMENT_LABEL, SKIN_LABEL, ImageTerms
 from model.fit.progress import ProgressFn
+from model.fit.result import FitResult, fit_meshes  # noqa: F401 (fit_meshes: re-exported, the fit's API)
+from model.fit.result import nearest as _nearest
 from model.generate import compose
 from model.nets.model import FourSpaceModel
 
@@ -124,31 +126,6 @@ class FitConfig:
             raise ValueError(f"FitConfig.steps: stages are {STAGES}, steps >= 0 (got {self.steps})")
         if not self.start_poses or set(self.start_poses) - set(NAMED_POSES_DEG):
             raise ValueError(f"FitConfig.start_poses: names of {sorted(NAMED_POSES_DEG)} (got {self.start_poses})")
-
-
-@dataclass
-class FitResult:
-    """The fitted parameters (world = scale * R_z(yaw) @ posed + translation) and the loss history."""
-
-    z_i: torch.Tensor  # (1, Di)
-    z_c: torch.Tensor  # (1, Dc)
-    beta_s: np.ndarray  # (6,)
-    theta: np.ndarray  # (20, 3) rad
-    yaw: float  # rad, about our Z
-    translation: np.ndarray  # (3,) m
-    scale: float
-    history: dict[str, list[float]]
-    clothing_start: dict = field(default_factory=dict)
-    """The design the clothed stage started from and every design's score (`FitConfig.design_start`)."""
-    placement_start: dict = field(default_factory=dict)
-    """The start the fit went on from (yaw rad, pose name) and every start's losses (rigid, and
-    the body-stage probe for each yaw's best)."""
-
-    def to_world(self, points: np.ndarray) -> np.ndarray:
-        """Posed model points (N, 3) -> the input's frame (N, 3)."""
-        c, s = np.cos(self.yaw), np.sin(self.yaw)
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        return self.scale * np.asarray(points, np.float64) @ rot.T + self.translation
 
 
 class _Unknowns(torch.nn.Module):
@@ -253,22 +230,6 @@ def _area(v: np.ndarray, f: np.ndarray) -> float:
         return 0.0
     t = np.asarray(v, np.float64)[f]
     return float(0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
-
-
-def _nearest(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Distance (N,) from each point of a (N, 3) to its nearest point of b (M, 3), and its index.
-    The pairs are found without autograd and only their distances are differentiated: the same
-    values and gradients as min over cdist, without back-propagating through the (N, M) matrix
-    (which took 60% of a fit's time). On the GPU the pairs come from that matrix, on the CPU
-    from a k-d tree."""
-    with torch.no_grad():
-        if a.device.type == "cpu":  # a k-d tree: ~10x faster than the (N, M) matrix on a CPU
-            from scipy.spatial import cKDTree
-
-            i = torch.as_tensor(cKDTree(b.numpy()).query(a.numpy())[1], dtype=torch.int64)
-        else:
-            i = torch.cdist(a, b).argmin(1)
-    return (a - b[i]).norm(dim=1), i
 
 
 def fit_points(model: FourSpaceModel, body, points: np.ndarray, cfg: FitConfig = FitConfig(),
@@ -501,17 +462,3 @@ def _starting_design(model: FourSpaceModel, body, unk: _Unknowns, surfaces: _Sur
         scores = [float(torch.minimum(body_d, model.garment_udf(q[None], codes[k:k + 1], unk.z_i)[0]).mean())
                   for k in range(len(codes))]
     return int(np.argmin(scores)), scores
-
-
-def fit_meshes(model: FourSpaceModel, body, result: FitResult, resolution: int = 128,
-               clothing: bool = True) -> compose.ClothedBody:
-    """The fitted body and garment (collision fix included) in the input's frame."""
-    beta = result.beta_s
-    joints = body.rest_joints(torch.as_tensor(beta[None], dtype=torch.float32)).detach().numpy()[0]
-    grid = GridConfig(resolution=resolution)
-    garment = compose.garment_mesh(model, result.z_c, grid, result.z_i) if clothing else (np.zeros((0, 3)), np.zeros((0, 3), np.int64))
-    sample = compose.clothed_body(model, result.z_i, result.z_c, beta, result.theta, joints, grid,
-                                  canonical=(compose.body_mesh(model, result.z_i, grid), garment))
-    sample.body = (result.to_world(sample.body[0]).astype(np.float32), sample.body[1])
-    sample.garment = (result.to_world(sample.garment[0]).astype(np.float32), sample.garment[1])
-    return sample

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from core.files import write_json_atomic
+from core.files import replace_folder, write_json_atomic
 from model.eval.metrics import distance_to_surface, local_frames, surface_metrics
 from model.fit.inputs import FitInput
 from model.fit.optimise import FitResult
@@ -167,12 +167,5 @@ def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, ga
                                 "note": "fit_refined_*.ply move vertex by vertex beyond the codes; sample.json "
                                         "holds the unrefined fit"}
     names.append(write_json_atomic(tmp / "fit.json", report, allow_nan=True).name)
-    if out.exists():  # a previous fit: replaced whole, never mixed with this one
-        old = out.parent / f".{out.name}.old"
-        shutil.rmtree(old, ignore_errors=True)
-        out.rename(old)
-        tmp.rename(out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        tmp.rename(out)
+    replace_folder(tmp, out)  # a previous fit: replaced whole, never mixed with this one
     return [out / n for n in names]
