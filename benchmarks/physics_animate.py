@@ -15,7 +15,7 @@ about 5k vertices after the clean-up).
 
     python benchmarks/physics_animate.py --model MODEL --sample SAMPLE
         [--bvh clip.bvh] [--seconds 4] [--arms-out 15] [--resolution 136] [--self-contact] [--iterations N]
-        [--out DIR]
+        [--out DIR] [--device cuda]
 """
 from __future__ import annotations
 
@@ -66,6 +66,7 @@ def main() -> None:
     ap.add_argument("--iterations", type=int, default=None, help="VBD iterations per step (default: PhysicsConfig's)")
     ap.add_argument("--chunk-frames", type=int, default=60)
     ap.add_argument("--out", default=None, help="output folder (default: a temporary one)")
+    ap.add_argument("--device", default="cpu", help="cpu or cuda: the model's fields and the cloth simulation")
     args = ap.parse_args()
 
     import torch
@@ -81,7 +82,7 @@ def main() -> None:
         clip = Path(args.bvh) if args.bvh else walk_clip(Path(tmp), args.seconds, args.arms_out)
         rate = 1.0 / SolverConfig().frame_dt
         thetas = load_bvh(clip, fps=rate).theta
-        model = load_model(args.model, "cpu")
+        model = load_model(args.model, args.device)
         spec = parse_spec(args.sample)
         spec.pop("pose", None)
         sample = resolve(model, spec, np.random.default_rng(0))
@@ -90,12 +91,13 @@ def main() -> None:
         if args.iterations:
             cfg = dataclasses.replace(cfg, iterations=args.iterations)
         out = Path(args.out) if args.out else Path(tmp) / "physics"
-        report = animate_physics(model, sample, thetas, out, cfg, progress=lambda s: print(s, file=sys.stderr),
+        report = animate_physics(model, sample, thetas, out, cfg, device=args.device,
+                                 progress=lambda s: print(s, file=sys.stderr),
                                  clip={"bvh": str(clip) if args.bvh else f"tests/bvh_files.walk, {args.seconds} s, "
                                                                          f"arms out {args.arms_out} deg"})
     s, t, g = report["summary"], report["timings"], report["garment"]
     print(json.dumps({
-        "benchmark": "physics_animate", "device": "cpu", "clip_seconds": round((len(thetas) - 1) / rate, 3),
+        "benchmark": "physics_animate", "device": args.device, "clip_seconds": round((len(thetas) - 1) / rate, 3),
         "frames": s["frames"], "garment_vertices": g["vertices"], "extracted_vertices": g["extracted_vertices"],
         "clip": "--bvh" if args.bvh else f"walk, arms out {args.arms_out} deg",
         "self_contact": args.self_contact, "substeps": g["substeps"],
