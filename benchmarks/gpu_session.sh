@@ -17,6 +17,9 @@
 #              trimesh, libigl (device-wheels prepare anny==0.6.2 roma==1.8.0 trimesh==5.2.5 libigl==2.6.3)
 #   fit_profile  benchmarks/fit_profile.py on the polo scan in .gpufit/real_inputs, on cuda and on one
 #              CPU thread of that machine (where a fit's time goes: stages, kernels, host waits)
+#   physics    benchmarks/physics_animate.py on cuda (README "Physics animation"): the model as
+#              .gpufit/model and a fit's sample.json, its "pose" entry removed, as
+#              .gpufit/physics/sample.json; physics.json and the pictures in $OUT/phys
 # .benchdata/tshirts must travel (carry it): python benchmarks/drape.py --write-set .benchdata/tshirts --count 8
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -56,6 +59,9 @@ for name in "$@"; do
       step fit_profile 300 sh -c "python benchmarks/fit_profile.py .gpufit/model $polo --device cuda \
            > '$out/fit_profile.json' && python benchmarks/fit_profile.py .gpufit/model $polo --top 8 \
            > '$out/fit_profile_cpu.json'" ;;
-    *) echo "unknown step $name (profile drape drape_mp pose tests gpu_small fit fit_profile)"; exit 2 ;;
+    physics) step physics 540 sh -c "python benchmarks/physics_animate.py --model .gpufit/model \
+           --sample .gpufit/physics/sample.json --arms-out 15 --device cuda --out /tmp/phys > '$out/physics.json'; \
+           mkdir -p '$out/phys' && cp /tmp/phys/*.json /tmp/phys/*.png '$out/phys/'" ;;
+    *) echo "unknown step $name (profile drape drape_mp pose tests gpu_small fit fit_profile physics)"; exit 2 ;;
   esac
 done
