@@ -92,7 +92,6 @@ def real_frame(model, body, args) -> None:
     """The --frame run (module doc): one JSON line with both fits' person IoU."""
     from PIL import Image
 
-    from core.pcd import read_pcd
     from model.fit import load_depth
     from model.fit.image import load_image
     from model.fit.optimise import FitConfig
@@ -100,7 +99,7 @@ def real_frame(model, body, args) -> None:
     from model.fit.run import fit_input
 
     depth = load_depth(args.frame, box=tuple(args.box), facing=args.facing)
-    colours = read_pcd(args.frame).colours
+    colours = depth.picture
     if colours is None:
         raise SystemExit(f"{args.frame}: no rgb / rgba field: the image fit needs the frame's colours")
     out = args.out or Path("runs/fit_images_frame")

@@ -1,6 +1,7 @@
 """Triangle-mesh operations in numpy, the one implementation the project uses: edges and their
-face counts, topology checks, connected components, welding stitched vertex pairs, face and
-vertex normals, boundary loops, area-uniform surface sampling. Vertices (V, 3) float, faces
+face counts, topology checks, connected components, clean-up (unused vertices, degenerate faces,
+small components), welding stitched vertex pairs, face and vertex normals, boundary loops,
+area-uniform surface sampling. Vertices (V, 3) float, faces
 (F, 3) int; float64 results.
 """
 from __future__ import annotations
@@ -89,6 +90,34 @@ def boundary_loops(faces: np.ndarray) -> int:
     """Number of boundary loops (chains of edges used by one face); 0 for a closed mesh."""
     label = boundary_edge_loops(faces)[1]
     return int(label.max()) + 1 if len(label) else 0
+
+
+def compact(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Drop vertices no face uses; faces re-indexed."""
+    used = np.unique(faces)
+    remap = -np.ones(len(vertices), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return vertices[used], remap[faces]
+
+
+def drop_degenerate(vertices: np.ndarray, faces: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    """Faces with three distinct corners and a non-zero area."""
+    distinct = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    v = vertices[faces]
+    area = np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    return faces[distinct & (area > eps)]
+
+
+def drop_small_components(vertices: np.ndarray, faces: np.ndarray, min_fraction: float
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Keep connected components with at least ``min_fraction`` of the largest one's faces
+    (extraction leaves specks where a field dips near zero away from the surface)."""
+    if len(faces) == 0 or min_fraction <= 0:
+        return vertices, faces
+    label = connected_components(faces, len(vertices))[faces[:, 0]]
+    counts = np.bincount(label)
+    keep = counts[label] >= min_fraction * counts.max()
+    return compact(vertices, faces[keep])
 
 
 def largest_component_faces(faces: np.ndarray) -> np.ndarray:

@@ -4,35 +4,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from core.mesh import boundary_edge_loops, connected_components, sample_surface, surface_points
-
-
-def compact(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Drop vertices no face uses; faces re-indexed."""
-    used = np.unique(faces)
-    remap = -np.ones(len(vertices), dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return vertices[used], remap[faces]
-
-
-def drop_degenerate(vertices: np.ndarray, faces: np.ndarray, eps: float = 1e-12) -> np.ndarray:
-    """Faces with three distinct corners and a non-zero area."""
-    distinct = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-    v = vertices[faces]
-    area = np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
-    return faces[distinct & (area > eps)]
-
-
-def drop_small_components(vertices: np.ndarray, faces: np.ndarray, min_fraction: float
-                          ) -> tuple[np.ndarray, np.ndarray]:
-    """Keep connected components with at least ``min_fraction`` of the largest one's faces
-    (extraction leaves specks where a field dips near zero away from the surface)."""
-    if len(faces) == 0 or min_fraction <= 0:
-        return vertices, faces
-    label = connected_components(faces, len(vertices))[faces[:, 0]]
-    counts = np.bincount(label)
-    keep = counts[label] >= min_fraction * counts.max()
-    return compact(vertices, faces[keep])
+from core.mesh import (boundary_edge_loops, compact, drop_degenerate, drop_small_components,  # noqa: F401 (re-exported)
+                       sample_surface, surface_points)
 
 
 def boundary_loop_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

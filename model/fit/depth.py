@@ -28,9 +28,9 @@ from model.fit.inputs import (
 PINHOLE_RESIDUAL_PX = 0.5  # an organised cloud whose points miss one pinhole by more was moved
 
 
-def _pcd_depth(path: Path) -> tuple[np.ndarray, tuple[float, float, float, float], dict]:
-    """(depth (H, W) metres (z), 0 = no data; intrinsics fitted to the points; report) of an
-    organised PCD cloud in its sensor's frame: u = fx x / z + cx and v = fy y / z + cy by least
+def _pcd_depth(path: Path) -> tuple[np.ndarray, tuple[float, float, float, float], dict, np.ndarray | None]:
+    """(depth (H, W) metres (z), 0 = no data; intrinsics fitted to the points; report; its colours
+    (H, W, 3) uint8 or None) of an organised PCD cloud in its sensor's frame: u = fx x / z + cx and v = fy y / z + cy by least
     squares over the valid pixels."""
     from core.pcd import PcdError, read_pcd
 
@@ -60,7 +60,7 @@ def _pcd_depth(path: Path) -> tuple[np.ndarray, tuple[float, float, float, float
     depth = np.where(valid, p[..., 2], 0.0)
     return depth, intrinsics, {"format": f"organised PCD ({' '.join(cloud.header['DATA'])})",
                                "depth_scale_m_per_unit": 1.0,
-                               "intrinsics_fit_residual_px": round(max(residual), 4)}
+                               "intrinsics_fit_residual_px": round(max(residual), 4)}, cloud.colours
 
 
 def _read_depth(path: Path, depth_scale: float | None) -> tuple[np.ndarray, dict]:
@@ -190,13 +190,14 @@ def load_depth(path: Path | str, *, intrinsics=None, mask=None, box=None, depth_
     """
     path, rng = Path(path), np.random.default_rng(seed)
     if path.suffix.lower() == ".pcd":
-        depth, fitted, read = _pcd_depth(path)
+        depth, fitted, read, picture = _pcd_depth(path)
         if depth_scale is not None:
             depth, read["depth_scale_m_per_unit"] = depth * float(depth_scale), float(depth_scale)
         if intrinsics is None:
             intrinsics, read["intrinsics_from"] = fitted, "fitted to the cloud's points"
     else:
         depth, read = _read_depth(path, depth_scale)
+        picture = None
         if intrinsics is None:
             raise FitInputError(f"{path}: a depth image needs its camera: pass --intrinsics fx fy cx cy (pixels)")
     h, w = depth.shape
@@ -258,4 +259,4 @@ def load_depth(path: Path | str, *, intrinsics=None, mask=None, box=None, depth_
                          "up": np.round(-to_ours[:3, 1], 6).tolist()}, **place}
     return FitInput(points=_apply(to_ours, pts), normals=_apply(to_ours, normals, normals=True), faces=None,
                     vertices=None, to_ours=to_ours, source="depth", report=report, camera=camera,
-                    mask=person, depth=depth, pixels=pixels)
+                    mask=person, depth=depth, pixels=pixels, picture=picture)

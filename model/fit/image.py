@@ -144,7 +144,9 @@ def starting_design(model, body, unk, image, resolution: int = 64) -> dict:
     "iou": per design} ({} with fewer than two designs)."""
     import torch
 
+    from model.extract.grid import GridConfig
     from model.fit.result import FitResult, fit_meshes
+    from model.generate import compose
 
     codes = model.garment_codes.codes.detach()
     if len(codes) < 2:
@@ -155,10 +157,12 @@ def starting_design(model, body, unk, image, resolution: int = 64) -> dict:
                   theta=unk.theta.detach().cpu().numpy().astype(np.float64), yaw=float(unk.yaw.detach()),
                   translation=unk.translation.detach().cpu().numpy().astype(np.float64),
                   scale=float(unk.log_scale.detach().exp()), history={})
+    z_i = unk.z_i.detach()
+    canonical_body = compose.body_mesh(model, z_i, GridConfig(resolution=resolution))  # one body, every design on it
     scores = []
     for k in range(len(codes)):
-        result = FitResult(z_i=unk.z_i.detach().cpu(), z_c=codes[k:k + 1].cpu(), **placed)
-        meshes = fit_meshes(model, body, result, resolution)
+        result = FitResult(z_i=z_i.cpu(), z_c=codes[k:k + 1].cpu(), **placed)
+        meshes = fit_meshes(model, body, result, resolution, canonical_body=canonical_body)
         m = image_metrics(meshes.body, meshes.garment, data)
         scores.append(0.5 * (m["iou_garment"] + m["iou_skin"]) if image.has_parts else m["silhouette_iou"])
     best = int(np.nanargmax(scores))

@@ -34,18 +34,18 @@ import numpy as np
 import torch
 
 from model.fit.depth_terms import DepthTerms
+from model.fit.inputs import Camera
 
 SKIN_LABEL, GARMENT_LABEL = 0, 1  # the samples' labels: the model's body and garment parts
-TARGETS = ("skin", "garment", "person")
 
 
 @dataclass
 class ImageTerms:
     camera: DepthTerms  # projection, visibility and the person silhouette's free space
-    outside: torch.Tensor  # (3, 1, H, W) pixels from each target's pixels or OTHER (0 there), TARGETS order
+    outside: torch.Tensor  # (3, 1, H, W) pixels from each target's pixels or OTHER (0 there): skin, garment, person
     pixels: tuple[torch.Tensor, torch.Tensor, torch.Tensor]  # per target, (P_k, 2) (u, v) of its pixels
     parts: np.ndarray  # (H, W) uint8 the input's parts (`model.fit.parsing`), for rendering checks
-    view: object  # the input's `model.fit.inputs.Camera` (numpy), for rendering checks
+    view: Camera  # the input's camera (numpy), for rendering checks
     pixel_draw: int = 20000  # of each target's pixels, how many one step matches
 
     @classmethod

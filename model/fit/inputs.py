@@ -70,7 +70,7 @@ class FitInput:
     depth: np.ndarray | None = None  # (H, W) float64 metres, 0 where no data (depth only)
     pixels: np.ndarray | None = None  # (N, 2) int64 (row, col) of each point (depth only)
     parts: np.ndarray | None = None  # (H, W) uint8 `model.fit.parsing` parts per pixel (image only; no points)
-    picture: np.ndarray | None = None  # (H, W, 3) uint8 the image the parsing was made of (image only)
+    picture: np.ndarray | None = None  # (H, W, 3) uint8 the image seen (an image's; an RGB-D frame's colours)
 
 
 # ---------------------------------------------------------------- shared geometry

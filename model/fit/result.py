@@ -59,14 +59,19 @@ def nearest(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tenso
 
 
 def fit_meshes(model: FourSpaceModel, body, result: FitResult, resolution: int = 128,
-               clothing: bool = True) -> compose.ClothedBody:
-    """The fitted body and garment (collision fix included) in the input's frame."""
+               clothing: bool = True, canonical_body: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> compose.ClothedBody:
+    """The fitted body and garment (collision fix included) in the input's frame; canonical_body:
+    the identity's canonical body mesh at `resolution`, when the caller has it already (several
+    garments on one body)."""
     beta = result.beta_s
     joints = body.rest_joints(torch.as_tensor(beta[None], dtype=torch.float32)).detach().numpy()[0]
     grid = GridConfig(resolution=resolution)
     garment = compose.garment_mesh(model, result.z_c, grid, result.z_i) if clothing else (np.zeros((0, 3)), np.zeros((0, 3), np.int64))
+    if canonical_body is None:
+        canonical_body = compose.body_mesh(model, result.z_i, grid)
     sample = compose.clothed_body(model, result.z_i, result.z_c, beta, result.theta, joints, grid,
-                                  canonical=(compose.body_mesh(model, result.z_i, grid), garment))
+                                  canonical=(canonical_body, garment))
     sample.body = (result.to_world(sample.body[0]).astype(np.float32), sample.body[1])
     sample.garment = (result.to_world(sample.garment[0]).astype(np.float32), sample.garment[1])
     return sample

@@ -139,7 +139,7 @@ def fitted_garment(model, sample, body_model, grid, drape: DrapeConfig = DrapeCo
 
     from model.generate import compose
 
-    from .resolve import inside_body, push_out
+    from .resolve import inside_body, push_offset, push_out
 
     t0 = time.perf_counter()
     gv, gf = compose.garment_mesh(model, sample.z_c, grid, sample.z_i)
@@ -158,7 +158,7 @@ def fitted_garment(model, sample, body_model, grid, drape: DrapeConfig = DrapeCo
     waist_z, neck_z = _body_heights(body_model, sample.beta_s, body.rest_vertices)
     held = waist_vertices(rest, cf, waist_z, neck_z)
     inside, depth = inside_body(rest, body.rest_vertices, body.faces)
-    x = push_out(rest, inside, body.rest_vertices, body.faces, drape.cloth.radius + drape.contact.margin)
+    x = push_out(rest, inside, body.rest_vertices, body.faces, push_offset(drape))
     # the rest metric is the garment as it sits on the collider: measured from the unpushed shape, the
     # edges round a neckline the model sank 6 mm into the neck started 1.6x stretched (polo fit)
     cloth = rest_cloth(x, cf, held)

@@ -74,14 +74,12 @@ def judge_frame(cloth, x: np.ndarray, body_v: np.ndarray, body_f: np.ndarray, cf
     """(written vertices (N, 3), entry) of one simulated frame x (N, 3) of `cloth` on the posed body
     (body_v (V, 3), body_f): entry = {raw, ok_raw, reason_raw, pushed, gate, ok, reason} (module doc)."""
     from .quality import check_quality, garment_metrics, inside_points
-    from .resolve import push_out
+    from .resolve import push_offset, push_out
 
     ids, depth, overlap = inside_points(body_v, body_f, x)
     raw = {"penetrating": int(len(ids)), "max_depth": float(depth.max(initial=0.0)), "in_body_overlap": overlap}
     if len(ids):
-        d = cfg.pose.drape
-        x = push_out(x, ids, body_v, body_f, d.cloth.radius + d.contact.margin if d.resolve.offset is None
-                     else d.resolve.offset)
+        x = push_out(x, ids, body_v, body_f, push_offset(cfg.pose.drape))
     gate = garment_metrics(cloth, body_v, body_f, x)
     ok, why = check_quality(gate, cfg.quality)
     ok_raw, why_raw = check_quality({**gate, **raw}, cfg.quality)

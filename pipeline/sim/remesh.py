@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.mesh import boundary_edge_loops, unique_edges
+from core.mesh import boundary_edge_loops, compact, drop_degenerate, drop_small_components, unique_edges
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -54,18 +54,9 @@ def _adjacency(faces: np.ndarray, n: int):
     return a.tocsr()
 
 
-def _compact(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    used = np.unique(f)
-    remap = np.full(len(v), -1, np.int64)
-    remap[used] = np.arange(len(used))
-    return v[used], remap[f]
-
-
 def _drop_bad_faces(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    distinct = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
-    area = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
-    f = f[distinct & (area > 1e-14)]
-    # duplicate faces (same corners in any order): keep the first
+    """Faces with three distinct corners and an area, duplicates (same corners in any order) once."""
+    f = drop_degenerate(v, f, 1e-14)
     _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
     return f[np.sort(first)]
 
@@ -198,7 +189,7 @@ def collapse_short_edges(v: np.ndarray, f: np.ndarray, max_length: float, max_ro
             break
         if not len(a):
             continue
-        v, f = _compact(moved, nf[keep])
+        v, f = compact(moved, nf[keep])
         done += len(a)
     return v, f, done
 
@@ -257,11 +248,10 @@ def clean_garment_mesh(v: np.ndarray, f: np.ndarray, cfg: CleanConfig = CleanCon
         raise ValueError("the garment mesh is empty (no faces)")
     report = {"before": mesh_quality(v, f)}
     f = _drop_bad_faces(v, f)
-    label = connected_components(f, len(v))[f[:, 0]]
-    sizes = np.bincount(label)
-    keep = sizes[label] >= cfg.min_component * sizes.max()
-    report["components_dropped"] = int((sizes[np.unique(label)] < cfg.min_component * sizes.max()).sum())
-    v, f = _compact(v, f[keep])
+    parts = lambda faces: len(np.unique(connected_components(faces)[faces[:, 0]]))  # noqa: E731
+    before = parts(f)
+    v, f = drop_small_components(*compact(v, f), cfg.min_component)
+    report["components_dropped"] = before - parts(f)
     v, f, report["holes_closed"] = close_small_holes(v, f, cfg.max_hole_perimeter)
     length = target_edge(v, f, min(cfg.max_vertices, len(v)))
     v, f, slivers = collapse_short_edges(v, f, cfg.min_edge * length, cfg.max_rounds)

@@ -60,6 +60,12 @@ def inside_body(x: np.ndarray, body_v: np.ndarray, body_f: np.ndarray) -> tuple[
 RETRY_OFFSETS = (1.0, 0.5, 0.25)
 
 
+def push_offset(cfg: DrapeConfig) -> float:
+    """How far outside the skin (m) a vertex found inside is put: `ResolveConfig.offset`, or the
+    cloth's contact distance (radius + margin) when that is unset."""
+    return cfg.cloth.radius + cfg.contact.margin if cfg.resolve.offset is None else cfg.resolve.offset
+
+
 def push_out(x: np.ndarray, ids: np.ndarray, body_v: np.ndarray, body_f: np.ndarray, offset: float) -> np.ndarray:
     """Points x (N, 3) with rows `ids` moved to their closest skin point plus `offset` (m) along
     that face's outward normal (corners counter-clockwise from outside); the rest unchanged.
@@ -128,7 +134,7 @@ def resolve_batch(garments: Sequence[ClothMesh], xs: Sequence[np.ndarray], bodie
     together, one model per self-contact setting (a world's result does not depend on its batch
     mates). Returns (positions per world, ResolveReport per world)."""
     r = cfg.resolve
-    offset = cfg.cloth.radius + cfg.contact.margin if r.offset is None else r.offset
+    offset = push_offset(cfg)
     out = [np.array(x, np.float64) for x in xs]
     reports = [ResolveReport() for _ in xs]
     skip = skip or [False] * len(xs)

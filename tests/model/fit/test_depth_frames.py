@@ -137,6 +137,7 @@ def test_one_person_from_a_box_in_a_frame_with_a_floor_a_wall_and_another_person
     fit = load_depth(tmp_path / "frame.pcd", box=box)
     r = fit.report
     np.testing.assert_allclose(r["intrinsics"], K, atol=1e-3)  # fitted to the cloud's own points
+    assert fit.picture.shape == points.shape and (fit.picture == [255, 128, 0]).all()  # the frame's colours
     # every pixel taken is the person's; of the person's pixels more than the floor gap (5 cm)
     # above the floor, all but the forearm that the other person's arm cuts off (3%) and the
     # fingers (all edge at 150 pixels a person) are taken

@@ -75,9 +75,9 @@ def _open_marching_cubes_shell(body):
     f = f[keep]
     mid = np.argmin(np.linalg.norm(v[f].mean(1) - np.array([0.0, -0.2, 0.05]), axis=1))
     f = np.delete(f, mid, axis=0)  # a pinhole on the belly
-    from pipeline.sim.remesh import _compact
+    from core.mesh import compact
 
-    return _compact(v, f)
+    return compact(v, f)
 
 
 def test_clean_garment_mesh_closes_pinholes_and_removes_slivers(small_body):
