@@ -14,15 +14,17 @@ space and with the body alone (the named baseline) at the same step budget. Metr
 - the same 3D chamfer of the fitted body alone against the record's body: the body under the
   clothes, which a body-only fit has to guess from their outline.
 Medians over the samples; `clothed_vs_body` and `body_under_clothes_vs_body` are ratios of the
-mean chamfers (clothed fit over body-only fit).
+mean chamfers (clothed fit over body-only fit). With `--refine N`, each fit is also refined vertex
+by vertex toward the silhouettes (`model.fit.refine`, as `nabc model fit --refine N`) and each
+mode's "refined" holds the same medians of the refined meshes.
 
 A real frame (`--frame FRAME.pcd --box u0 v0 u1 v1`, an organised RGB-D cloud such as PCL's
 five_people.pcd, see benchmarks/real_inputs.toml): its colour image, and the person selected
 from its depth as `nabc model fit FRAME.pcd --box` selects them, as a plain mask (`--labels
 mask`: no parts), fitted with the cloud's fitted intrinsics; the person IoU of both fits.
 
-    python benchmarks/fit_images.py MODEL STORE [--count 4] [--steps 100 150 120] [--out DIR]
-    python benchmarks/fit_images.py MODEL --frame FRAME.pcd --box 355 95 475 470 --facing away [--out DIR]
+    python benchmarks/fit_images.py MODEL STORE [--count 4] [--steps 100 150 120] [--refine 300] [--out DIR]
+    python benchmarks/fit_images.py MODEL --frame FRAME.pcd --box 355 95 475 470 --facing away [--refine 300] [--out DIR]
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -112,12 +115,16 @@ def real_frame(model, body, args) -> None:
     for mode in MODES:
         cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), args.steps)))
         started = time.monotonic()
-        run = fit_input(model, body, data, cfg, resolution=args.resolution)
+        run = fit_input(model, body, data, cfg, resolution=args.resolution, refine=args.refine)
         rows[mode] = {"silhouette_iou": round(run.metrics["silhouette_iou"], 4),
                       "seconds": round(time.monotonic() - started, 1), "design": run.result.clothing_start.get("design")}
+        if run.refined is not None:
+            rows[mode]["refined"] = {"silhouette_iou": round(run.refined[2]["after"]["silhouette_iou"], 4),
+                                     "seconds": run.refined[2]["seconds"]}
         write_fit(out / mode, data, run.result, run.meshes.body, run.meshes.garment, run.metrics,
-                  {"body_only": mode == "body_only", "steps": dict(run.cfg.steps)})
+                  {"body_only": mode == "body_only", "steps": dict(run.cfg.steps)}, refined=run.refined)
     print(json.dumps({"benchmark": "fit_images", "frame": str(args.frame), "box": args.box, "labels": "mask",
+                      "refine": args.refine,
                       "person_pixels": int(depth.mask.sum()), **rows, "baseline": "body_only"}))
 
 
@@ -131,6 +138,7 @@ def main() -> None:
     ap.add_argument("--count", type=int, default=4)
     ap.add_argument("--steps", type=int, nargs=3, default=(100, 150, 120))
     ap.add_argument("--resolution", type=int, default=128)
+    ap.add_argument("--refine", type=int, default=0, help="steps of the refinement toward the silhouettes (0: none)")
     ap.add_argument("--out", type=Path, help="write each fit's folder (overlay.png, fit.json) here")
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
@@ -170,21 +178,31 @@ def main() -> None:
             for mode in MODES:
                 cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), args.steps)))
                 started = time.monotonic()
-                run = fit_input(model, body, data, cfg, resolution=args.resolution)
+                run = fit_input(model, body, data, cfg, resolution=args.resolution, refine=args.refine)
+                reference = np.concatenate([body_points, garment_points])
                 row = {"sample": sid, "seconds": round(time.monotonic() - started, 1), **run.metrics,
-                       **chamfer_up_to_depth(run.meshes, data, camera, np.concatenate([body_points, garment_points]),
-                                             body_points)}
+                       **chamfer_up_to_depth(run.meshes, data, camera, reference, body_points)}
+                if run.refined is not None:
+                    rb, rg, rep = run.refined
+                    refined = SimpleNamespace(body=rb, garment=rg)
+                    row["refined"] = {**rep["after"], **chamfer_up_to_depth(refined, data, camera, reference, body_points),
+                                      "seconds": rep["seconds"], "offset_cm": rep["offset_cm"]}
                 rows[mode].append(row)
                 print(json.dumps(row), file=sys.stderr)
                 if args.out is not None:
                     write_fit(args.out / sid / mode, data, run.result, run.meshes.body, run.meshes.garment,
-                              run.metrics, {"body_only": mode == "body_only", "steps": dict(run.cfg.steps)})
+                              run.metrics, {"body_only": mode == "body_only", "steps": dict(run.cfg.steps)},
+                              refined=run.refined)
     med = lambda rs, k: round(float(np.nanmedian([r[k] for r in rs])), 3)  # noqa: E731
     keys = ("iou_skin", "iou_garment", "silhouette_iou", "chamfer_cm", "body_chamfer_cm", "seconds")
     summary = {m: {k: med(rs, k) for k in keys} for m, rs in rows.items()}
+    if args.refine:
+        for m, rs in rows.items():
+            summary[m]["refined"] = {k: med([r["refined"] for r in rs], k) for k in keys}
     mean = {m: float(np.mean([r["chamfer_cm"] for r in rs])) for m, rs in rows.items()}
     body_mean = {m: float(np.mean([r["body_chamfer_cm"] for r in rs])) for m, rs in rows.items()}
     print(json.dumps({"benchmark": "fit_images", "samples": len(records), "steps": list(args.steps),
+                      "refine": args.refine,
                       "camera": {"size": SIZE, "intrinsics": K, "distance_m": DISTANCE}, **summary,
                       "clothed_vs_body": round(mean["clothed"] / mean["body_only"], 3),
                       "body_under_clothes_vs_body": round(body_mean["clothed"] / body_mean["body_only"], 3),

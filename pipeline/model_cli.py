@@ -475,8 +475,8 @@ def fit(
 
             given = [flag for flag, value in (("--mask", mask), ("--box", box), ("--depth-scale", depth_scale),
                                               ("--max-depth", max_depth), ("--units", units), ("--up", up)) if value]
-            if given or refine:
-                raise FitInputError(f"{input}: {', '.join(given) or '--refine'} not for an image fit (--parsing): an "
+            if given:
+                raise FitInputError(f"{input}: {', '.join(given)} not for an image fit (--parsing): an "
                                     "image has no depth; its camera is --intrinsics or a weak-perspective guess")
             data = load_image(None if input.resolve() == parsing.resolve() else input, parsing, labels=labels,
                               intrinsics=intrinsics, facing=facing)

@@ -31,8 +31,9 @@ SDF normal, x - f_i(x) n) to the posed world, then minimises
   against the silhouettes (`model.fit.image_terms`): the person's in the rigid and body stages,
   the skin's and the garment's apart in `clothed`; no unified-field term (no points to carry
   back); the clothing code starts from the design whose rendered garment best overlaps the
-  parsed one (`model.fit.image.starting_design`); the distance to the camera and the global scale
-  stay as placed (an image cannot tell them apart from the body's size).
+  parsed one (`model.fit.image.starting_design`) and stays there, and the clothed stage moves only
+  the identity code and the shape (`_Unknowns.groups`); the distance to the camera and the global
+  scale stay as placed (an image cannot tell them apart from the body's size).
 """
 from __future__ import annotations
 
@@ -150,11 +151,16 @@ class _Unknowns(torch.nn.Module):
     def groups(self, stage: str) -> list[torch.nn.Parameter]:
         rigid = [self.yaw, self.translation, self.log_scale]
         body = rigid + [self.theta, self.shape_logit]
-        # an image fit keeps the design it starts from: its silhouettes reach z_c only through the
-        # deformation fields, and 40 steps of that took a record's garment to a code whose
-        # extraction doubled the loss
-        codes = [self.z_i] if self.image_plane else [self.z_i, self.z_c]
-        return {"rigid": rigid, "body": body, "clothed": body + codes}[stage]
+        if self.image_plane:
+            # an image fit's clothed stage moves the identity and the shape only. It keeps the
+            # design it starts from: its silhouettes reach z_c only through the deformation
+            # fields, and 40 steps of that took a record's garment to a code whose extraction
+            # doubled the loss. It keeps the pose and placement fitted to the body: with them
+            # free, a fixed design was fitted to a skirt's outline by leaning the body along the
+            # view (the torso 9 cm nearer the camera, the 3D chamfer 6.6 cm against the body-only
+            # fit's 5.1); kept, 4.0 cm, and 3.1-4.6 cm on three other records.
+            return {"rigid": rigid, "body": body, "clothed": [self.shape_logit, self.z_i]}[stage]
+        return {"rigid": rigid, "body": body, "clothed": body + [self.z_i, self.z_c]}[stage]
 
     @property
     def beta_s(self) -> torch.Tensor:

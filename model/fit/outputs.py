@@ -17,7 +17,8 @@ out_dir/residual.png             depth maps: observed | fitted | fitted - observ
 out_dir/overlay.png              images (in place of fit.png): the fitted silhouettes over the image |
                                  the parsing against the fit
 out_dir/fit_refined_*.ply, fit_refined.png   with the non-rigid refinement (`model.fit.refine`);
-                                 fit.json's "refinement" has its metrics before and after
+                                 fit.json's "refinement" has its metrics before and after (an
+                                 image's picture: overlay_refined.png)
 """
 from __future__ import annotations
 
@@ -162,7 +163,12 @@ def write_fit(out: Path | str, data: FitInput, result: FitResult, body: Mesh, ga
     if refined is not None:
         rb, rg, rep = refined
         names += [p.name for p in _write_meshes(tmp, "fit_refined", rb, rg, mesh_format)]
-        names.append(_comparison(tmp, "fit_refined.png", rb, rg, data, frames).name)
+        if image:
+            from model.fit.image import overlay_png
+
+            names.append(overlay_png(rb, rg, data, tmp / "overlay_refined.png").name)
+        else:
+            names.append(_comparison(tmp, "fit_refined.png", rb, rg, data, frames).name)
         report["refinement"] = {"before": metrics, **rep,
                                 "note": "fit_refined_*.ply move vertex by vertex beyond the codes; sample.json "
                                         "holds the unrefined fit"}

@@ -10,6 +10,11 @@ Unknowns: an offset (V, 3) m per vertex of the meshes together. Objective (Adam,
   direction truncated at `max_distance` so that holes in the input and stray points do not drag
   the surface; for a depth map only the vertices the camera sees count, and every vertex pays the
   free-space term (`model.fit.depth_terms`);
+- an image (`image=`, `model.fit.image_terms`): its 2D chamfer per part instead, between the
+  seen exposed vertices projected and the parsing's pixels (garment vertices against the garment's,
+  the uncovered body's covering the skin's, all of them inside the person's silhouette), plus the
+  free-space term; and each offset loses its component along its vertex's ray from the camera:
+  an image says nothing about depth, so the refinement must not invent any;
 - smoothness by parametrisation: d = (I + lambda L)^-1 w with L the meshes' graph Laplacian and w
   the optimised variable, so that every step moves a smooth patch rather than single vertices
   (the details that come out are the input's, not the optimiser's noise); and a small ||d||^2.
@@ -24,6 +29,7 @@ import numpy as np
 import torch
 
 from model.fit.depth_terms import DepthTerms
+from model.fit.image_terms import GARMENT_LABEL, SKIN_LABEL, ImageTerms
 
 Mesh = tuple[np.ndarray, np.ndarray]
 
@@ -34,6 +40,10 @@ class RefineConfig:
     """Adam steps (0: no refinement)."""
     lr: float = 1e-3
     """Adam learning rate (metres per step, roughly), falling linearly to a tenth."""
+    image_lr: float = 3e-3
+    """The learning rate of an image's refinement. Its silhouette terms pull only where outlines
+    disagree, by pixels: on four rendered records, 300 steps took the skin IoU to 0.89-0.91 at
+    1e-3 and to 0.90-0.92 at 3e-3, the 3D chamfer within 0.1 cm of the unrefined fit's."""
     points: int = 8000
     """Input points drawn per step (every exposed vertex is matched each step)."""
     max_distance: float = 0.03
@@ -88,12 +98,14 @@ def exposed_vertices(body: Mesh, garment: Mesh, covered_distance: float) -> np.n
 
 
 def refine_meshes(body: Mesh, garment: Mesh, points: np.ndarray, cfg: RefineConfig = RefineConfig(),
-                  depth: DepthTerms | None = None, camera=None) -> tuple[Mesh, Mesh, dict]:
+                  depth: DepthTerms | None = None, camera=None, image: ImageTerms | None = None
+                  ) -> tuple[Mesh, Mesh, dict]:
     """Refined (body, garment) meshes (same faces) and a report (steps, losses, offsets in cm).
 
     body, garment: (V, 3) m ours, (F, 3) meshes of the fit (the garment may be empty); points
     (N, 3) m: the input in the same frame. depth + camera: a depth map's terms and its camera
-    (`model.fit.Camera`; the seen vertices are the corners of the faces it renders)."""
+    (`model.fit.Camera`; the seen vertices are the corners of the faces it renders). image: a
+    parsed image's terms (points then unused, its camera `image.view`)."""
     from scipy.spatial import cKDTree
 
     from model.fit.camera import render_faces
@@ -106,7 +118,8 @@ def refine_meshes(body: Mesh, garment: Mesh, points: np.ndarray, cfg: RefineConf
     if cfg.steps == 0 or n == 0:
         return body, garment, {"steps": 0}
     exposed = exposed_vertices(body, garment, cfg.covered_distance)
-    if depth is not None:
+    camera = image.view if image is not None else camera
+    if depth is not None or image is not None:
         seen_faces = render_faces(v0.numpy(), faces, camera)
         seen = np.zeros(n, bool)
         seen[faces[np.unique(seen_faces[seen_faces >= 0])].reshape(-1)] = True
@@ -115,36 +128,52 @@ def refine_meshes(body: Mesh, garment: Mesh, points: np.ndarray, cfg: RefineConf
         return body, garment, {"steps": 0, "note": "no exposed vertex: nothing refined"}
     idx = torch.as_tensor(np.nonzero(exposed)[0])
     lu = _smoothing(faces, n, cfg.smoothness)
-    scan_np = np.asarray(points, np.float64)
-    scan = torch.as_tensor(scan_np, dtype=torch.float32)
-    scan_tree = cKDTree(scan_np)
-    rng = np.random.default_rng(cfg.seed)
+    if image is not None:
+        labels = torch.as_tensor(np.r_[np.full(len(vb), SKIN_LABEL), np.full(len(vg), GARMENT_LABEL)])[idx]
+        every = torch.ones(len(idx), dtype=torch.bool)
+        ray = v0 - torch.as_tensor(camera.pose[:3, 3], dtype=torch.float32)
+        ray = ray / ray.norm(dim=1, keepdim=True).clamp_min(1e-9)  # (V, 3) unit, from the camera
+        gen = torch.Generator().manual_seed(cfg.seed)
+    else:
+        scan_np = np.asarray(points, np.float64)
+        scan = torch.as_tensor(scan_np, dtype=torch.float32)
+        scan_tree = cKDTree(scan_np)
+        rng = np.random.default_rng(cfg.seed)
     w = torch.zeros_like(v0, requires_grad=True)
-    opt = torch.optim.Adam([w], lr=cfg.lr)
+    opt = torch.optim.Adam([w], lr=cfg.lr if image is None else cfg.image_lr)
     schedule = torch.optim.lr_scheduler.LambdaLR(opt, lambda t: 1.0 - 0.9 * t / cfg.steps)  # settle, not jitter
     losses = []
+    def offsets(w: torch.Tensor) -> torch.Tensor:
+        d = _Smooth.apply(w, lu)
+        return d if image is None else d - (d * ray).sum(1, keepdim=True) * ray  # in the image plane
+
     for _ in range(cfg.steps):
-        pick = rng.choice(len(scan), min(cfg.points, len(scan)), replace=False)
-        offset = _Smooth.apply(w, lu)
+        offset = offsets(w)
         x = v0 + offset
         seen_v = x[idx]
-        # nearest pairs found on the current positions (a k-d tree, no gradient), distances
-        # differentiated: exact nearest neighbours at the cost of two tree queries per step
-        here = seen_v.detach().numpy()
-        to_mesh = torch.as_tensor(cKDTree(here).query(scan_np[pick])[1])
-        to_scan = torch.as_tensor(scan_tree.query(here)[1])
-        d_in = (scan[pick] - seen_v[to_mesh]).norm(dim=1)
-        d_out = (seen_v - scan[to_scan]).norm(dim=1)
-        loss = (d_in * (d_in < cfg.max_distance)).mean() + (d_out * (d_out < cfg.max_distance)).mean()
+        if image is not None:
+            loss = image.silhouette_loss(seen_v, labels, every, by_part=True, generator=gen)
+            loss = loss + cfg.free_space_weight * image.camera.free_space(x)
+        else:
+            pick = rng.choice(len(scan), min(cfg.points, len(scan)), replace=False)
+            # nearest pairs found on the current positions (a k-d tree, no gradient), distances
+            # differentiated: exact nearest neighbours at the cost of two tree queries per step
+            here = seen_v.detach().numpy()
+            to_mesh = torch.as_tensor(cKDTree(here).query(scan_np[pick])[1])
+            to_scan = torch.as_tensor(scan_tree.query(here)[1])
+            d_in = (scan[pick] - seen_v[to_mesh]).norm(dim=1)
+            d_out = (seen_v - scan[to_scan]).norm(dim=1)
+            loss = (d_in * (d_in < cfg.max_distance)).mean() + (d_out * (d_out < cfg.max_distance)).mean()
+            if depth is not None:
+                loss = loss + cfg.free_space_weight * depth.free_space(x)
         loss = loss + cfg.offset_weight * offset.pow(2).sum(1).mean()
-        if depth is not None:
-            loss = loss + cfg.free_space_weight * depth.free_space(x)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
         schedule.step()
         losses.append(float(loss.detach()))
-    out = (v0 + _Smooth.apply(w.detach(), lu)).numpy().astype(np.float64)
+    with torch.no_grad():
+        out = (v0 + offsets(w)).numpy().astype(np.float64)
     new_body, new_garment = out[:len(vb)], out[len(vb):]
     pushed = 0
     if len(fg):  # the fit's own collision fix: no garment vertex inside the refined body

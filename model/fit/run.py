@@ -38,11 +38,9 @@ def fit_input(model, body, data: FitInput, cfg: FitConfig, *, resolution: int = 
               seed: int = 0, reference: np.ndarray | None = None, progress: ProgressFn | None = None) -> FitRun:
     """Fit `data` (a scan, a depth map or a parsed image, `model.fit.inputs`) with `cfg`; metrics
     against `reference` points (default: the input itself; an image's metrics are its silhouettes');
-    refine > 0 also refines the fitted meshes (not an image's: it has no points to refine toward)."""
+    refine > 0 also refines the fitted meshes (an image's toward its silhouettes)."""
     terms = DepthTerms.from_input(data) if data.source == "depth" else None
     image = ImageTerms.from_input(data) if data.source == "image" else None
-    if image is not None and refine:
-        raise ValueError("fit_input: an image has no 3D points to refine toward; pass refine=0 (--refine 0)")
     if data.source != "scan":  # the camera sees the person's front (or back, as read): no turned-round candidate
         cfg = dataclasses.replace(cfg, yaw_candidates=(0.0,))
     if image is not None:
@@ -58,7 +56,7 @@ def fit_input(model, body, data: FitInput, cfg: FitConfig, *, resolution: int = 
     if refine:
         started = time.monotonic()
         rb, rg, rep = refine_meshes(meshes.body, meshes.garment, data.points, RefineConfig(steps=refine, seed=seed),
-                                    depth=terms, camera=data.camera)
+                                    depth=terms, camera=data.camera, image=image)
         run.refined = (rb, rg, {**rep, "seconds": round(time.monotonic() - started, 2),
                                 "after": fit_metrics(rb, rg, data, reference, frames=frames)})
     return run

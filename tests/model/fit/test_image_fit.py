@@ -3,7 +3,8 @@ T-shirt's silhouette), rendered by a pinhole camera into the parsing a perfect p
 - `load_image` places its camera so that the person stands where a fit starts;
 - the silhouette objective is least at the true placement, and its gradient moves a displaced
   body back, in the image plane only;
-- the metrics and the overlay of a fit; the refusals.
+- the metrics and the overlay of a fit; the refusals;
+- the refinement toward the silhouettes moves a displaced fit back, in the image plane only.
 The whole fit through the CLI: tests/model/train/test_cli.py."""
 from __future__ import annotations
 
@@ -143,3 +144,26 @@ def test_bad_image_inputs_name_the_file_and_the_fix(parsing_png, tmp_path):
     picture = np.full((SIZE[1], SIZE[0], 3), 200, np.uint8)
     Image.fromarray(picture).save(tmp_path / "photo.png")
     assert (load_image(tmp_path / "photo.png", parsing_png).picture == 200).all()
+
+
+def test_the_refinement_moves_a_displaced_fit_onto_the_silhouettes_in_the_image_plane(dressed, parsing_png):
+    """`refine_meshes` with an image's terms: a fit 3 cm low (the garment's IoU under 0.9) is
+    moved back onto the parsing, and no vertex moves along its ray from the camera (an image
+    says nothing about depth)."""
+    from model.fit.refine import RefineConfig, refine_meshes
+
+    data = load_image(None, parsing_png, labels="lip", intrinsics=K)
+    true_cam, cam = _camera(), data.camera
+    move = lambda m, dz: ((m[0] - true_cam.pose[:3, 3]) @ true_cam.pose[:3, :3] @ cam.pose[:3, :3].T  # noqa: E731
+                          + cam.pose[:3, 3] + [0, 0, dz], m[1])
+    body, garment = move(dressed[0], -0.03), move(dressed[1], -0.03)
+    before = image_metrics(body, garment, data)
+    rb, rg, report = refine_meshes(body, garment, data.points, RefineConfig(steps=150),
+                                   image=ImageTerms.from_input(data))
+    after = image_metrics(rb, rg, data)
+    assert before["iou_garment"] < 0.9 and after["iou_garment"] > before["iou_garment"] + 0.05, (before, after)
+    assert after["iou_skin"] > before["iou_skin"] + 0.1 and after["silhouette_iou"] > 0.9, (before, after)
+    assert report["steps"] == 150 and report["loss_last"] < report["loss_first"]
+    ray = body[0] - cam.pose[:3, 3]
+    along = np.einsum("ij,ij->i", rb[0] - body[0], ray / np.linalg.norm(ray, axis=1, keepdims=True))
+    assert np.abs(along).max() < 1e-4 and np.linalg.norm(rb[0] - body[0], axis=1).max() > 0.01

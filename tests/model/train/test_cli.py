@@ -132,17 +132,17 @@ def test_fit_an_image_by_its_parsing_map(model_dir, tmp_path):
     out = tmp_path / "fit"
     args = ["fit", str(tmp_path / "person.png"), "--parsing", str(tmp_path / "person.png"), "--model", str(model_dir),
             "--intrinsics", *map(str, intrinsics), "--steps", "20", "20", "10", "--resolution", "32", "--out", str(out)]
-    res = runner.invoke(app, args)
+    res = runner.invoke(app, args + ["--refine", "10"])
     assert res.exit_code == 0, res.output
-    assert "silhouette IoU" in res.output and "distance_m: " in res.output
+    assert "silhouette IoU" in res.output and "distance_m: " in res.output and "refined (10 steps)" in res.output
     report = json.loads((out / "fit.json").read_text())
+    assert set(report["refinement"]["after"]) == {"iou_skin", "iou_garment", "silhouette_iou"}
     m, start = report["metrics"], report["clothing_start"]
     assert m["silhouette_iou"] > 0.6 and 0 <= m["iou_skin"] <= 1 and 0 <= m["iou_garment"] <= 1, m
     assert start["design"] == max(start["iou"], key=start["iou"].get) and len(start["iou"]) == 2
     assert report["placement"]["scale"] == 1.0 and report["placement"]["translation_m"][1] == 0.0  # not seen
-    assert {"overlay.png", "sample.json", "fit_body.ply", "fit_garment.ply"} <= {p.name for p in out.iterdir()}
-    res = runner.invoke(app, args + ["--refine", "10"])
-    assert res.exit_code == 2 and "--refine not for an image fit" in res.output
+    assert {"overlay.png", "overlay_refined.png", "sample.json", "fit_body.ply", "fit_garment.ply",
+            "fit_refined_garment.ply"} <= {p.name for p in out.iterdir()}
     res = runner.invoke(app, args + ["--labels", "nine"])
     assert res.exit_code == 2 and "--labels 'nine'" in res.output
 
