@@ -60,7 +60,7 @@ for name in "$@"; do
            > '$out/fit_profile.json' && python benchmarks/fit_profile.py .gpufit/model $polo --top 8 \
            > '$out/fit_profile_cpu.json'" ;;
     physics) step physics 540 sh -c "python benchmarks/physics_animate.py --model .gpufit/model \
-           --sample .gpufit/physics/sample.json --arms-out 15 --device cuda --out /tmp/phys > '$out/physics.json'; \
+           --sample .gpufit/physics/sample.json --device cuda --out /tmp/phys > '$out/physics.json'; \
            mkdir -p '$out/phys' && cp /tmp/phys/*.json /tmp/phys/*.png '$out/phys/'" ;;
     *) echo "unknown step $name (profile drape drape_mp pose tests gpu_small fit fit_profile physics)"; exit 2 ;;
   esac

@@ -9,12 +9,13 @@ same frames (`compose.clothed_body` per frame, what `nabc model animate` does), 
 run; `ratio_vs_pose_space` is the physics animation's time over it.
 
 The clip: the tests' CMU-style walk (tests/bvh_files.py: one 1.1 s gait cycle at 120 fps, arms
-hanging at the sides) repeated to 4 s, or `--bvh FILE`. The garment: a fit's sample.json
+hanging at the sides) repeated to 4 s, or `--bvh FILE`; the arms are raised where they would trap
+the cloth (`PhysicsConfig.arms`, `--arm-clearance`; 0 plays the clip as it is). The garment: a fit's sample.json
 (`--sample`; the README's figures: the demo model's fit of a CAPE scan) extracted at `--resolution` (136 gives
 about 5k vertices after the clean-up).
 
     python benchmarks/physics_animate.py --model MODEL --sample SAMPLE
-        [--bvh clip.bvh] [--seconds 4] [--arms-out 15] [--resolution 136] [--self-contact] [--iterations N]
+        [--bvh clip.bvh] [--seconds 4] [--arms-out 15] [--arm-clearance 0.08] [--resolution 136] [--self-contact] [--iterations N]
         [--out DIR] [--device cuda]
 """
 from __future__ import annotations
@@ -62,6 +63,8 @@ def main() -> None:
     ap.add_argument("--arms-out", type=float, default=0.0, help="the default walk's arms this many degrees further "
                                                                 "from the body")
     ap.add_argument("--resolution", type=int, default=136)
+    ap.add_argument("--arm-clearance", type=float, default=None,
+                    help="m the forearms keep from the body (default: PhysicsConfig's; 0: the clip as it is)")
     ap.add_argument("--self-contact", action="store_true")
     ap.add_argument("--iterations", type=int, default=None, help="VBD iterations per step (default: PhysicsConfig's)")
     ap.add_argument("--chunk-frames", type=int, default=60)
@@ -90,6 +93,8 @@ def main() -> None:
                             resolution=args.resolution)
         if args.iterations:
             cfg = dataclasses.replace(cfg, iterations=args.iterations)
+        if args.arm_clearance is not None:
+            cfg = dataclasses.replace(cfg, arms=dataclasses.replace(cfg.arms, distance=args.arm_clearance))
         out = Path(args.out) if args.out else Path(tmp) / "physics"
         report = animate_physics(model, sample, thetas, out, cfg, device=args.device,
                                  progress=lambda s: print(s, file=sys.stderr),
@@ -100,7 +105,7 @@ def main() -> None:
         "benchmark": "physics_animate", "device": args.device, "clip_seconds": round((len(thetas) - 1) / rate, 3),
         "frames": s["frames"], "garment_vertices": g["vertices"], "extracted_vertices": g["extracted_vertices"],
         "clip": "--bvh" if args.bvh else f"walk, arms out {args.arms_out} deg",
-        "self_contact": args.self_contact, "substeps": g["substeps"],
+        "self_contact": args.self_contact, "substeps": g["substeps"], "arm_clearance": {k: v for k, v in report["arm_clearance"].items() if k != "degrees"},
         "iterations": report["settings"]["pose_config_used"]["drape"]["solver"]["iterations"],
         "seconds": round(t["total_s"], 1), "prepare_s": round(t["prepare_s"], 1),
         "simulate_s": round(t["simulate_s"], 1), "lead_in_s": round(t["lead_in_s"], 1),

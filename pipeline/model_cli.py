@@ -266,6 +266,10 @@ def animate(
         help="--physics: cloth self-contact (1.7-2.3x slower per frame)")] = False,
     chunk_frames: Annotated[int, typer.Option(min=1, help="--physics: clip frames simulated per chunk (a progress "
                                                           "line each)")] = 60,
+    arm_clearance: Annotated[Optional[float], typer.Option(
+        min=0.0, help="--physics: m the forearms and hands keep from the torso and legs, each arm raised just "
+                      "enough along the clip so that cloth has room there (0: the clip as it is; default "
+                      "PhysicsConfig's, 0.08)")] = None,
     resolution: Resolution = 128, device: Device = "cpu", seed: Seed = 0, mesh_format: MeshFormat = "ply",
 ) -> None:
     """Pose one clothed body along a motion: meshes per frame and a strip of up to 8 frames. With
@@ -285,7 +289,8 @@ def animate(
         if fps is not None:
             _fail("--physics runs at the simulator's frame rate (60 fps, the pose stage's frame_dt); leave out "
                   "--fps and use --every K to write every K-th frame")
-        _animate_physics(paths, physics, bvh, every, self_contact, chunk_frames, resolution, device, seed, mesh_format)
+        _animate_physics(paths, physics, bvh, every, self_contact, chunk_frames, arm_clearance, resolution, device,
+                         seed, mesh_format)
         return
     if (bvh is None) == (poses is None):
         _fail("give exactly one of --bvh or --poses")
@@ -331,9 +336,12 @@ def _physics_sample(text: str) -> tuple[str, dict]:
     return (str(path) if path.is_file() else "json"), spec
 
 
-def _animate_physics(paths, text, bvh, every, self_contact, chunk_frames, resolution, device, seed, mesh_format):
+def _animate_physics(paths, text, bvh, every, self_contact, chunk_frames, arm_clearance, resolution, device, seed,
+                     mesh_format):
     """`animate --physics`: the sample's garment simulated along the clip
     (`pipeline.sim.physics_animate.animate_physics`; its module doc lists the files)."""
+    import dataclasses
+
     import numpy as np
 
     from model.body.retarget import load_bvh
@@ -352,6 +360,8 @@ def _animate_physics(paths, text, bvh, every, self_contact, chunk_frames, resolu
     try:
         s = resolve(model, spec, np.random.default_rng(seed))
         cfg = PhysicsConfig(self_contact=self_contact, chunk_frames=chunk_frames, every=every, resolution=resolution)
+        if arm_clearance is not None:
+            cfg = dataclasses.replace(cfg, arms=dataclasses.replace(cfg.arms, distance=arm_clearance))
         report = animate_physics(model, s, thetas, out, cfg, device=device, mesh_format=mesh_format,
                                  progress=lambda line: typer.echo(line, err=True),
                                  clip={"bvh": str(bvh), "frames": int(len(thetas)), "fps": rate, "sample": source})

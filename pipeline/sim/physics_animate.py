@@ -4,8 +4,9 @@ judged per frame by the `pose` stage's gates and compared with the pose-space an
     report = animate_physics(model, sample, thetas, out, PhysicsConfig(), body_model)
 
 The garment comes apart from the body (`pipeline.sim.fitted`), the Anny body at the sample's
-shape plays the clip (`pipeline.sim.clip.play_clip`: lead-in, then the clip in chunks), and per
-frame:
+shape plays the clip (`pipeline.sim.clip.play_clip`: lead-in, then the clip in chunks) with its
+arms raised where they would trap the cloth (`pipeline.sim.arm_clearance`, `PhysicsConfig.arms`;
+the pose-space baseline plays the same motion), and per frame:
   - `raw`: the cloth as simulated, its vertices inside the body (`quality.inside_points`: count,
     deepest, in two overlapping body parts);
   - the written frame: the raw cloth with those vertices pushed out (`resolve.push_out`, the last
@@ -38,6 +39,7 @@ import numpy as np
 from core.config import doc_field
 from core.files import replace_folder
 
+from .arm_clearance import ArmClearance
 from .config import PoseConfig, QualityThresholds
 from .remesh import CleanConfig
 
@@ -52,6 +54,8 @@ class PhysicsConfig:
                                  "contact, solver and collision settings", default_factory=PoseConfig)
     quality: QualityThresholds = doc_field("the pose gate, per frame", default_factory=QualityThresholds)
     clean: CleanConfig = doc_field("garment clean-up before simulation", default_factory=CleanConfig)
+    arms: ArmClearance = doc_field("room for the cloth between the arms and the body: each arm raised just enough "
+                                   "along the clip (`pipeline.sim.arm_clearance`)", default_factory=ArmClearance)
     self_contact: bool = doc_field("cloth self-contact (1.7-2.3x per frame; the pose stage turns it on for its "
                                    "retry)", False)
     iterations: int = doc_field(
@@ -205,6 +209,7 @@ def animate_physics(model, sample, thetas: np.ndarray, out: Path | str, cfg: Phy
     from core.files import write_json_atomic
     from model.extract.grid import GridConfig
 
+    from .arm_clearance import clear_arms
     from .clip import clip_settings, play_clip
     from .fitted import fitted_garment
 
@@ -223,6 +228,11 @@ def animate_physics(model, sample, thetas: np.ndarray, out: Path | str, cfg: Phy
     pose_cfg = dataclasses.replace(cfg.pose, drape=d)
     fg = fitted_garment(model, sample, body_model, grid, pose_cfg.drape, cfg.clean, device)
     pose_cfg = clip_settings(fg.cloth, pose_cfg)
+    thetas, arms = clear_arms(fg.body, thetas, cfg.arms)  # the pose-space baseline plays the same motion
+    if progress and arms["raised_frames"] != [0, 0]:
+        progress(f"arms raised up to {arms['max_degrees'][0]:.1f} / {arms['max_degrees'][1]:.1f} deg (left / right) "
+                 f"so that the forearms keep {cfg.arms.distance * 100:.0f} cm from the body "
+                 f"(closest {arms['min_gap_before_m'][0] * 100:.1f} / {arms['min_gap_before_m'][1] * 100:.1f} cm)")
     space = _PoseSpace(model, sample, (fg.canonical, fg.cloth.faces), body_model, grid)
     prepared = time.perf_counter() - t_start
     out = Path(out).resolve()
@@ -250,6 +260,7 @@ def animate_physics(model, sample, thetas: np.ndarray, out: Path | str, cfg: Phy
                            "device": device, "mesh_format": mesh_format, "fps": 1.0 / dt, "clip": clip or {}},
               "garment": {**fg.report, "vertices": fg.cloth.n_vertices, "faces": int(len(fg.cloth.faces)),
                           "substeps": pose_cfg.drape.solver.substeps, "self_contact": cfg.self_contact},
+              "arm_clearance": arms,
               "lead_in": lead_in, "summary": _summary(frames, failure, total), "frames": frames,
               "timings": {**timings, "prepare_s": prepared, "pose_space_s": space.seconds,
                           "pose_space_setup_s": space.setup_seconds, "total_s": time.perf_counter() - t_start,

@@ -149,21 +149,23 @@ def test_bad_image_inputs_name_the_file_and_the_fix(parsing_png, tmp_path):
 def test_the_refinement_moves_a_displaced_fit_onto_the_silhouettes_in_the_image_plane(dressed, parsing_png):
     """`refine_meshes` with an image's terms: a fit 3 cm low (the garment's IoU under 0.9) is
     moved back onto the parsing, and no vertex moves along its ray from the camera (an image
-    says nothing about depth)."""
+    says nothing about depth). With vertices in place of face samples as the silhouette's points
+    the skin stayed at 0.89: sparse points sit inside the region they match."""
     from model.fit.refine import RefineConfig, refine_meshes
 
     data = load_image(None, parsing_png, labels="lip", intrinsics=K)
     true_cam, cam = _camera(), data.camera
     move = lambda m, dz: ((m[0] - true_cam.pose[:3, 3]) @ true_cam.pose[:3, :3] @ cam.pose[:3, :3].T  # noqa: E731
                           + cam.pose[:3, 3] + [0, 0, dz], m[1])
-    body, garment = move(dressed[0], -0.03), move(dressed[1], -0.03)
-    before = image_metrics(body, garment, data)
-    rb, rg, report = refine_meshes(body, garment, data.points, RefineConfig(steps=150),
+    low_body, low_garment = move(dressed[0], -0.03), move(dressed[1], -0.03)
+    before = image_metrics(low_body, low_garment, data)
+    rb, rg, report = refine_meshes(low_body, low_garment, data.points, RefineConfig(steps=150),
                                    image=ImageTerms.from_input(data))
     after = image_metrics(rb, rg, data)
-    assert before["iou_garment"] < 0.9 and after["iou_garment"] > before["iou_garment"] + 0.05, (before, after)
-    assert after["iou_skin"] > before["iou_skin"] + 0.1 and after["silhouette_iou"] > 0.9, (before, after)
+    assert before["iou_garment"] < 0.9 and before["iou_skin"] < 0.75, before
+    # each part's outline reached (the issue's 0.90; 0.96-0.99 measured), not only the person's
+    assert min(after.values()) > 0.93, (before, after)
     assert report["steps"] == 150 and report["loss_last"] < report["loss_first"]
-    ray = body[0] - cam.pose[:3, 3]
-    along = np.einsum("ij,ij->i", rb[0] - body[0], ray / np.linalg.norm(ray, axis=1, keepdims=True))
-    assert np.abs(along).max() < 1e-4 and np.linalg.norm(rb[0] - body[0], axis=1).max() > 0.01
+    ray = low_body[0] - cam.pose[:3, 3]
+    along = np.einsum("ij,ij->i", rb[0] - low_body[0], ray / np.linalg.norm(ray, axis=1, keepdims=True))
+    assert np.abs(along).max() < 1e-4 and np.linalg.norm(rb[0] - low_body[0], axis=1).max() > 0.01

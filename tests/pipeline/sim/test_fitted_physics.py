@@ -244,6 +244,8 @@ def test_animate_physics_end_to_end(tmp_path):
     assert summary["passed_raw"] == sum(f["ok_raw"] for f in frames)
     assert report["garment"]["vertices"] == len(np.load(out / "garment_rest.npz")["vertices"])
     assert all({"ok", "ok_raw", "gate", "raw"} <= set(f) for f in frames)
+    arms = report["arm_clearance"]  # the arms' raise per frame, reported (the walk's hands brush the hips)
+    assert len(arms["degrees"]) == 12 and arms["distance_m"] == 0.08 and arms["frames_not_cleared"] == 0, arms
     assert len(list((out / "frames").glob("frame*_garment.ply"))) == 6
     for png in ("physics_strip.png", "physics_vs_pose.png"):
         assert (out / png).stat().st_size > 2000
