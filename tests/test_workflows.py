@@ -90,3 +90,15 @@ def test_open_model_recipe_plans_every_type_and_trains_the_paper_size_networks(t
     paper = ModelConfig()
     assert recipe.model.identity == paper.identity and recipe.model.clothing.hidden == paper.clothing.hidden
     assert recipe.model.clothing.activation == "relu" and recipe.compile == "off"
+
+
+def test_the_demo_held_out_set_differs_from_the_demo_by_its_seed_alone():
+    """workflows/demo_heldout.toml: the demo's records up to canon, under another seed (new
+    identities and shapes for the same designs and pose)."""
+    import dataclasses
+
+    demo, held = load_workflow(WORKFLOWS / "demo.toml"), load_workflow(WORKFLOWS / "demo_heldout.toml")
+    assert held.order == ("bodies", "patterns", "drape", "pose", "canon")
+    assert held.run.seed != demo.run.seed and held.run.root != demo.run.root
+    for stage in held.order:
+        assert dataclasses.asdict(held.stages[stage]) == dataclasses.asdict(demo.stages[stage]), stage
