@@ -116,8 +116,10 @@ def real_frame(model, body, args) -> None:
         cfg = FitConfig(clothing=mode == "clothed", steps=dict(zip(("rigid", "body", "clothed"), args.steps)))
         started = time.monotonic()
         run = fit_input(model, body, data, cfg, resolution=args.resolution, refine=args.refine)
+        refine_s = run.refined[2]["seconds"] if run.refined is not None else 0.0
         rows[mode] = {"silhouette_iou": round(run.metrics["silhouette_iou"], 4),
-                      "seconds": round(time.monotonic() - started, 1), "design": run.result.clothing_start.get("design")}
+                      "seconds": round(time.monotonic() - started - refine_s, 1),
+                      "design": run.result.clothing_start.get("design")}
         if run.refined is not None:
             rows[mode]["refined"] = {"silhouette_iou": round(run.refined[2]["after"]["silhouette_iou"], 4),
                                      "seconds": run.refined[2]["seconds"]}
@@ -180,7 +182,8 @@ def main() -> None:
                 started = time.monotonic()
                 run = fit_input(model, body, data, cfg, resolution=args.resolution, refine=args.refine)
                 reference = np.concatenate([body_points, garment_points])
-                row = {"sample": sid, "seconds": round(time.monotonic() - started, 1), **run.metrics,
+                refine_s = run.refined[2]["seconds"] if run.refined is not None else 0.0
+                row = {"sample": sid, "seconds": round(time.monotonic() - started - refine_s, 1), **run.metrics,
                        **chamfer_up_to_depth(run.meshes, data, camera, reference, body_points)}
                 if run.refined is not None:
                     rb, rg, rep = run.refined
