@@ -173,17 +173,19 @@ def refine_meshes(body: Mesh, garment: Mesh, points: np.ndarray, cfg: RefineConf
     n = len(v0)
     if cfg.steps == 0 or n == 0:
         return body, garment, {"steps": 0}
-    exposed = exposed_vertices(body, garment, cfg.covered_distance)
     camera = image.view if image is not None else camera
     if depth is not None or image is not None:
         seen_faces = np.unique(render_faces(v0.numpy(), faces, camera))
         seen_faces = seen_faces[seen_faces >= 0]
         seen = np.zeros(n, bool)
         seen[faces[seen_faces].reshape(-1)] = True
+    # an image is matched on the faces it sees; points on the vertices they can reach (the
+    # garment's, the uncovered body's), of a depth map only those the camera sees
+    exposed = seen if image is not None else exposed_vertices(body, garment, cfg.covered_distance)
+    if depth is not None:
         exposed &= seen
     if not exposed.any():  # nothing of the fit faces the input (a fit off the camera): leave it
         return body, garment, {"steps": 0, "note": "no exposed vertex: nothing refined"}
-    idx = torch.as_tensor(np.nonzero(exposed)[0])
     lu = _smoothing(faces, n, cfg.smoothness)
     if image is not None:
         labels = np.r_[np.full(len(fb), SKIN_LABEL), np.full(len(fg), GARMENT_LABEL)]  # per face
@@ -191,7 +193,7 @@ def refine_meshes(body: Mesh, garment: Mesh, points: np.ndarray, cfg: RefineConf
         ray = v0 - torch.as_tensor(camera.pose[:3, 3], dtype=torch.float32)
         ray = ray / ray.norm(dim=1, keepdim=True).clamp_min(1e-9)  # (V, 3) unit, from the camera
     else:
-        data_term = _points_term(points, idx, cfg, depth)
+        data_term = _points_term(points, torch.as_tensor(np.nonzero(exposed)[0]), cfg, depth)
 
     def offsets(w: torch.Tensor) -> torch.Tensor:
         d = _Smooth.apply(w, lu)
